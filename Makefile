@@ -1,0 +1,40 @@
+# Every target creates .venv from scratch if it is missing and installs the project into it.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+OUT ?= recordings
+
+.PHONY: setup run test test-all bench lint format clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+run: $(STAMP)  ## the main job: the paper's scenario, outputs in $(OUT)/paper
+	$(BIN)/twin run paper --plant analytic --out $(OUT)/paper
+
+test: $(STAMP)  ## the default suite (fast; what CI runs)
+	MPLBACKEND=Agg $(BIN)/python -m pytest -m "not slow" -q
+
+test-all: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m bench.analytic
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+format: $(STAMP)
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""Controllers: pure objects mapping observations to commands. They never import mujoco."""

@@ -1,0 +1,240 @@
+"""The paper's controller: feedback linearisation (eqs 20-21) plus Dynamic Surface Control
+(eqs 22-25), with the reference trajectory of ERRATA item 15 and the DSC start of item 16.
+
+A pure object: it maps an observation (time, p, pdot; eta = pdot[4:8]) and the DSC filter
+state to commands. It never touches a simulator. Two ways to use it:
+
+- continuous time (`PaperController.evaluate`): the filter state z = (phi1d_dot, phi2d_dot) is
+  part of the closed-loop ODE; `Command.filter_rate` is its derivative (eq 24). This is the
+  paper's own simulation.
+- sampled (`PaperController.step`): the filter is advanced exactly over one control period
+  with the unfiltered command held, as a controller running at a fixed rate would.
+
+The loop law, with ~ = reference - actual (Sec. III):
+    v_i = ydd_d,i + k_i ytilde_dot_i + q_i ytilde_i                                   (eq 21)
+    [u1, u2, phibar1_dot, phibar2_dot] = N^-1(x) (v - M(x))                          (eq 20)
+    tau_k z_k_dot + z_k = phibar_k_dot,  z_k(0) = phibar_k_dot(0)                      (eq 24)
+    S_k = z_k - phi_k_dot                                                             (eq 22)
+    u_{2+k} = (phibar_k_dot - z_k) / tau_k + C_k S_k                                  (eq 25)
+(errata 10-12: C2 and S2 in the second channel; "phibar" are rates.)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from twin.errors import ConfigError, SingularControlError
+from twin.model import (
+    DELTA,
+    PHI,
+    PHI1,
+    PHI2,
+    TH1,
+    TH2,
+    NipModel,
+    Num,
+    X,
+    Y,
+    apply_n_inverse,
+    m_entries,
+    n_inverse_entries,
+)  # fmt: skip
+
+FloatArray = NDArray[np.float64]
+
+#: Below this rolling surface speed (m/s) N(x) is treated as singular. det N is proportional
+#: to th1dot th2dot, and the steering-rate rows of N^-1 scale as 1 / (r thdot): at 1 nm/s they
+#: would amplify a 1 m/s^2 demand into 1e9 rad/s, which no actuator or integrator survives.
+MIN_ROLLING_SPEED_M_S = 1e-9
+
+
+def _positive_tuple(name: str, values: Sequence[float], length: int) -> tuple[float, ...]:
+    values = tuple(values)
+    if len(values) != length:
+        raise ConfigError(f"{name} must have {length} entries, got {len(values)}: {values!r}")
+    for i, value in enumerate(values):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{name}[{i}] must be a number, got {value!r}")
+        if not (math.isfinite(value) and value > 0.0):
+            raise ConfigError(f"{name}[{i}] must be a finite number > 0, got {value!r}")
+    return tuple(float(v) for v in values)
+
+
+@dataclass(frozen=True)
+class PaperGains:
+    """Gains of Sec. IV: k (damping), q (stiffness) per output (x, y, phi, delta); tau_s (DSC
+    filter time constants) and c (surface gains C1, C2) per steering channel."""
+
+    k: tuple[float, ...] = (60.0, 60.0, 60.0, 600.0)
+    q: tuple[float, ...] = (900.0, 900.0, 900.0, 90000.0)
+    tau_s: tuple[float, ...] = (1e-4, 1e-4)
+    c: tuple[float, ...] = (1000.0, 1000.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k", _positive_tuple("controller.k", self.k, 4))
+        object.__setattr__(self, "q", _positive_tuple("controller.q", self.q, 4))
+        object.__setattr__(self, "tau_s", _positive_tuple("controller.tau_s", self.tau_s, 2))
+        object.__setattr__(self, "c", _positive_tuple("controller.c", self.c, 2))
+
+
+@dataclass(frozen=True)
+class Reference:
+    """ERRATA item 15: x_d, phi_d, delta_d constant (a step at t = 0), y_d(t) = y0 + V t."""
+
+    x_m: float = 0.0
+    y0_m: float = 0.0
+    speed_m_s: float = 0.5
+    phi_rad: float = 0.0
+    delta_m: float = 5e-6
+
+    def __post_init__(self) -> None:
+        for name in ("x_m", "y0_m", "speed_m_s", "phi_rad", "delta_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(f"reference.{name} must be finite, got {getattr(self, name)!r}")
+        if self.speed_m_s <= 0.0:
+            raise ConfigError(f"reference.speed_m_s must be > 0, got {self.speed_m_s!r}")
+
+    def outputs(self, t: Num) -> tuple[Num, Num, Num, Num]:
+        """Desired (x, y, phi, delta) at time(s) t (float or array)."""
+        return self.x_m, self.y0_m + self.speed_m_s * t, self.phi_rad, self.delta_m
+
+    def rates(self) -> tuple[float, float, float, float]:
+        """Desired output rates: constant (the accelerations are zero)."""
+        return 0.0, self.speed_m_s, 0.0, 0.0
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the controller asks for, and the internals a user wants to inspect.
+
+    Shapes carry the observation's leading (batch) axes.
+    """
+
+    u: FloatArray  # (..., 4) wheel accelerations [th1dd, th2dd, phi1dd, phi2dd], rad/s^2
+    v: FloatArray  # (..., 4) outer-loop accelerations of (x, y, phi, delta), eq 21
+    steer_rate_unfiltered: FloatArray  # (..., 2) phibar_k_dot from eq 20, rad/s
+    steer_rate_filtered: FloatArray  # (..., 2) z_k = phi_kd_dot, eq 24, rad/s
+    filter_rate: FloatArray  # (..., 2) dz_k/dt, eq 24, rad/s^2
+    surface: FloatArray  # (..., 2) S_k = z_k - phi_k_dot, eq 22, rad/s
+    reference: FloatArray  # (..., 4) (x_d, y_d, phi_d, delta_d)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the controller sees: time, p (..., 8) and pdot (..., 8); eta = pdot[..., 4:8]."""
+
+    time_s: float
+    p: FloatArray
+    pdot: FloatArray
+
+    @property
+    def eta(self) -> FloatArray:
+        return self.pdot[..., TH1:]
+
+
+class PaperController:
+    """Feedback linearisation + DSC on the outputs (x, y, phi, delta)."""
+
+    def __init__(self, model: NipModel, gains: PaperGains, reference: Reference) -> None:
+        self.model = model
+        self.gains = gains
+        self.reference = reference
+
+    def _check_rolling(self, t: Num, w1: Num, w2: Num) -> None:
+        r = self.model.wheel_radius_m
+        for wheel, w in ((1, w1), (2, w2)):
+            if isinstance(w, float):  # the closed loop's hot path: no numpy call
+                if r * abs(w) >= MIN_ROLLING_SPEED_M_S:
+                    continue
+                speed, when = w, t
+            else:
+                bad = ~(r * np.abs(w) >= MIN_ROLLING_SPEED_M_S)  # also catches nan
+                if not bad.any():
+                    continue
+                first = int(np.flatnonzero(bad.ravel())[0])
+                speed = float(np.ravel(w)[first])
+                when = float(np.broadcast_to(t, bad.shape).ravel()[first])
+            raise SingularControlError(
+                f"wheel {wheel} rolling speed th{wheel}dot = {speed:.3g} rad/s: N(x) is "
+                f"singular (det N ~ th1dot th2dot), the linearising controller cannot act",
+                time_s=float(when),
+            )
+
+    def law(self, t: Num, p: Sequence[Num], pdot: Sequence[Num], z1: Num, z2: Num,
+            c1: Num, s1: Num, c2: Num, s2: Num) -> tuple[Num, ...]:  # fmt: skip
+        """The control law as a kernel on floats or arrays (see `twin.model`).
+
+        p, pdot: the 8 coordinates and rates; z1, z2: DSC filter state; c_k, s_k: cos and sin
+        of the steering angles. Returns (u1, u2, u3, u4, v1, v2, v3, v4, phibar1_dot,
+        phibar2_dot, z1_dot, z2_dot, S1, S2, x_d, y_d, phi_d, delta_d).
+        Raises `SingularControlError` when a wheel's rolling speed is (nearly) zero.
+        """
+        w1, w2 = pdot[TH1], pdot[TH2]
+        self._check_rolling(t, w1, w2)
+        md = self.model
+        b, r, sg = md.nip_half_span_m, md.wheel_radius_m, md.sigma
+        g = self.gains
+        ref = self.reference.outputs(t)
+        ref_dot = self.reference.rates()
+        # eq 21; the reference of ERRATA item 15 has zero accelerations
+        v1 = g.k[0] * (ref_dot[0] - pdot[X]) + g.q[0] * (ref[0] - p[X])
+        v2 = g.k[1] * (ref_dot[1] - pdot[Y]) + g.q[1] * (ref[1] - p[Y])
+        v3 = g.k[2] * (ref_dot[2] - pdot[PHI]) + g.q[2] * (ref[2] - p[PHI])
+        v4 = g.k[3] * (ref_dot[3] - pdot[DELTA]) + g.q[3] * (ref[3] - p[DELTA])
+        x, y, d = p[X], p[Y], p[DELTA]
+        m1, m2, m3 = m_entries(b, x, y, d, pdot[X], pdot[Y], pdot[PHI], pdot[DELTA])
+        ni = n_inverse_entries(b, r, sg, x, y, d, c1, s1, c2, s2, w1, w2)
+        u1, u2, pb1, pb2 = apply_n_inverse(ni, v1 - m1, v2 - m2, v3 - m3, v4)  # eq 20
+        zd1 = (pb1 - z1) / g.tau_s[0]  # eq 24
+        zd2 = (pb2 - z2) / g.tau_s[1]
+        sf1 = z1 - pdot[PHI1]  # eq 22
+        sf2 = z2 - pdot[PHI2]
+        u3 = zd1 + g.c[0] * sf1  # eq 25
+        u4 = zd2 + g.c[1] * sf2
+        return (u1, u2, u3, u4, v1, v2, v3, v4, pb1, pb2, zd1, zd2, sf1, sf2, *ref)
+
+    def evaluate(self, t: Num, p: ArrayLike, pdot: ArrayLike, z: ArrayLike) -> Command:
+        """The continuous-time law at (t, p, pdot) with DSC filter state z (..., 2).
+
+        t may be an array matching the leading axes (a whole trajectory evaluated at once).
+        """
+        p, pdot, z = (np.asarray(a, dtype=float) for a in (p, pdot, z))
+        phi1, phi2 = p[..., PHI1], p[..., PHI2]
+        out = self.law(
+            t, [p[..., i] for i in range(8)], [pdot[..., i] for i in range(8)],
+            z[..., 0], z[..., 1], np.cos(phi1), np.sin(phi1), np.cos(phi2), np.sin(phi2),
+        )  # fmt: skip
+        lead = np.broadcast_shapes(p.shape[:-1], pdot.shape[:-1], z.shape[:-1])
+        e = np.stack([np.broadcast_to(np.asarray(a, dtype=float), lead) for a in out], axis=-1)
+        return Command(
+            u=e[..., 0:4],
+            v=e[..., 4:8],
+            steer_rate_unfiltered=e[..., 8:10],
+            steer_rate_filtered=np.broadcast_to(z, (*lead, 2)).copy(),
+            filter_rate=e[..., 10:12],
+            surface=e[..., 12:14],
+            reference=e[..., 14:18],
+        )
+
+    def initial_filter_state(self, t: float, p: ArrayLike, pdot: ArrayLike) -> FloatArray:
+        """ERRATA item 16: z_k(0) = phibar_k_dot(0) (the filter starts on its input)."""
+        z_any = np.zeros((*np.shape(p)[:-1], 2))
+        return self.evaluate(t, p, pdot, z_any).steer_rate_unfiltered.copy()
+
+    def step(self, obs: Observation, z: ArrayLike, period_s: float) -> tuple[Command, FloatArray]:
+        """One sampled control update: the command at `obs` and the filter state one period on.
+
+        The filter is a first-order lag driven by phibar held over the period, so it is
+        advanced exactly: z+ = phibar + (z - phibar) exp(-T / tau).
+        """
+        if not (math.isfinite(period_s) and period_s > 0.0):
+            raise ConfigError(f"control period must be a finite number > 0, got {period_s!r}")
+        cmd = self.evaluate(obs.time_s, obs.p, obs.pdot, z)
+        phibar = cmd.steer_rate_unfiltered
+        decay = np.exp(-period_s / np.asarray(self.gains.tau_s))
+        return cmd, phibar + (cmd.steer_rate_filtered - phibar) * decay

@@ -1,0 +1,71 @@
+"""Fixed-step classical Runge-Kutta (RK4) integration of the analytic closed loop.
+
+Why RK4 and this step: the closed loop's fastest pole is the DSC filter's, -1/tau (tau = 1e-4 s,
+eq 24), so an explicit step must stay below RK4's stability bound 2.785 tau. The step of the
+shipped scenarios, 2.5e-4 s = 2.5 tau, is inside it, and the convergence study in the README
+shows the headline figures within 2.3e-6 (relative) of a 16x finer run there.
+An exponential RK4 (ETDRK4-B) that integrates the filter and surface poles exactly was tried:
+it stays stable at larger steps but is far less accurate here (the filter's input phibar
+depends on the steering angles with a gain of about k4 ~ 600 /s, so the explicitly treated
+part is itself stiff): at 5e-4 s its buckle settling time is off by 8e-3, at 1.25e-4 s still
+4.5e-5, against RK4's 7e-8 at 1.25e-4 s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.errors import ConfigError, SimulationError
+
+FloatArray = NDArray[np.float64]
+Rhs = Callable[[float, FloatArray], FloatArray]
+
+#: RK4's stability interval on the negative real axis: h |lambda| < 2.785.
+RK4_STABILITY_BOUND = 2.785
+
+
+def check_step(step_s: float, fastest_time_constant_s: float) -> None:
+    """Reject a step outside RK4's stability bound for the fastest pole, naming both values."""
+    if not (math.isfinite(step_s) and step_s > 0.0):
+        raise ConfigError(f"integrator step must be a finite number > 0 s, got {step_s!r}")
+    limit = RK4_STABILITY_BOUND * fastest_time_constant_s
+    if step_s >= limit:
+        raise ConfigError(
+            f"analytic.step_s = {step_s!r} s is unstable for RK4: the fastest closed-loop time "
+            f"constant is {fastest_time_constant_s!r} s (DSC filter tau), so the step must be "
+            f"below {RK4_STABILITY_BOUND} * tau = {limit!r} s"
+        )
+
+
+def rk4_step(f: Rhs, t: float, x: FloatArray, h: float) -> FloatArray:
+    k1 = f(t, x)
+    k2 = f(t + 0.5 * h, x + (0.5 * h) * k1)
+    k3 = f(t + 0.5 * h, x + (0.5 * h) * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def integrate_rk4(f: Rhs, x0: FloatArray, n_steps: int, step_s: float) -> FloatArray:
+    """States at i * step_s, i = 0..n_steps, shape (n_steps + 1, n).
+
+    A non-finite state raises `SimulationError`. Whatever ``f`` raises propagates with the
+    states computed so far attached as ``exc.partial_states`` (shape (k, n)), so that a
+    failed run still yields its trajectory up to the failure.
+    """
+    out = np.empty((n_steps + 1, x0.shape[0]))
+    out[0] = x = x0
+    for i in range(n_steps):
+        t = i * step_s
+        try:
+            x = rk4_step(f, t, x, step_s)
+            if not np.isfinite(x).all():
+                raise SimulationError("the closed-loop state became non-finite", time_s=t + step_s)
+        except Exception as exc:
+            exc.partial_states = out[: i + 1].copy()  # type: ignore[attr-defined]
+            raise
+        out[i + 1] = x
+    return out

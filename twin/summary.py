@@ -1,0 +1,140 @@
+"""Headline figures of a run (the `summary.json` contents), computed from a `Trajectory`.
+
+Crossing times and the peak buckle are refined between samples with cubic Hermite
+interpolation (the trajectory holds each signal's derivative), so the figures converge with
+the integrator at its own order instead of being limited by the sampling grid.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.model import DELTA, PHI1, PHI2, TH1, TH2
+from twin.trajectory import Trajectory
+
+FloatArray = NDArray[np.float64]
+
+#: Settling band: 2 % of the initial error (of the reference step for delta).
+SETTLING_FRACTION = 0.02
+#: delta below this is a stretched sheet (the paper: "any negative value for delta will mark
+#: or break the paper"); 1 nm keeps integration round-off from counting as stretch.
+STRETCH_THRESHOLD_M = -1e-9
+#: A wheel steered past this is physically meaningless: its contact would have to run
+#: backwards along the sheet.
+STEER_LIMIT_RAD = math.pi / 2.0
+OUTPUT_NAMES = ("x", "y", "phi", "delta")
+
+
+def _hermite(t0: float, t1: float, f0: float, f1: float, d0: float, d1: float,
+             s: FloatArray) -> FloatArray:  # fmt: skip
+    """Cubic Hermite interpolant on [t0, t1] at normalised positions s in [0, 1]."""
+    h = t1 - t0
+    s2, s3 = s * s, s * s * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * f0
+        + (s3 - 2 * s2 + s) * h * d0
+        + (-2 * s3 + 3 * s2) * f1
+        + (s3 - s2) * h * d1
+    )
+
+
+def _refine_root(t: FloatArray, f: FloatArray, df: FloatArray, i: int) -> float:
+    """The root of the Hermite interpolant of f on [t[i], t[i+1]] (a sign change there)."""
+    lo, hi = 0.0, 1.0
+    args = (t[i], t[i + 1], f[i], f[i + 1], df[i], df[i + 1])
+    f_lo = f[i]
+    for _ in range(60):  # bisection: robust, and 60 halvings reach float resolution
+        mid = 0.5 * (lo + hi)
+        f_mid = float(_hermite(*args, np.array(mid)))
+        if (f_mid > 0) == (f_lo > 0):
+            lo, f_lo = mid, f_mid
+        else:
+            hi = mid
+    return float(t[i] + 0.5 * (lo + hi) * (t[i + 1] - t[i]))
+
+
+def settling_time(t: FloatArray, err: FloatArray, err_dot: FloatArray, band: float) -> float:
+    """The time after which |err| stays within band; 0 if always within, nan if never."""
+    excess = np.abs(err) - band
+    outside = np.flatnonzero(excess > 0.0)
+    if outside.size == 0:
+        return 0.0
+    last = int(outside[-1])
+    if last == len(t) - 1:
+        return math.nan  # still outside at the end of the run
+    g = excess
+    dg = np.sign(err) * err_dot
+    return _refine_root(t, g, dg, last)
+
+
+def peak(t: FloatArray, f: FloatArray, df: FloatArray) -> tuple[float, float]:
+    """(max f, time of max), refined inside the sampling interval around the largest sample."""
+    i = int(np.argmax(f))
+    best_t, best_f = float(t[i]), float(f[i])
+    s = np.linspace(0.0, 1.0, 2001)
+    for j in (i - 1, i):
+        if 0 <= j < len(t) - 1:
+            vals = _hermite(t[j], t[j + 1], f[j], f[j + 1], df[j], df[j + 1], s)
+            k = int(np.argmax(vals))
+            if vals[k] > best_f:
+                best_f, best_t = float(vals[k]), float(t[j] + s[k] * (t[j + 1] - t[j]))
+    return best_f, best_t
+
+
+def summarise(trajectory: Trajectory) -> dict[str, Any]:
+    """The figures every plant reports: buckle, settling, final errors, steering, speeds."""
+    tr = trajectory
+    t = tr.time_s
+    delta, delta_dot = tr.p[:, DELTA], tr.pdot[:, DELTA]
+    peak_m, peak_t = peak(t, delta, delta_dot)
+    err = tr.error
+    err_dot = tr.error_rate
+    settling = {}
+    for k, name in enumerate(OUTPUT_NAMES):
+        if name == "delta":
+            band = SETTLING_FRACTION * abs(tr.reference[0, DELTA] - tr.p[0, DELTA])
+        else:
+            band = SETTLING_FRACTION * abs(err[0, k])
+        settling[name] = settling_time(t, err[:, k], err_dot[:, k], band)
+    steer_peak = np.max(np.abs(tr.p[:, [PHI1, PHI2]]), axis=0)
+    wheel_speed = tr.pdot[:, [TH1, TH2]]
+    after_start = delta[1:] if len(delta) > 1 else delta
+    warnings = []
+    for k in range(2):
+        if steer_peak[k] > STEER_LIMIT_RAD:
+            first = float(t[np.argmax(np.abs(tr.p[:, PHI1 + k]) > STEER_LIMIT_RAD)])
+            warnings.append(
+                f"wheel {k + 1} steered past 90 deg (peak {math.degrees(steer_peak[k]):.1f} deg, "
+                f"first at t = {first:.4g} s): physically meaningless, its contact point would "
+                f"have to run backwards"
+            )
+    stretched = bool(np.min(delta) < STRETCH_THRESHOLD_M)
+    if stretched:
+        warnings.append(f"the sheet was stretched: min delta = {np.min(delta):.3g} m")
+    return {
+        "buckle": {
+            "peak_m": peak_m,
+            "peak_time_s": peak_t,
+            "min_m": float(np.min(after_start)),
+            "final_m": float(delta[-1]),
+            "stretched": stretched,
+        },
+        "settling_time_s": settling,
+        "final_error": {
+            "x_m": float(err[-1, 0]),
+            "y_m": float(err[-1, 1]),
+            "phi_rad": float(err[-1, 2]),
+            "delta_m": float(err[-1, 3]),
+        },
+        "steer_peak_rad": [float(v) for v in steer_peak],
+        "wheel_speed_rad_s": {
+            "min": [float(v) for v in wheel_speed.min(axis=0)],
+            "max": [float(v) for v in wheel_speed.max(axis=0)],
+        },
+        "valid": not any(s > STEER_LIMIT_RAD for s in steer_peak),
+        "warnings": warnings,
+    }

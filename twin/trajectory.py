@@ -1,0 +1,59 @@
+"""The record of a run: sampled states, commands and controller internals, in SI units.
+
+Produced by the loop, consumed by the summary, the figures and the recorders; it never holds a
+reference back into a simulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """n samples of a run. Columns of p/pdot: x, y, phi, delta, th1, th2, phi1, phi2."""
+
+    time_s: FloatArray  # (n,)
+    p: FloatArray  # (n, 8)
+    pdot: FloatArray  # (n, 8)
+    u: FloatArray  # (n, 4) wheel accelerations commanded [th1dd, th2dd, phi1dd, phi2dd]
+    v: FloatArray  # (n, 4) outer-loop accelerations (eq 21)
+    steer_rate_unfiltered: FloatArray  # (n, 2) phibar_k_dot (eq 20)
+    steer_rate_filtered: FloatArray  # (n, 2) DSC filter state phi_kd_dot (eq 24)
+    surface: FloatArray  # (n, 2) S_k (eq 22)
+    reference: FloatArray  # (n, 4) x_d, y_d, phi_d, delta_d
+    reference_rate: FloatArray  # (n, 4) their time derivatives
+
+    @property
+    def eta(self) -> FloatArray:
+        """(n, 4) th1dot, th2dot, phi1dot, phi2dot."""
+        return self.pdot[:, 4:]
+
+    @property
+    def error(self) -> FloatArray:
+        """(n, 4) actual - reference for x, y, phi, delta."""
+        return self.p[:, :4] - self.reference
+
+    @property
+    def error_rate(self) -> FloatArray:
+        """(n, 4) d/dt of `error`."""
+        return self.pdot[:, :4] - self.reference_rate
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+    def save_npz(self, path: Path) -> None:
+        """Write every field (and eta) to a compressed .npz; names as in this class."""
+        arrays = {f.name: getattr(self, f.name) for f in fields(self)}
+        np.savez_compressed(path, eta=self.eta, **arrays)
+
+    @classmethod
+    def load_npz(cls, path: Path) -> Trajectory:
+        with np.load(path) as data:
+            return cls(**{f.name: data[f.name] for f in fields(cls)})
