@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from twin.errors import ConfigError, SingularControlError
+from twin.errors import ConfigError, SimulationError, SingularControlError
 from twin.model import (
     DELTA,
     PHI,
@@ -159,6 +159,12 @@ class PaperController:
                 first = int(np.flatnonzero(bad.ravel())[0])
                 speed = float(np.ravel(w)[first])
                 when = float(np.broadcast_to(t, bad.shape).ravel()[first])
+            if not math.isfinite(speed):
+                raise SimulationError(
+                    f"wheel {wheel} rolling speed th{wheel}dot is {speed}: the closed loop "
+                    f"diverged",
+                    time_s=float(when),
+                )
             raise SingularControlError(
                 f"wheel {wheel} rolling speed th{wheel}dot = {speed:.3g} rad/s: N(x) is "
                 f"singular (det N ~ th1dot th2dot), the linearising controller cannot act",

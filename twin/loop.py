@@ -8,7 +8,6 @@ for why that method and step).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,27 +17,12 @@ from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
 from twin.integrate import check_step, integrate_rk4
 from twin.plant_analytic import N_STATE, AnalyticPlant
-from twin.trajectory import Trajectory
+from twin.trajectory import RunResult, Trajectory
 
 FloatArray = NDArray[np.float64]
 
 #: Closed-loop state layout: [p (0:8), pdot (8:16), z (16:18)].
 Z_SLICE = slice(N_STATE, N_STATE + 2)
-
-
-@dataclass(frozen=True)
-class RunResult:
-    """A finished (or failed) run: its record so far, and the error that stopped it."""
-
-    scenario: Scenario
-    plant: str
-    trajectory: Trajectory
-    wall_time_s: float
-    error: SimulationError | None = None
-
-    @property
-    def completed(self) -> bool:
-        return self.error is None
 
 
 def build_controller(scenario: Scenario) -> PaperController:

@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from twin.figures import paper_figures
-from twin.loop import RunResult
 from twin.summary import summarise
+from twin.trajectory import RunResult
 
 
 def _json_safe(value: Any) -> Any:

@@ -12,6 +12,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.config import Scenario
+from twin.errors import SimulationError
+
 FloatArray = NDArray[np.float64]
 
 
@@ -57,3 +60,18 @@ class Trajectory:
     def load_npz(cls, path: Path) -> Trajectory:
         with np.load(path) as data:
             return cls(**{f.name: data[f.name] for f in fields(cls)})
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished (or failed) run: its record so far, and the error that stopped it."""
+
+    scenario: Scenario
+    plant: str
+    trajectory: Trajectory
+    wall_time_s: float
+    error: SimulationError | None = None
+
+    @property
+    def completed(self) -> bool:
+        return self.error is None

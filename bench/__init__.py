@@ -1,0 +1,1 @@
+"""Benchmarks: `make bench`; each reports ratios against a baseline measured in the same run."""

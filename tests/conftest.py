@@ -1,0 +1,56 @@
+"""Shared fixtures: the shipped scenarios and random states on the constraint manifold."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.paper import PaperController
+from twin.config import Scenario, load_scenario, parse_scenario
+from twin.loop import build_controller
+from twin.model import BuckleConvention, NipModel
+
+
+@pytest.fixture(scope="session")
+def paper() -> Scenario:
+    return load_scenario("paper")
+
+
+@pytest.fixture(scope="session")
+def paper_text(paper: Scenario) -> str:
+    return paper.source_text
+
+
+@pytest.fixture(params=list(BuckleConvention), ids=lambda c: c.value)
+def model(request: pytest.FixtureRequest) -> NipModel:
+    return NipModel(0.100, 0.020, request.param)
+
+
+def random_states(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(p, eta) of shape (n, 8), (n, 4): generic states (steer within +-60 deg, both wheels
+    rolling forwards or backwards but never near zero)."""
+    rng = np.random.default_rng(seed)
+    p = np.empty((n, 8))
+    p[:, 0] = rng.uniform(-0.05, 0.05, n)
+    p[:, 1] = rng.uniform(-0.05, 0.3, n)
+    p[:, 2] = rng.uniform(-0.5, 0.5, n)
+    p[:, 3] = rng.uniform(-1e-3, 1e-3, n)
+    p[:, 4:6] = rng.uniform(-10, 10, (n, 2))
+    p[:, 6:8] = rng.uniform(-1.0, 1.0, (n, 2))
+    eta = np.empty((n, 4))
+    eta[:, :2] = rng.choice([-1.0, 1.0], (n, 2)) * rng.uniform(5.0, 40.0, (n, 2))
+    eta[:, 2:] = rng.uniform(-5.0, 5.0, (n, 2))
+    return p, eta
+
+
+def with_changes(text: str, **replacements: str) -> Scenario:
+    """The scenario text with 'old line' -> 'new line' replacements (keys are just labels)."""
+    for old_new in replacements.values():
+        old, new = old_new.split(" => ")
+        assert old in text, old
+        text = text.replace(old, new)
+    return parse_scenario(text)
+
+
+def controller_for(scenario: Scenario) -> PaperController:
+    return build_controller(scenario)

@@ -1,0 +1,66 @@
+"""`twin run` end to end: outputs, summary schema, exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twin.cli import main
+
+
+def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "paper", "--plant", "analytic", "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "peak buckle" in printed and "5.124 um" in printed
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["scenario"] == "paper" and summary["plant"] == "analytic"
+    assert summary["duration_s"] == pytest.approx(0.4)
+    assert set(summary["buckle"]) == {"peak_m", "peak_time_s", "min_m", "final_m", "stretched"}
+    assert set(summary["settling_time_s"]) == {"x", "y", "phi", "delta"}
+    assert set(summary["final_error"]) == {"x_m", "y_m", "phi_rad", "delta_m"}
+    assert len(summary["steer_peak_rad"]) == 2
+    assert set(summary["wheel_speed_rad_s"]) == {"min", "max"}
+    assert summary["valid"] is True and summary["warnings"] == []
+    assert summary["wall_time_s"] > 0
+    assert summary["buckle"]["peak_m"] < 6e-6 and summary["buckle"]["stretched"] is False
+    with np.load(tmp_path / "trajectory.npz") as data:
+        for key in ("time_s", "p", "pdot", "eta", "u", "reference", "steer_rate_filtered"):
+            assert key in data
+        assert data["p"].shape == (1601, 8)
+    for k in range(5, 9):
+        png = tmp_path / f"fig{k}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "no-such-scenario", "--out", str(tmp_path)]) == 2
+    assert "unknown scenario 'no-such-scenario'" in capsys.readouterr().err
+    assert not (tmp_path / "summary.json").exists()
+
+
+def test_failed_run_exits_1_and_keeps_its_summary(
+    tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "ahead.toml"
+    path.write_text(paper_text.replace("y_m = 0.010", "y_m = 0.300"))
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out)]) == 1
+    assert "run failed" in capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False and summary["valid"] is False
+    assert "wheel 1" in summary["error"] and summary["duration_s"] < 0.4
+
+
+def test_console_script_runs(tmp_path: Path) -> None:
+    """The installed entry point, in a fresh process (as a user or CI calls it)."""
+    done = subprocess.run(
+        [sys.executable, "-m", "twin.cli", "run", "paper-x10", "--out", str(tmp_path)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert json.loads((tmp_path / "summary.json").read_text())["scenario"] == "paper-x10"

@@ -1,0 +1,110 @@
+"""Scenario loading and validation: every bad input names its key and value."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import with_changes
+from twin.config import load_scenario, parse_scenario, shipped_scenarios
+from twin.errors import ConfigError
+
+
+def test_shipped_scenarios() -> None:
+    assert {"paper", "paper-x10"} <= set(shipped_scenarios())
+    paper, x10 = load_scenario("paper"), load_scenario("paper-x10")
+    assert paper.initial.x_m == -0.012 and x10.initial.x_m == -0.010
+    assert paper.gains.k == (60.0, 60.0, 60.0, 600.0)
+    assert paper.gains.q == (900.0, 900.0, 900.0, 90000.0)
+    assert paper.reference.delta_m == 5e-6
+    assert paper.initial.phi_rad == pytest.approx(0.17453292519943295)
+
+
+def test_load_by_path(tmp_path: Path, paper_text: str) -> None:
+    path = tmp_path / "mine.toml"
+    path.write_text(paper_text.replace('name = "paper"', 'name = "mine"'))
+    assert load_scenario(path).name == "mine"
+    assert load_scenario(str(path)).name == "mine"
+
+
+@pytest.mark.parametrize(
+    ("old_new", "match"),
+    [
+        (
+            "wheel_radius_m = 0.020 => wheel_radius_m = 0.0",
+            r"mechanism\.wheel_radius_m must be > 0, got 0\.0",
+        ),
+        ("wheel_radius_m = 0.020 => wheel_radius_m = -0.02", r"mechanism\.wheel_radius_m.*-0\.02"),
+        (
+            'nip_half_span_m = 0.100 => nip_half_span_m = "wide"',
+            r"mechanism\.nip_half_span_m must be a number, got str 'wide'",
+        ),
+        (
+            "speed_m_s = 0.5             # wheels => speed_m_s = 0.0 #",
+            r"initial\.speed_m_s must be > 0",
+        ),
+        (
+            "y0_m = 0.0\nspeed_m_s = 0.5 => y0_m = 0.0\nspeed_m_s = -0.5",
+            r"reference\.speed_m_s must be > 0, got -0\.5",
+        ),
+        (
+            "k = [60.0, 60.0, 60.0, 600.0] => k = [60.0, 60.0, 0.0, 600.0]",
+            r"controller\.k\[2\] must be > 0, got 0\.0",
+        ),
+        (
+            "q = [900.0, 900.0, 900.0, 90000.0] => q = [900.0]",
+            r"controller\.q must be a list of 4 numbers",
+        ),
+        ("tau_s = [1e-4, 1e-4] => tau_s = 1e-4", r"controller\.tau_s must be a list of 2"),
+        (
+            "c = [1000.0, 1000.0] => c = [1000.0, true]",
+            r"controller\.c\[1\] must be a number, got bool",
+        ),
+        (
+            'kind = "paper" => kind = "pid"',
+            r"controller\.kind must be one of \['paper'\], got 'pid'",
+        ),
+        ("phi_deg = 10.0 => phi_deg = 95.0", r"initial\.phi_deg must lie in \(-90, 90\)"),
+        ("delta_m = 0.0 => delta_m = -0.3", r"initial\.delta_m must be > -2"),
+        ("duration_s = 0.4 => duration_s = -1", r"duration_s must be > 0, got -1"),
+        (
+            'duration_s = 0.4 => duration_s = 0.4\ncolour = "red"',
+            r"unknown key\(s\) in \[\]: \['colour'\]",
+        ),
+        ("x_m = -0.012 => x_m = -0.012\nz_m = 0.0", r"unknown key\(s\) in \[initial\]: \['z_m'\]"),
+        ("x_m = -0.012 => xx_m = -0.012", r"unknown key\(s\) in \[initial\]"),
+        ("y_m = 0.010\n => \n", r"missing key initial\.y_m"),
+        ("[controller] => [analytic]\nstep_s = 0.0\n[controller]", r"analytic\.step_s must be > 0"),
+        (
+            '[controller] => [analytic]\nbuckle_convention = "up"\n[controller]',
+            r"analytic\.buckle_convention must be one of \['paper', 'material'\], got 'up'",
+        ),
+    ],
+)
+def test_bad_values_are_named(paper_text: str, old_new: str, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        with_changes(paper_text, change=old_new)
+
+
+def test_missing_section_and_bad_toml(paper_text: str) -> None:
+    start = paper_text.index("[reference]")
+    end = paper_text.index("[controller]")
+    with pytest.raises(ConfigError, match="missing key reference"):
+        parse_scenario(paper_text[:start] + paper_text[end:])
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        parse_scenario("name = ")
+
+
+def test_unknown_scenario_and_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"unknown scenario 'papr'.*'paper'"):
+        load_scenario("papr")
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_scenario(tmp_path / "nope.toml")
+
+
+def test_error_names_the_source_file(tmp_path: Path, paper_text: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(paper_text.replace("wheel_radius_m = 0.020", "wheel_radius_m = 0"))
+    with pytest.raises(ConfigError, match=r"bad\.toml: mechanism\.wheel_radius_m"):
+        load_scenario(path)

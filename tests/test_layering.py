@@ -1,0 +1,79 @@
+"""The architecture's one-way data flow, checked by walking imports (ast, no execution)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports() -> dict[str, set[str]]:
+    graph: dict[str, set[str]] = {}
+    for package in ("twin", "controllers"):
+        for path in (ROOT / package).rglob("*.py"):
+            names: set[str] = set()
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.Import):
+                    names.update(alias.name for alias in node.names)
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    names.add(node.module)
+            graph[_module_name(path)] = names
+    return graph
+
+
+def _reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    """Every module imported, directly or through project modules, by `start`."""
+    seen: set[str] = set()
+    todo = [start]
+    while todo:
+        for name in graph.get(todo.pop(), set()):
+            if name not in seen:
+                seen.add(name)
+                todo.append(name)
+    return seen
+
+
+GRAPH = _imports()
+
+
+def test_controllers_never_reach_mujoco() -> None:
+    for module in [m for m in GRAPH if m.startswith("controllers")]:
+        reached = _reachable(GRAPH, module)
+        assert not any(n.split(".")[0] == "mujoco" for n in reached), (module, reached)
+
+
+def test_model_is_free_of_simulators_and_sinks() -> None:
+    reached = _reachable(GRAPH, "twin.model")
+    for banned in ("mujoco", "matplotlib", "rerun", "mcap", "controllers"):
+        assert not any(n.split(".")[0] == banned for n in reached), banned
+
+
+def test_plants_never_import_controllers() -> None:
+    for module in [m for m in GRAPH if m.startswith("twin.plant")]:
+        assert not any(n.startswith("controllers") for n in GRAPH[module]), module
+
+
+def test_sinks_only_consume_records() -> None:
+    """Summary, figures and reports read `Trajectory`/`RunResult`, never a plant or the loop."""
+    for module in ("twin.summary", "twin.figures", "twin.report"):
+        reached = _reachable(GRAPH, module)
+        assert not any(n.startswith(("twin.plant", "twin.loop", "mujoco")) for n in reached), (
+            module,
+            reached,
+        )
+
+
+def test_every_module_has_a_docstring() -> None:
+    for package in ("twin", "controllers", "tests"):
+        for path in (ROOT / package).rglob("*.py"):
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+            assert ast.get_docstring(tree), path
