@@ -1,6 +1,6 @@
 """Benchmark: the paper scenario's closed-loop analytic run against scipy's BDF.
 
-Both integrate the same right-hand side (`AnalyticPlant.closed_loop_rhs`, 18 states) in the
+Both integrate the same right-hand side (`ClosedLoop.rhs`, 18 states, compiled) in the
 same process; the baseline is ``solve_ivp(method="BDF", rtol=1e-9)`` with ``atol=1e-12``
 (scipy's default atol of 1e-6 would be larger than the 5 um buckle it must resolve), sampled
 on the same grid, so the headline figures are computed by the same code. Timings are the
@@ -19,6 +19,7 @@ from typing import Any
 
 from scipy.integrate import solve_ivp
 
+from twin.closed_loop import ClosedLoop
 from twin.config import load_scenario
 from twin.loop import (
     build_controller,
@@ -53,8 +54,10 @@ def bench(repeats: int = 5) -> dict[str, Any]:
     ctl = build_controller(scenario)
     plant = AnalyticPlant(scenario.model())
     x0 = closed_loop_initial_state(scenario, plant, ctl)
-    rhs = plant.closed_loop_rhs(ctl)
+    rhs = ClosedLoop(ctl).rhs
 
+    rhs(0.0, x0)  # compile (or load from numba's cache) before timing: not part of a run
+    run_analytic(scenario)
     t_ours, result = _median_time(lambda: run_analytic(scenario), repeats)
     grid = result.trajectory.time_s
 
@@ -63,7 +66,7 @@ def bench(repeats: int = 5) -> dict[str, Any]:
             rhs, (0.0, scenario.duration_s), x0, method="BDF", rtol=1e-9, atol=1e-12, t_eval=grid
         )
 
-    t_bdf, sol = _median_time(baseline, max(1, repeats // 2))
+    t_bdf, sol = _median_time(baseline, max(3, repeats // 2))
     ours = headline(result.trajectory)
     ref = headline(trajectory_from_states(ctl, sol.t, sol.y.T))
     agree = {

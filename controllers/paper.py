@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
 from twin.errors import ConfigError, SimulationError, SingularControlError
@@ -99,10 +100,6 @@ class Reference:
         if self.speed_m_s <= 0.0:
             raise ConfigError(f"reference.speed_m_s must be > 0, got {self.speed_m_s!r}")
 
-    def outputs(self, t: Num) -> tuple[Num, Num, Num, Num]:
-        """Desired (x, y, phi, delta) at time(s) t (float or array)."""
-        return self.x_m, self.y0_m + self.speed_m_s * t, self.phi_rad, self.delta_m
-
     def rates(self) -> tuple[float, float, float, float]:
         """Desired output rates: constant (the accelerations are zero)."""
         return 0.0, self.speed_m_s, 0.0, 0.0
@@ -137,6 +134,51 @@ class Observation:
         return self.pdot[..., TH1:]
 
 
+def singular_error(wheel: int, what: str, time_s: float) -> SingularControlError:
+    """The error for a wheel whose rolling speed is zero (or crossed it): N(x) is singular."""
+    return SingularControlError(
+        f"wheel {wheel} rolling speed {what}: N(x) is singular (det N ~ th1dot th2dot), the "
+        f"linearising controller cannot act",
+        time_s=time_s,
+    )
+
+
+@register_jitable
+def paper_law(params: Sequence[float], t: Num, p: Sequence[Num], pdot: Sequence[Num],
+              z1: Num, z2: Num, c1: Num, s1: Num, c2: Num, s2: Num) -> tuple[Num, ...]:  # fmt: skip
+    """The control law as a kernel on floats or arrays (see `twin.model`); no checks.
+
+    params: `PaperController.params`; p, pdot: the 8 coordinates and rates; z1, z2: the DSC
+    filter state; c_k, s_k: cos and sin of the steering angles. Returns (u1, u2, u3, u4,
+    v1, v2, v3, v4, phibar1_dot, phibar2_dot, z1_dot, z2_dot, S1, S2, x_d, y_d, phi_d,
+    delta_d). The caller must make sure both wheels roll (N is singular otherwise).
+    """
+    # Indexed one by one (not unpacked) so that params may be a tuple or a numpy array.
+    b, r, sg = params[0], params[1], params[2]
+    k1, k2, k3, k4 = params[3], params[4], params[5], params[6]
+    q1, q2, q3, q4 = params[7], params[8], params[9], params[10]
+    tau1, tau2, cc1, cc2 = params[11], params[12], params[13], params[14]
+    x_d, y0, speed, phi_d, delta_d = params[15], params[16], params[17], params[18], params[19]
+    y_d = y0 + speed * t  # ERRATA item 15: y_d(t) = y0 + V t; x_d, phi_d, delta_d constant
+    # eq 21; the reference's accelerations are zero and only y_d moves (at V)
+    v1 = k1 * (0.0 - pdot[X]) + q1 * (x_d - p[X])
+    v2 = k2 * (speed - pdot[Y]) + q2 * (y_d - p[Y])
+    v3 = k3 * (0.0 - pdot[PHI]) + q3 * (phi_d - p[PHI])
+    v4 = k4 * (0.0 - pdot[DELTA]) + q4 * (delta_d - p[DELTA])
+    x, y, d = p[X], p[Y], p[DELTA]
+    m1, m2, m3 = m_entries(b, x, y, d, pdot[X], pdot[Y], pdot[PHI], pdot[DELTA])
+    ni = n_inverse_entries(b, r, sg, x, y, d, c1, s1, c2, s2, pdot[TH1], pdot[TH2])
+    u1, u2, pb1, pb2 = apply_n_inverse(ni, v1 - m1, v2 - m2, v3 - m3, v4)  # eq 20
+    zd1 = (pb1 - z1) / tau1  # eq 24
+    zd2 = (pb2 - z2) / tau2
+    sf1 = z1 - pdot[PHI1]  # eq 22
+    sf2 = z2 - pdot[PHI2]
+    u3 = zd1 + cc1 * sf1  # eq 25
+    u4 = zd2 + cc2 * sf2
+    return (u1, u2, u3, u4, v1, v2, v3, v4, pb1, pb2, zd1, zd2, sf1, sf2,
+            x_d, y_d, phi_d, delta_d)  # fmt: skip
+
+
 class PaperController:
     """Feedback linearisation + DSC on the outputs (x, y, phi, delta)."""
 
@@ -145,7 +187,8 @@ class PaperController:
         self.gains = gains
         self.reference = reference
 
-    def _check_rolling(self, t: Num, w1: Num, w2: Num) -> None:
+    def check_rolling(self, t: Num, w1: Num, w2: Num) -> None:
+        """Raise `SingularControlError` (or `SimulationError` for nan) unless both wheels roll."""
         r = self.model.wheel_radius_m
         for wheel, w in ((1, w1), (2, w2)):
             if isinstance(w, float):  # the closed loop's hot path: no numpy call
@@ -165,44 +208,26 @@ class PaperController:
                     f"diverged",
                     time_s=float(when),
                 )
-            raise SingularControlError(
-                f"wheel {wheel} rolling speed th{wheel}dot = {speed:.3g} rad/s: N(x) is "
-                f"singular (det N ~ th1dot th2dot), the linearising controller cannot act",
-                time_s=float(when),
-            )
+            raise singular_error(wheel, f"th{wheel}dot = {speed:.3g} rad/s", float(when))
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        """The flat parameter tuple `paper_law` takes: geometry, gains, reference."""
+        md, g, ref = self.model, self.gains, self.reference
+        return (
+            md.nip_half_span_m, md.wheel_radius_m, md.sigma,
+            *g.k, *g.q, *g.tau_s, *g.c,
+            ref.x_m, ref.y0_m, ref.speed_m_s, ref.phi_rad, ref.delta_m,
+        )  # fmt: skip
 
     def law(self, t: Num, p: Sequence[Num], pdot: Sequence[Num], z1: Num, z2: Num,
             c1: Num, s1: Num, c2: Num, s2: Num) -> tuple[Num, ...]:  # fmt: skip
-        """The control law as a kernel on floats or arrays (see `twin.model`).
+        """`paper_law` with this controller's parameters, after checking N is regular.
 
-        p, pdot: the 8 coordinates and rates; z1, z2: DSC filter state; c_k, s_k: cos and sin
-        of the steering angles. Returns (u1, u2, u3, u4, v1, v2, v3, v4, phibar1_dot,
-        phibar2_dot, z1_dot, z2_dot, S1, S2, x_d, y_d, phi_d, delta_d).
         Raises `SingularControlError` when a wheel's rolling speed is (nearly) zero.
         """
-        w1, w2 = pdot[TH1], pdot[TH2]
-        self._check_rolling(t, w1, w2)
-        md = self.model
-        b, r, sg = md.nip_half_span_m, md.wheel_radius_m, md.sigma
-        g = self.gains
-        ref = self.reference.outputs(t)
-        ref_dot = self.reference.rates()
-        # eq 21; the reference of ERRATA item 15 has zero accelerations
-        v1 = g.k[0] * (ref_dot[0] - pdot[X]) + g.q[0] * (ref[0] - p[X])
-        v2 = g.k[1] * (ref_dot[1] - pdot[Y]) + g.q[1] * (ref[1] - p[Y])
-        v3 = g.k[2] * (ref_dot[2] - pdot[PHI]) + g.q[2] * (ref[2] - p[PHI])
-        v4 = g.k[3] * (ref_dot[3] - pdot[DELTA]) + g.q[3] * (ref[3] - p[DELTA])
-        x, y, d = p[X], p[Y], p[DELTA]
-        m1, m2, m3 = m_entries(b, x, y, d, pdot[X], pdot[Y], pdot[PHI], pdot[DELTA])
-        ni = n_inverse_entries(b, r, sg, x, y, d, c1, s1, c2, s2, w1, w2)
-        u1, u2, pb1, pb2 = apply_n_inverse(ni, v1 - m1, v2 - m2, v3 - m3, v4)  # eq 20
-        zd1 = (pb1 - z1) / g.tau_s[0]  # eq 24
-        zd2 = (pb2 - z2) / g.tau_s[1]
-        sf1 = z1 - pdot[PHI1]  # eq 22
-        sf2 = z2 - pdot[PHI2]
-        u3 = zd1 + g.c[0] * sf1  # eq 25
-        u4 = zd2 + g.c[1] * sf2
-        return (u1, u2, u3, u4, v1, v2, v3, v4, pb1, pb2, zd1, zd2, sf1, sf2, *ref)
+        self.check_rolling(t, pdot[TH1], pdot[TH2])
+        return paper_law(self.params, t, p, pdot, z1, z2, c1, s1, c2, s2)
 
     def evaluate(self, t: Num, p: ArrayLike, pdot: ArrayLike, z: ArrayLike) -> Command:
         """The continuous-time law at (t, p, pdot) with DSC filter state z (..., 2).

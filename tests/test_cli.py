@@ -53,7 +53,7 @@ def test_failed_run_exits_1_and_keeps_its_summary(
     assert "run failed" in capsys.readouterr().err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["completed"] is False and summary["valid"] is False
-    assert "wheel 1" in summary["error"] and summary["duration_s"] < 0.4
+    assert "wheel 2" in summary["error"] and summary["duration_s"] < 0.4
 
 
 def test_console_script_runs(tmp_path: Path) -> None:

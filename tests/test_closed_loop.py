@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import with_changes
+from twin.closed_loop import ClosedLoop
 from twin.config import Scenario, load_scenario
 from twin.errors import ConfigError, SimulationError
 from twin.loop import build_controller, closed_loop_initial_state, run_analytic
@@ -89,7 +90,7 @@ def test_agrees_with_bdf_reference(paper: Scenario) -> None:
     x0 = closed_loop_initial_state(paper, plant, ctl)
     ours = run_analytic(paper).trajectory
     sol = solve_ivp(
-        plant.closed_loop_rhs(ctl), (0.0, 0.4), x0, method="BDF", rtol=1e-10, atol=1e-13,
+        ClosedLoop(ctl).rhs, (0.0, 0.4), x0, method="BDF", rtol=1e-10, atol=1e-13,
         t_eval=ours.time_s,
     )  # fmt: skip
     ref = trajectory_from_states(ctl, sol.t, sol.y.T)
@@ -135,7 +136,7 @@ def test_failure_half_way_keeps_trajectory(paper_text: str) -> None:
     assert result.error.time_s is not None and 0.0 < result.error.time_s < 0.4
     assert 1 < len(result.trajectory) < 1601
     assert np.isfinite(result.trajectory.p).all()
-    assert "wheel 1" in str(result.error)
+    assert "wheel 2 rolling speed th2dot reached zero" in str(result.error)
 
 
 def test_steering_past_90_deg_is_flagged(paper_text: str) -> None:

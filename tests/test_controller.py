@@ -128,4 +128,5 @@ def test_reference_is_validated() -> None:
     with pytest.raises(ConfigError, match="speed_m_s"):
         Reference(speed_m_s=0.0)
     ctl = PaperController(NipModel(0.1, 0.02), PaperGains(), Reference())
-    assert ctl.reference.outputs(0.4)[1] == pytest.approx(0.2)
+    cmd = ctl.evaluate(0.4, np.zeros(8), np.full(8, 25.0), np.zeros(2))
+    assert cmd.reference[1] == pytest.approx(0.2)

@@ -1,9 +1,12 @@
-"""Fixed-step classical Runge-Kutta (RK4) integration of the analytic closed loop.
+"""Classical Runge-Kutta (RK4): the method of the analytic runs, and its stability check.
 
 Why RK4 and this step: the closed loop's fastest pole is the DSC filter's, -1/tau (tau = 1e-4 s,
 eq 24), so an explicit step must stay below RK4's stability bound 2.785 tau. The step of the
 shipped scenarios, 2.5e-4 s = 2.5 tau, is inside it, and the convergence study in the README
 shows the headline figures within 2.3e-6 (relative) of a 16x finer run there.
+The closed loop's own RK4 loop is compiled (`twin.closed_loop`); `rk4_step` here advances
+the open-loop plant under a held command.
+
 An exponential RK4 (ETDRK4-B) that integrates the filter and surface poles exactly was tried:
 it stays stable at larger steps but is far less accurate here (the filter's input phibar
 depends on the steering angles with a gain of about k4 ~ 600 /s, so the explicitly treated
@@ -19,7 +22,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.errors import ConfigError, SimulationError
+from twin.errors import ConfigError
 
 FloatArray = NDArray[np.float64]
 Rhs = Callable[[float, FloatArray], FloatArray]
@@ -47,25 +50,3 @@ def rk4_step(f: Rhs, t: float, x: FloatArray, h: float) -> FloatArray:
     k3 = f(t + 0.5 * h, x + (0.5 * h) * k2)
     k4 = f(t + h, x + h * k3)
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-
-
-def integrate_rk4(f: Rhs, x0: FloatArray, n_steps: int, step_s: float) -> FloatArray:
-    """States at i * step_s, i = 0..n_steps, shape (n_steps + 1, n).
-
-    A non-finite state raises `SimulationError`. Whatever ``f`` raises propagates with the
-    states computed so far attached as ``exc.partial_states`` (shape (k, n)), so that a
-    failed run still yields its trajectory up to the failure.
-    """
-    out = np.empty((n_steps + 1, x0.shape[0]))
-    out[0] = x = x0
-    for i in range(n_steps):
-        t = i * step_s
-        try:
-            x = rk4_step(f, t, x, step_s)
-            if not np.isfinite(x).all():
-                raise SimulationError("the closed-loop state became non-finite", time_s=t + step_s)
-        except Exception as exc:
-            exc.partial_states = out[: i + 1].copy()  # type: ignore[attr-defined]
-            raise
-        out[i + 1] = x
-    return out

@@ -1,8 +1,8 @@
 """The loop that owns time: controller and plant composed, a run from a scenario to a record.
 
 `run_analytic` is the paper's simulation: the closed loop (eq 17 + the controller's law + its
-DSC filter, 18 states) integrated in continuous time by fixed-step RK4 (see `twin.integrate`
-for why that method and step).
+DSC filter, 18 states) integrated in continuous time by compiled fixed-step RK4
+(`twin.closed_loop`; `twin.integrate` says why that method and step).
 """
 
 from __future__ import annotations
@@ -13,9 +13,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controllers.paper import PaperController
+from twin.closed_loop import ClosedLoop
 from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
-from twin.integrate import check_step, integrate_rk4
+from twin.integrate import check_step
 from twin.plant_analytic import N_STATE, AnalyticPlant
 from twin.trajectory import RunResult, Trajectory
 
@@ -82,11 +83,11 @@ def run_analytic(scenario: Scenario, step_s: float | None = None) -> RunResult:
     plant = AnalyticPlant(scenario.model())
     x0 = closed_loop_initial_state(scenario, plant, controller)
     check_step(step_s, min(scenario.gains.tau_s))
-    rhs = plant.closed_loop_rhs(controller)
+    loop = ClosedLoop(controller)
     error: SimulationError | None = None
     start = time.perf_counter()
     try:
-        states = integrate_rk4(rhs, x0, n_steps, step_s)
+        states = loop.integrate_rk4(x0, n_steps, step_s)
     except SimulationError as exc:
         states, error = exc.partial_states, exc  # type: ignore[attr-defined]
     wall = time.perf_counter() - start

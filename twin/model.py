@@ -14,9 +14,11 @@ angles (clockwise, so a positive steer pushes the sheet towards +x). Wheel k rol
 
 Each formula is written once, in a *kernel* (`g_entries`, `m_entries`, ...) that uses only
 arithmetic on its arguments, the sines and cosines of the steering angles passed in: the same
-kernel evaluates Python floats (the closed-loop integrator's hot path) or numpy arrays of any
-shape (batches of states). `NipModel`'s methods assemble the kernels' entries into the paper's
-matrices for arrays whose *last* axis holds the components, p of shape (..., 8).
+kernel evaluates Python floats, numpy arrays of any shape (batches of states), or compiles into
+numba code (`register_jitable` leaves the Python function as it is and lets jitted callers,
+the compiled closed loop of `twin.closed_loop`, inline it). `NipModel`'s methods assemble the
+kernels' entries into the paper's matrices for arrays whose *last* axis holds the
+components, p of shape (..., 8).
 
 The buckle-rate sign is an explicit option (`BuckleConvention`): the paper prints
 ``deltadot = r sin(phi2) th2dot - r sin(phi1) th1dot`` (eq 12, `PAPER`); for nips fixed in the
@@ -34,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
 from twin.errors import ConfigError
@@ -68,6 +71,7 @@ class BuckleConvention(enum.Enum):
 # phi1, phi2); w1, w2 are th1dot, th2dot. Returned tuples list the paper's entries in order.
 
 
+@register_jitable
 def g_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
               c1: Num, s1: Num, c2: Num, s2: Num) -> tuple[Num, ...]:  # fmt: skip
     """(g11, g12, g21, g22, g31, g32, g41, g42) of G(p), eqs 9-12 (= b_ij of B, erratum 5)."""
@@ -84,6 +88,7 @@ def g_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
     )
 
 
+@register_jitable
 def m_entries(b: float, x: Num, y: Num, d: Num,
               xd: Num, yd: Num, phid: Num, dd: Num) -> tuple[Num, Num, Num]:  # fmt: skip
     """(m1, m2, m3) of M(x), eq 19 (m4 = 0); also the steering-rate-free part of c1..c3."""
@@ -91,6 +96,7 @@ def m_entries(b: float, x: Num, y: Num, d: Num,
     return (-phid * yd + y * k, phid * xd - (x + b) * k, -k)
 
 
+@register_jitable
 def n_steer_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
                     c1: Num, s1: Num, c2: Num, s2: Num,
                     w1: Num, w2: Num) -> tuple[Num, ...]:  # fmt: skip
@@ -113,6 +119,7 @@ def n_steer_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
     )
 
 
+@register_jitable
 def n_inverse_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
                       c1: Num, s1: Num, c2: Num, s2: Num,
                       w1: Num, w2: Num) -> tuple[Num, ...]:  # fmt: skip
@@ -144,6 +151,7 @@ def n_inverse_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
     )
 
 
+@register_jitable
 def apply_n_inverse(ni: tuple[Num, ...], e1: Num, e2: Num, e3: Num, e4: Num) -> tuple[Num, ...]:
     """N^-1 (e1..e4) from `n_inverse_entries`, using its structural zeros (in14 = in34 = 0)."""
     return (
@@ -154,6 +162,7 @@ def apply_n_inverse(ni: tuple[Num, ...], e1: Num, e2: Num, e3: Num, e4: Num) -> 
     )
 
 
+@register_jitable
 def eq17_top(b: float, r: float, sg: float, p: tuple[Num, ...], pdot: tuple[Num, ...],
              u1: Num, u2: Num, c1: Num, s1: Num, c2: Num, s2: Num) -> tuple[Num, ...]:  # fmt: skip
     """Rows 9-12 of eq 17: (xdd, ydd, phidd, deltadd) = c1..c4 + b_i1 u1 + b_i2 u2."""

@@ -1,0 +1,69 @@
+"""The analytic plant and the compiled closed loop against independent compositions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.conftest import random_states
+from twin.closed_loop import ClosedLoop
+from twin.config import Scenario
+from twin.errors import SimulationError
+from twin.loop import build_controller, closed_loop_initial_state, trajectory_from_states
+from twin.model import BuckleConvention, NipModel
+from twin.plant_analytic import AnalyticPlant
+from twin.summary import summarise
+
+
+def test_compiled_rhs_equals_array_composition(paper: Scenario) -> None:
+    """The compiled right-hand side equals eq 17 (array path) under the controller's u and
+    the controller's filter rate (array path): the composition is done right."""
+    ctl = build_controller(paper)
+    md = paper.model()
+    loop = ClosedLoop(ctl)
+    p, eta = random_states(30, seed=21)
+    pdot = md.velocities(p, eta)
+    z = np.random.default_rng(22).normal(size=(30, 2))
+    for i in range(30):
+        t = 0.01 * i
+        x = np.concatenate([p[i], pdot[i], z[i]])
+        cmd = ctl.evaluate(t, p[i], pdot[i], z[i])
+        expected = np.concatenate([md.state_derivative(x[:16], cmd.u), cmd.filter_rate])
+        np.testing.assert_allclose(loop.rhs(t, x), expected, rtol=1e-12, atol=1e-9)
+
+
+def test_held_command_step_follows_kinematics() -> None:
+    """Open loop, u = 0, both wheels steered by alpha: the sheet moves at r thdot (sin alpha,
+    cos alpha) and stays on the constraint manifold."""
+    md = NipModel(0.1, 0.02)
+    plant = AnalyticPlant(md)
+    alpha, w = math.radians(5.0), 25.0
+    p = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, alpha, alpha])
+    state = np.concatenate([p, md.velocities(p, np.array([w, w, 0.0, 0.0]))])
+    for _ in range(100):
+        state = plant.step(state, np.zeros(4), 1e-3)
+    np.testing.assert_allclose(state[0], 0.02 * w * math.sin(alpha) * 0.1, rtol=1e-12)
+    np.testing.assert_allclose(state[1], 0.02 * w * math.cos(alpha) * 0.1, rtol=1e-12)
+    residual = md.constraints(state[:8]) @ state[8:]
+    np.testing.assert_allclose(residual, 0.0, atol=1e-14)
+
+
+def test_paper_controller_on_material_plant_loses_the_buckle(paper: Scenario) -> None:
+    """A prediction for the twin: if the physical buckle rate has the material sign, the
+    paper's controller (paper sign) closes its delta loop with positive feedback. On the
+    analytic plant with the material convention delta runs away negative from the start (the
+    sheet is stretched, never buckled), wheel 2 is steered to 90 deg within about 11 ms, and
+    the model's geometry fails (delta = -2b) before 50 ms."""
+    ctl = build_controller(paper)
+    material = NipModel(0.1, 0.02, BuckleConvention.MATERIAL)
+    x0 = closed_loop_initial_state(paper, AnalyticPlant(material), ctl)
+    with pytest.raises(SimulationError, match="reached -2b") as info:
+        ClosedLoop(ctl, material).integrate_rk4(x0, 1600, 2.5e-4)
+    assert info.value.time_s is not None and info.value.time_s < 0.05
+    states = info.value.partial_states  # type: ignore[attr-defined]
+    s = summarise(trajectory_from_states(ctl, np.arange(len(states)) * 2.5e-4, states))
+    assert s["buckle"]["stretched"] and s["buckle"]["min_m"] < -0.1
+    assert s["buckle"]["peak_m"] <= 0.0  # delta never rose above its initial 0
+    assert s["steer_peak_rad"][1] > math.radians(85.0)
