@@ -235,13 +235,23 @@ class PaperController:
         t may be an array matching the leading axes (a whole trajectory evaluated at once).
         """
         p, pdot, z = (np.asarray(a, dtype=float) for a in (p, pdot, z))
-        phi1, phi2 = p[..., PHI1], p[..., PHI2]
-        out = self.law(
-            t, [p[..., i] for i in range(8)], [pdot[..., i] for i in range(8)],
-            z[..., 0], z[..., 1], np.cos(phi1), np.sin(phi1), np.cos(phi2), np.sin(phi2),
-        )  # fmt: skip
-        lead = np.broadcast_shapes(p.shape[:-1], pdot.shape[:-1], z.shape[:-1])
-        e = np.stack([np.broadcast_to(np.asarray(a, dtype=float), lead) for a in out], axis=-1)
+        if p.ndim == pdot.ndim == z.ndim == 1 and np.ndim(t) == 0:
+            # One state (a sampled loop): Python floats are ~20x faster than 0-d arrays.
+            pl, pdl = p.tolist(), pdot.tolist()
+            out = self.law(
+                float(t), pl, pdl, float(z[0]), float(z[1]),
+                math.cos(pl[PHI1]), math.sin(pl[PHI1]), math.cos(pl[PHI2]), math.sin(pl[PHI2]),
+            )  # fmt: skip
+            e = np.array(out)
+            lead: tuple[int, ...] = ()
+        else:
+            phi1, phi2 = p[..., PHI1], p[..., PHI2]
+            out = self.law(
+                t, [p[..., i] for i in range(8)], [pdot[..., i] for i in range(8)],
+                z[..., 0], z[..., 1], np.cos(phi1), np.sin(phi1), np.cos(phi2), np.sin(phi2),
+            )  # fmt: skip
+            lead = np.broadcast_shapes(p.shape[:-1], pdot.shape[:-1], z.shape[:-1])
+            e = np.stack([np.broadcast_to(np.asarray(a, dtype=float), lead) for a in out], axis=-1)
         return Command(
             u=e[..., 0:4],
             v=e[..., 4:8],
@@ -258,14 +268,33 @@ class PaperController:
         return self.evaluate(t, p, pdot, z_any).steer_rate_unfiltered.copy()
 
     def step(self, obs: Observation, z: ArrayLike, period_s: float) -> tuple[Command, FloatArray]:
-        """One sampled control update: the command at `obs` and the filter state one period on.
+        """One sampled control update: the command at `obs`, held for `period_s`, and the
+        filter state one period on.
 
         The filter is a first-order lag driven by phibar held over the period, so it is
-        advanced exactly: z+ = phibar + (z - phibar) exp(-T / tau).
+        advanced exactly: z+ = phibar + (z - phibar) exp(-T / tau). The steering inputs use
+        the filter's *average* rate over the period, (z+ - z) / T, in place of the
+        instantaneous (phibar - z) / tau of eq 25: held for a period longer than tau, the
+        instantaneous rate would drive phi_k_dot past z by (T / tau - 1 + exp(-T / tau)) times
+        the filter's gap every period (a 14 % overshoot at T = 2 tau), which the surface loop
+        then has to undo. With the average, phi_k_dot lands on z at each sample.
         """
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ConfigError(f"control period must be a finite number > 0, got {period_s!r}")
         cmd = self.evaluate(obs.time_s, obs.p, obs.pdot, z)
         phibar = cmd.steer_rate_unfiltered
-        decay = np.exp(-period_s / np.asarray(self.gains.tau_s))
-        return cmd, phibar + (cmd.steer_rate_filtered - phibar) * decay
+        z_now = cmd.steer_rate_filtered
+        z_next = phibar + (z_now - phibar) * np.exp(-period_s / np.asarray(self.gains.tau_s))
+        average_rate = (z_next - z_now) / period_s
+        u = cmd.u.copy()
+        u[..., 2:] = average_rate + np.asarray(self.gains.c) * cmd.surface
+        sampled = Command(
+            u=u,
+            v=cmd.v,
+            steer_rate_unfiltered=phibar,
+            steer_rate_filtered=z_now,
+            filter_rate=average_rate,
+            surface=cmd.surface,
+            reference=cmd.reference,
+        )
+        return sampled, z_next

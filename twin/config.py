@@ -8,6 +8,7 @@ raise `ConfigError` naming the key, the value and what is allowed. Degrees appea
 
 from __future__ import annotations
 
+import enum
 import math
 import tomllib
 from collections.abc import Callable
@@ -50,6 +51,78 @@ class AnalyticSettings:
     buckle_convention: BuckleConvention = BuckleConvention.PAPER
 
 
+class SheetKind(enum.Enum):
+    STRIPS = "strips"  # rigid strips hinged along the travel direction (twin/mjcf.py)
+    SHELL = "shell"  # a flexcomp dim=2 shell (not built yet)
+
+
+@dataclass(frozen=True)
+class SheetConfig:
+    """The paper sheet (optional `[sheet]`). Default: A4 fed long edge first."""
+
+    kind: SheetKind = SheetKind.STRIPS
+    width_m: float = 0.297  # across the nips (x)
+    length_m: float = 0.210  # along travel (y)
+    grammage_g_m2: float = 80.0
+    thickness_m: float = 1e-4
+    youngs_modulus_pa: float = 4e9
+    poisson_ratio: float = 0.3
+    #: Height of the sheet's natural (unstressed) upward arch between the nips. A flat sheet
+    #: lying on the platen cannot start a buckle (gravity holds it down, and a flat chain has
+    #: no moment to lift it), so the nips slide instead; 0.3 mm survives gravity and gives
+    #: delta(0) = 1.1 um (models/README.md, "curl").
+    curl_m: float = 3e-4
+    n_strips: int = 30
+    #: The sheet's reference point C (x, y, phi of the paper) is the material point on the
+    #: sheet's centre line this far behind its leading edge, rigid with the flat part left of
+    #: nip 1; x = 0 puts it midway between the nips.
+    reference_from_leading_edge_m: float = 0.05
+    #: Hinge damping as a fraction of hinge stiffness (s): paper's internal and air damping,
+    #: about 0.6 of critical for the chain's fastest strip mode (~1.2 krad/s).
+    hinge_damping_s: float = 1e-3
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    """Nip contact (optional `[contact]`)."""
+
+    wheel_friction: float = 1.0  # wheel-paper Coulomb coefficient
+    nip_force_n: float = 2.0  # downward load on each wheel
+    platen_drag_n: float = 0.0  # drag of platen and baffles on the sheet, opposing its motion
+    idler_radius_m: float = 0.005  # the frictionless ball idler under each nip
+    #: Soft-contact time constant of the nips and the platen; MuJoCo needs >= 2 timesteps.
+    contact_timeconst_s: float = 2e-4
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """MuJoCo settings (optional `[simulation]`); chosen by measurement, models/README.md."""
+
+    timestep_s: float = 1e-4
+    control_period_s: float = 2e-4
+    integrator: str = "discrete"
+    cone: str = "elliptic"
+    impratio: float = 100.0
+    solver: str = "Newton"
+    iterations: int = 50
+    tolerance: float = 1e-10
+    #: MuJoCo's no-slip post-pass (0 = off; measured to change nothing here, README).
+    noslip_iterations: int = 0
+    #: The buckle-rate sign of the model inside the twin's controller and of its analytic
+    #: side-by-side: "material", the sign the twin measures (toe-in buckles the sheet);
+    #: "paper" runs the controller exactly as printed.
+    controller_convention: BuckleConvention = BuckleConvention.MATERIAL
+
+
+@dataclass(frozen=True)
+class ActuationConfig:
+    """Servo gains mapping the paper's inputs onto MuJoCo actuators (optional `[actuation]`)."""
+
+    drive_kv: float = 0.05  # N m s/rad: rolling-rate servo (time constant ~0.14 ms)
+    steer_kp: float = 20.0  # N m/rad: steering position servo (natural frequency ~1.7 krad/s)
+    steer_kv: float = 0.02  # N m s/rad: steering rate servo (damping ratio ~0.85)
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str
@@ -60,14 +133,19 @@ class Scenario:
     controller_kind: str
     gains: PaperGains
     analytic: AnalyticSettings = field(default_factory=AnalyticSettings)
+    sheet: SheetConfig = field(default_factory=SheetConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    actuation: ActuationConfig = field(default_factory=ActuationConfig)
     #: The TOML text it was read from (recorded with every run).
     source_text: str = ""
 
-    def model(self) -> NipModel:
+    def model(self, convention: BuckleConvention | None = None) -> NipModel:
+        """The analytic model: the `[analytic]` convention unless another is named."""
         return NipModel(
             self.mechanism.nip_half_span_m,
             self.mechanism.wheel_radius_m,
-            self.analytic.buckle_convention,
+            self.analytic.buckle_convention if convention is None else convention,
         )
 
 
@@ -109,6 +187,45 @@ def _angle_deg(key: str, value: Any) -> float:
     return math.radians(number)
 
 
+def _non_negative(key: str, value: Any) -> float:
+    number = _number(key, value)
+    if number < 0.0:
+        raise ConfigError(f"{key} must be >= 0, got {value!r}")
+    return number
+
+
+def _fraction(key: str, value: Any) -> float:
+    number = _number(key, value)
+    if not 0.0 <= number < 0.5:
+        raise ConfigError(f"{key} must lie in [0, 0.5), got {value!r}")
+    return number
+
+
+def _count(low: int, high: int) -> Callable[[str, Any], int]:
+    def check(key: str, value: Any) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise ConfigError(f"{key} must be an integer in [{low}, {high}], got {value!r}")
+        return value
+
+    return check
+
+
+def _choice(allowed: tuple[str, ...]) -> Callable[[str, Any], str]:
+    def check(key: str, value: Any) -> str:
+        if value not in allowed:
+            raise ConfigError(f"{key} must be one of {list(allowed)}, got {value!r}")
+        return str(value)
+
+    return check
+
+
+def _sheet_kind(key: str, value: Any) -> SheetKind:
+    allowed = [k.value for k in SheetKind]
+    if value not in allowed:
+        raise ConfigError(f"{key} must be one of {allowed}, got {value!r}")
+    return SheetKind(value)
+
+
 def _convention(key: str, value: Any) -> BuckleConvention:
     allowed = [c.value for c in BuckleConvention]
     if value not in allowed:
@@ -147,6 +264,10 @@ _TOP: Spec = {
     "reference": (lambda k, v: v, _REQUIRED),
     "controller": (lambda k, v: v, _REQUIRED),
     "analytic": (lambda k, v: v, {}),
+    "sheet": (lambda k, v: v, {}),
+    "contact": (lambda k, v: v, {}),
+    "simulation": (lambda k, v: v, {}),
+    "actuation": (lambda k, v: v, {}),
 }
 _MECHANISM: Spec = {
     "nip_half_span_m": (_positive, _REQUIRED),
@@ -177,7 +298,56 @@ _ANALYTIC: Spec = {
     "step_s": (_positive, AnalyticSettings.step_s),
     "buckle_convention": (_convention, AnalyticSettings.buckle_convention),
 }
+_SHEET: Spec = {
+    "kind": (_sheet_kind, SheetConfig.kind),
+    "width_m": (_positive, SheetConfig.width_m),
+    "length_m": (_positive, SheetConfig.length_m),
+    "grammage_g_m2": (_positive, SheetConfig.grammage_g_m2),
+    "thickness_m": (_positive, SheetConfig.thickness_m),
+    "youngs_modulus_pa": (_positive, SheetConfig.youngs_modulus_pa),
+    "poisson_ratio": (_fraction, SheetConfig.poisson_ratio),
+    "curl_m": (_non_negative, SheetConfig.curl_m),
+    "n_strips": (_count(4, 400), SheetConfig.n_strips),
+    "reference_from_leading_edge_m": (_non_negative, SheetConfig.reference_from_leading_edge_m),
+    "hinge_damping_s": (_non_negative, SheetConfig.hinge_damping_s),
+}
+_CONTACT: Spec = {
+    "wheel_friction": (_positive, ContactConfig.wheel_friction),
+    "nip_force_n": (_positive, ContactConfig.nip_force_n),
+    "platen_drag_n": (_non_negative, ContactConfig.platen_drag_n),
+    "idler_radius_m": (_positive, ContactConfig.idler_radius_m),
+    "contact_timeconst_s": (_positive, ContactConfig.contact_timeconst_s),
+}
+_SIMULATION: Spec = {
+    "timestep_s": (_positive, SimulationConfig.timestep_s),
+    "control_period_s": (_positive, SimulationConfig.control_period_s),
+    "integrator": (_choice(("discrete", "implicitfast", "implicit", "Euler", "RK4")),
+                   SimulationConfig.integrator),
+    "cone": (_choice(("elliptic", "pyramidal")), SimulationConfig.cone),
+    "impratio": (_positive, SimulationConfig.impratio),
+    "solver": (_choice(("Newton", "CG", "PGS")), SimulationConfig.solver),
+    "iterations": (_count(1, 10000), SimulationConfig.iterations),
+    "tolerance": (_positive, SimulationConfig.tolerance),
+    "noslip_iterations": (_count(0, 1000), SimulationConfig.noslip_iterations),
+    "controller_convention": (_convention, SimulationConfig.controller_convention),
+}  # fmt: skip
+_ACTUATION: Spec = {
+    "drive_kv": (_positive, ActuationConfig.drive_kv),
+    "steer_kp": (_positive, ActuationConfig.steer_kp),
+    "steer_kv": (_positive, ActuationConfig.steer_kv),
+}
 CONTROLLER_KINDS = ("paper",)
+
+
+def check_period(control_period_s: float, timestep_s: float) -> int:
+    """The number of physics steps per control period; it must be a whole number."""
+    n = round(control_period_s / timestep_s)
+    if n < 1 or abs(n * timestep_s - control_period_s) > 1e-9 * control_period_s:
+        raise ConfigError(
+            f"simulation.control_period_s = {control_period_s!r} must be an integer multiple "
+            f"of simulation.timestep_s = {timestep_s!r}"
+        )
+    return int(n)
 
 
 def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
@@ -193,6 +363,27 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
         ref = _section(top["reference"], "reference", _REFERENCE)
         ctl = _section(top["controller"], "controller", _CONTROLLER)
         ana = _section(top["analytic"], "analytic", _ANALYTIC)
+        sheet = _section(top["sheet"], "sheet", _SHEET)
+        contact = _section(top["contact"], "contact", _CONTACT)
+        sim = _section(top["simulation"], "simulation", _SIMULATION)
+        act = _section(top["actuation"], "actuation", _ACTUATION)
+        check_period(sim["control_period_s"], sim["timestep_s"])
+        if contact["contact_timeconst_s"] < 2.0 * sim["timestep_s"]:
+            raise ConfigError(
+                f"contact.contact_timeconst_s = {contact['contact_timeconst_s']!r} must be at "
+                f"least 2 * simulation.timestep_s = {2.0 * sim['timestep_s']!r} (MuJoCo's "
+                f"soft contacts are unstable below that)"
+            )
+        if not sheet["reference_from_leading_edge_m"] < sheet["length_m"]:
+            raise ConfigError(
+                f"sheet.reference_from_leading_edge_m = {sheet['reference_from_leading_edge_m']!r}"
+                f" must be less than sheet.length_m = {sheet['length_m']!r}"
+            )
+        if not sheet["width_m"] > 2.0 * mech["nip_half_span_m"]:
+            raise ConfigError(
+                f"sheet.width_m = {sheet['width_m']!r} must exceed the nip span "
+                f"2 * nip_half_span_m = {2.0 * mech['nip_half_span_m']!r}: both nips must grip it"
+            )
         if ctl["kind"] not in CONTROLLER_KINDS:
             raise ConfigError(
                 f"controller.kind must be one of {list(CONTROLLER_KINDS)}, got {ctl['kind']!r}"
@@ -229,6 +420,10 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
             controller_kind=ctl["kind"],
             gains=PaperGains(k=ctl["k"], q=ctl["q"], tau_s=ctl["tau_s"], c=ctl["c"]),
             analytic=AnalyticSettings(**ana),
+            sheet=SheetConfig(**sheet),
+            contact=ContactConfig(**contact),
+            simulation=SimulationConfig(**sim),
+            actuation=ActuationConfig(**act),
             source_text=text,
         )
     except ConfigError as exc:

@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from twin.model import DELTA, PHI1, PHI2, TH1, TH2
-from twin.trajectory import Trajectory
+from twin.trajectory import Trajectory, TwinRecord
 
 DPI = 120
 
@@ -92,3 +92,59 @@ def paper_figures(tr: Trajectory, out_dir: Path, title: str) -> list[Path]:
         return []
     makers = [fig5_position_errors, fig6_steering, fig7_wheel_speeds, fig8_buckle]
     return [make(tr, out_dir / f"fig{5 + i}.png", title) for i, make in enumerate(makers)]
+
+
+def fig_slip(tr: Trajectory, twin: TwinRecord, path: Path, title: str) -> Path:
+    """Slip at each nip: along and across the wheel heading (mm/s), and when it slides."""
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    for k, style in ((0, "-"), (1, "--")):
+        label = f"nip {k + 1}"
+        axes[0].plot(tr.time_s, twin.slip_along_m_s[:, k] * 1e3, style, label=label)
+        axes[1].plot(tr.time_s, twin.slip_across_m_s[:, k] * 1e3, style, label=label)
+        axes[2].plot(tr.time_s, twin.normal_force_n[:, k], style, label=label)
+        sliding = twin.sliding[:, k]
+        if sliding.any():
+            axes[2].plot(tr.time_s[sliding], twin.normal_force_n[sliding, k], "x", ms=3,
+                         label=f"{label} sliding")  # fmt: skip
+    axes[0].set_ylabel("slip along heading [mm/s]")
+    axes[1].set_ylabel("slip across heading [mm/s]")
+    axes[2].set_ylabel("normal force [N]")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    fig.suptitle(f"Slip at the nips: sheet minus wheel surface velocity ({title})")
+    return _finish(fig, path)
+
+
+def fig_buckle(tr: Trajectory, twin: TwinRecord, path: Path, title: str) -> Path:
+    """delta from the simulated sheet beside the analytic side-by-side, and buckle height."""
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    axes[0].plot(tr.time_s, tr.p[:, DELTA] * 1e6, label="twin (from the sheet)")
+    axes[0].plot(tr.time_s, twin.analytic_p[:, DELTA] * 1e6, ":", label="analytic, measured wheels")
+    axes[0].plot(tr.time_s, tr.reference[:, DELTA] * 1e6, "--", lw=0.8, label="reference")
+    axes[0].axhline(0.0, color="r", lw=0.8)
+    axes[0].set_ylabel("buckle delta [um]")
+    axes[1].plot(tr.time_s, twin.buckle_height_m * 1e6)
+    axes[1].set_ylabel("buckle height [um]")
+    div = tr.p[:, :4] - twin.analytic_p
+    axes[2].plot(tr.time_s, div[:, 0] * 1e6, label="x [um]")
+    axes[2].plot(tr.time_s, div[:, 1] * 1e6, label="y [um]")
+    axes[2].plot(tr.time_s, div[:, 2] * 1e6, label="phi [urad]")
+    axes[2].set_ylabel("twin - analytic")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[2].legend(fontsize=8)
+    fig.suptitle(f"Buckle and model divergence ({title})")
+    return _finish(fig, path)
+
+
+def twin_figures(tr: Trajectory, twin: TwinRecord, out_dir: Path, title: str) -> list[Path]:
+    if len(tr) < 2:
+        return []
+    return [
+        fig_slip(tr, twin, out_dir / "slip.png", title),
+        fig_buckle(tr, twin, out_dir / "buckle.png", title),
+    ]

@@ -7,18 +7,21 @@ DSC filter, 18 states) integrated in continuous time by compiled fixed-step RK4
 
 from __future__ import annotations
 
+import math
 import time
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.paper import PaperController
+from controllers.paper import Command, Observation, PaperController
 from twin.closed_loop import ClosedLoop
 from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
-from twin.integrate import check_step
+from twin.integrate import check_step, rk4_step
+from twin.model import BuckleConvention, NipModel, g_entries
 from twin.plant_analytic import N_STATE, AnalyticPlant
-from twin.trajectory import RunResult, Trajectory
+from twin.trajectory import RunResult, Trajectory, TwinRecord
 
 FloatArray = NDArray[np.float64]
 
@@ -26,10 +29,13 @@ FloatArray = NDArray[np.float64]
 Z_SLICE = slice(N_STATE, N_STATE + 2)
 
 
-def build_controller(scenario: Scenario) -> PaperController:
+def build_controller(
+    scenario: Scenario, convention: BuckleConvention | None = None
+) -> PaperController:
+    """The scenario's controller on the analytic model of the given (or `[analytic]`) convention."""
     if scenario.controller_kind != "paper":  # validated in config; guard new kinds here
         raise ConfigError(f"controller.kind {scenario.controller_kind!r} is not implemented")
-    return PaperController(scenario.model(), scenario.gains, scenario.reference)
+    return PaperController(scenario.model(convention), scenario.gains, scenario.reference)
 
 
 def closed_loop_initial_state(
@@ -99,3 +105,117 @@ def run_analytic(scenario: Scenario, step_s: float | None = None) -> RunResult:
         wall_time_s=wall,
         error=error,
     )
+
+
+def run_mujoco(scenario: Scenario) -> RunResult:
+    """The paper's controller in the MuJoCo step loop, at `simulation.control_period_s`.
+
+    Each control period: measure the sheet and the nips, run the controller (its DSC filter
+    advanced exactly over the period), hold its u while the physics steps. The controller's
+    model has `simulation.controller_convention` (the validated, material sign by default).
+    Beside it, the analytic kinematics (eqs 9-12, same convention) driven by the measured
+    wheel states from the same initial state. A `SimulationError` half-way is carried in the
+    result with everything recorded up to it.
+    """
+    # Imported here: the analytic path must not pay for loading MuJoCo.
+    from twin.plant_mujoco import MujocoPlant
+
+    period = scenario.simulation.control_period_s
+    n_steps = n_steps_for(scenario.duration_s, period)
+    convention = scenario.simulation.controller_convention
+    controller = build_controller(scenario, convention)
+    model = scenario.model(convention)
+    plant = MujocoPlant(scenario)
+    rows: dict[str, list[FloatArray]] = {k: [] for k in _TWIN_FIELDS}
+    error: SimulationError | None = None
+    start = time.perf_counter()
+    meas = plant.measure()
+    z = controller.initial_filter_state(0.0, meas.p, meas.pdot)
+    analytic = meas.p.copy()
+    try:
+        for i in range(n_steps + 1):
+            cmd, z_next = controller.step(Observation(meas.time_s, meas.p, meas.pdot), z, period)
+            _record(rows, meas, cmd, analytic, model)
+            if i == n_steps:
+                break
+            plant.step(cmd.u, period)
+            analytic = _kinematics_step(model, analytic, meas.pdot[4:], period)
+            meas = plant.measure()
+            z = z_next
+    except SimulationError as exc:
+        error = exc
+    wall = time.perf_counter() - start
+    arrays = {k: np.array(v) for k, v in rows.items()}
+    n = len(arrays["time_s"])
+    trajectory = Trajectory(
+        time_s=arrays["time_s"],
+        p=arrays["p"],
+        pdot=arrays["pdot"],
+        u=arrays["u"],
+        v=arrays["v"],
+        steer_rate_unfiltered=arrays["steer_rate_unfiltered"],
+        steer_rate_filtered=arrays["steer_rate_filtered"],
+        surface=arrays["surface"],
+        reference=arrays["reference"],
+        reference_rate=np.broadcast_to(controller.reference.rates(), (n, 4)).copy(),
+    )
+    simulated = float(arrays["time_s"][-1]) if n else 0.0
+    twin = TwinRecord(
+        normal_force_n=arrays["normal_force_n"],
+        slip_along_m_s=arrays["slip_along_m_s"],
+        slip_across_m_s=arrays["slip_across_m_s"],
+        slip_ratio=arrays["slip_ratio"],
+        sliding=arrays["sliding"].astype(bool),
+        buckle_height_m=arrays["buckle_height_m"],
+        constraint_residual=arrays["constraint_residual"],
+        analytic_p=arrays["analytic_p"],
+        real_time_factor=simulated / wall if wall > 0 else math.inf,
+    )
+    return RunResult(scenario, "mujoco", trajectory, wall, error, twin)
+
+
+_TWIN_FIELDS = (
+    "time_s", "p", "pdot", "u", "v", "steer_rate_unfiltered", "steer_rate_filtered", "surface",
+    "reference", "normal_force_n", "slip_along_m_s", "slip_across_m_s", "slip_ratio", "sliding",
+    "buckle_height_m", "constraint_residual", "analytic_p",
+)  # fmt: skip
+
+
+def _record(rows: dict[str, list[Any]], meas: Any, cmd: Command, analytic: FloatArray,
+            model: NipModel) -> None:  # fmt: skip
+    rows["time_s"].append(meas.time_s)
+    rows["p"].append(meas.p)
+    rows["pdot"].append(meas.pdot)
+    rows["u"].append(cmd.u)
+    rows["v"].append(cmd.v)
+    rows["steer_rate_unfiltered"].append(cmd.steer_rate_unfiltered)
+    rows["steer_rate_filtered"].append(cmd.steer_rate_filtered)
+    rows["surface"].append(cmd.surface)
+    rows["reference"].append(cmd.reference)
+    nips = meas.nips
+    rows["normal_force_n"].append(nips.normal_force_n)
+    rows["slip_along_m_s"].append(nips.slip_along_m_s)
+    rows["slip_across_m_s"].append(nips.slip_across_m_s)
+    rows["slip_ratio"].append(nips.slip_ratio)
+    rows["sliding"].append(nips.sliding)
+    rows["buckle_height_m"].append(meas.buckle_height_m)
+    rows["constraint_residual"].append(model.constraints(meas.p) @ meas.pdot)
+    rows["analytic_p"].append(analytic[:4].copy())
+
+
+def _kinematics_step(model: NipModel, p: FloatArray, eta: FloatArray, dt: float) -> FloatArray:
+    """One RK4 step of pdot = G(p) eta (eqs 9-13) with the measured eta held."""
+    b, r, sg = model.nip_half_span_m, model.wheel_radius_m, model.sigma
+    w1, w2 = float(eta[0]), float(eta[1])
+
+    def rate(_t: float, q: FloatArray) -> FloatArray:
+        # Python floats through the model's kernel: ~10x cheaper than the array path.
+        x, y, d, a1, a2 = float(q[0]), float(q[1]), float(q[3]), float(q[6]), float(q[7])
+        g = g_entries(b, r, sg, x, y, d, math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2))
+        out = np.empty(8)
+        out[:4] = (g[0] * w1 + g[1] * w2, g[2] * w1 + g[3] * w2,
+                   g[4] * w1 + g[5] * w2, g[6] * w1 + g[7] * w2)  # fmt: skip
+        out[4:] = eta
+        return out
+
+    return rk4_step(rate, 0.0, p, dt)

@@ -11,8 +11,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from twin.figures import paper_figures
-from twin.summary import summarise
+from twin.figures import paper_figures, twin_figures
+from twin.summary import summarise, summarise_twin
 from twin.trajectory import RunResult
 
 
@@ -40,9 +40,14 @@ def run_summary(result: RunResult) -> dict[str, Any]:
         "requested_duration_s": result.scenario.duration_s,
         "completed": result.completed,
         "error": None if result.error is None else str(result.error),
-        "buckle_convention": result.scenario.analytic.buckle_convention.value,
+        "buckle_convention": (
+            result.scenario.analytic.buckle_convention
+            if result.plant == "analytic"
+            else result.scenario.simulation.controller_convention
+        ).value,
         "step_s": float(tr.time_s[1] - tr.time_s[0]) if len(tr) > 1 else None,
         **figures,
+        **(summarise_twin(tr, result.twin) if result.twin is not None else {}),
         "valid": bool(figures["valid"] and result.completed),
         "warnings": warnings,
         "wall_time_s": result.wall_time_s,
@@ -50,10 +55,16 @@ def run_summary(result: RunResult) -> dict[str, Any]:
 
 
 def write_outputs(result: RunResult, out_dir: Path) -> dict[str, Any]:
-    """Write summary.json, trajectory.npz and fig5-8.png; returns the summary."""
+    """Write summary.json, trajectory.npz (twin.npz for the MuJoCo plant), fig5-8.png (and
+    slip.png, buckle.png for the MuJoCo plant); returns the summary."""
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = _json_safe(run_summary(result))
     result.trajectory.save_npz(out_dir / "trajectory.npz")
-    paper_figures(result.trajectory, out_dir, f"{result.scenario.name}, {result.plant} plant")
+    if result.twin is not None:
+        result.twin.save_npz(out_dir / "twin.npz")
+    title = f"{result.scenario.name}, {result.plant} plant"
+    paper_figures(result.trajectory, out_dir, title)
+    if result.twin is not None:
+        twin_figures(result.trajectory, result.twin, out_dir, title)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     return summary

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.model import DELTA, PHI1, PHI2, TH1, TH2
-from twin.trajectory import Trajectory
+from twin.trajectory import Trajectory, TwinRecord
 
 FloatArray = NDArray[np.float64]
 
@@ -137,4 +137,37 @@ def summarise(trajectory: Trajectory) -> dict[str, Any]:
         },
         "valid": not any(s > STEER_LIMIT_RAD for s in steer_peak),
         "warnings": warnings,
+    }
+
+
+def summarise_twin(trajectory: Trajectory, twin: TwinRecord) -> dict[str, Any]:
+    """The MuJoCo twin's extra figures: slip per nip, model divergence, real-time factor."""
+    speed = np.hypot(twin.slip_along_m_s, twin.slip_across_m_s)  # (n, 2)
+    slip = {}
+    for k in range(2):
+        slip[f"nip{k + 1}"] = {
+            "max_speed_m_s": float(speed[:, k].max()),
+            "rms_speed_m_s": float(np.sqrt(np.mean(speed[:, k] ** 2))),
+            "max_along_m_s": float(np.abs(twin.slip_along_m_s[:, k]).max()),
+            "max_across_m_s": float(np.abs(twin.slip_across_m_s[:, k]).max()),
+            "max_ratio": float(twin.slip_ratio[:, k].max()),
+            "sliding_fraction": float(twin.sliding[:, k].mean()),
+            "lost_contact_fraction": float((twin.normal_force_n[:, k] <= 0.0).mean()),
+            "normal_force_n": {
+                "min": float(twin.normal_force_n[:, k].min()),
+                "max": float(twin.normal_force_n[:, k].max()),
+            },
+        }
+    div = np.abs(trajectory.p[:, :4] - twin.analytic_p).max(axis=0)
+    return {
+        "slip": slip,
+        "model_divergence": {
+            "x_m": float(div[0]),
+            "y_m": float(div[1]),
+            "phi_rad": float(div[2]),
+            "delta_m": float(div[3]),
+        },
+        "constraint_residual_max_m_s": [float(v) for v in np.abs(twin.constraint_residual).max(0)],
+        "buckle_height_peak_m": float(twin.buckle_height_m.max()),
+        "real_time_factor": twin.real_time_factor,
     }

@@ -63,6 +63,25 @@ class Trajectory:
 
 
 @dataclass(frozen=True)
+class TwinRecord:
+    """What only the MuJoCo twin measures, sampled with its `Trajectory` (n samples)."""
+
+    normal_force_n: FloatArray  # (n, 2) per nip
+    slip_along_m_s: FloatArray  # (n, 2) sheet minus wheel surface velocity, along heading
+    slip_across_m_s: FloatArray  # (n, 2) ... across the heading
+    slip_ratio: FloatArray  # (n, 2) |v_slip| / (r |th_dot|)
+    sliding: NDArray[np.bool_]  # (n, 2) friction force on the cone
+    buckle_height_m: FloatArray  # (n,)
+    constraint_residual: FloatArray  # (n, 4) A(p) pdot on the measured state (eq 7), m/s
+    analytic_p: FloatArray  # (n, 4) x, y, phi, delta of eqs 9-12 driven by measured eta
+    real_time_factor: float
+
+    def save_npz(self, path: Path) -> None:
+        arrays = {f.name: getattr(self, f.name) for f in fields(self)}
+        np.savez_compressed(path, **arrays)
+
+
+@dataclass(frozen=True)
 class RunResult:
     """A finished (or failed) run: its record so far, and the error that stopped it."""
 
@@ -71,6 +90,7 @@ class RunResult:
     trajectory: Trajectory
     wall_time_s: float
     error: SimulationError | None = None
+    twin: TwinRecord | None = None
 
     @property
     def completed(self) -> bool:

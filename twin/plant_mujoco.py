@@ -1,0 +1,343 @@
+"""The MuJoCo plant: the mechanism and the strip sheet, where contact physics decides slip and
+buckle. It applies the paper's inputs (wheel accelerations) through servos, steps the physics
+and measures the paper's coordinates and the nip contacts from the simulated sheet itself.
+
+Actuation: the commanded accelerations u (J eta_dot = u, eq 14) are integrated over each control
+period into servo targets: rolling rates th_k_dot_ref (velocity servos) and steering angles and
+rates phi_k_ref, phi_k_dot_ref (PD servos), with u held over the period. The gains are the
+scenario's `[actuation]` section; models/README.md gives their time constants.
+
+Measurement (in SI, per control period), `Measurement`:
+- x, y, phi: the sheet's reference point C (`twin.mjcf.reference_point_local`), rigid with the
+  root strip (the flat part left of nip 1): x = 0 when C is midway between the nips (ERRATA
+  conventions).
+- delta: the material length of sheet between the two nip contact points minus their
+  straight-line distance; its rate from the material velocities at the contacts along the
+  line joining them (material in at nip 1, out at nip 2); the buckle height is the highest
+  strip edge between the nips.
+- per nip: contact normal force, slip velocity (sheet material velocity minus wheel surface
+  velocity at the contact) along and across the wheel heading, slip ratio |v_slip| / (r
+  |th_dot|), and whether the contact slides (friction force on the cone, >= 99 % of mu N).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.config import Scenario, check_period
+from twin.errors import SimulationError
+from twin.mjcf import compile_model, reference_point_local
+from twin.model import DELTA, PHI, PHI1, TH1, X, Y
+from twin.names import ModelIds
+
+FloatArray = NDArray[np.float64]
+#: A contact whose friction force reaches this fraction of mu N is on the cone: sliding.
+SLIDING_FRACTION = 0.99
+#: Time the nips are loaded at rest before t = 0 (contacts settle in ~10 time constants).
+SETTLE_S = 5e-3
+
+
+@dataclass(frozen=True)
+class NipContact:
+    """What one nip's contact does, for wheel k (index k - 1 in the arrays)."""
+
+    normal_force_n: FloatArray  # (2,)
+    slip_along_m_s: FloatArray  # (2,) along the heading j_k
+    slip_across_m_s: FloatArray  # (2,) along i_k
+    slip_ratio: FloatArray  # (2,)
+    sliding: NDArray[np.bool_]  # (2,)
+    material_u_m: FloatArray  # (2,) material coordinate of the contact across the sheet
+
+
+@dataclass(frozen=True)
+class Measurement:
+    time_s: float
+    p: FloatArray  # (8,)
+    pdot: FloatArray  # (8,)
+    nips: NipContact
+    buckle_height_m: float
+
+
+def _yaw(quat: FloatArray) -> float:
+    w, x, y, z = quat
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class MujocoPlant:
+    """One scenario's MuJoCo model and data, with the paper's inputs and measurements."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.model = compile_model(scenario)
+        self.data = mujoco.MjData(self.model)
+        self.ids = ModelIds.resolve(self.model, scenario.sheet.n_strips)
+        self.n_substeps = check_period(
+            scenario.simulation.control_period_s, scenario.simulation.timestep_s
+        )
+        sh = scenario.sheet
+        self.strip_width_m = sh.width_m / sh.n_strips
+        self._c_local = reference_point_local(scenario)
+        gravity = -self.model.opt.gravity[2]
+        self._assembly_weight = [
+            float(
+                self.model.body_subtreemass[
+                    self.model.jnt_bodyid[self.model.dof_jntid[n.carriage_dof]]
+                ]
+            )
+            * gravity
+            for n in self.ids.nips
+        ]
+        # Effective inertia of each rolling and steering joint (mass-matrix diagonal at the
+        # reference pose): the feedforward torque for an acceleration u is I u.
+        mass = np.zeros((self.model.nv, self.model.nv))
+        scratch = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, scratch)
+        mujoco.mj_fullM(self.model, scratch, mass)
+        self._inertia = np.array(
+            [mass[n.roll_dof, n.roll_dof] for n in self.ids.nips]
+            + [mass[n.steer_dof, n.steer_dof] for n in self.ids.nips]
+        )
+        self._feedforward = np.zeros(4)
+        self._normal, self._friction = np.zeros(2), np.zeros(2)
+        self._targets = np.zeros(6)  # th1d_ref, th2d_ref, phi1_ref, phi2_ref, phi1d_ref, phi2d_ref
+        self._vel6 = np.zeros(6)
+        self._force6 = np.zeros(6)
+        self.reset()
+
+    # ---------------------------------------------------------------------------- state
+    def reset(self) -> None:
+        """t = 0: sheet placed by the scenario, moving at V along y with the wheels rolling at
+        V/r, unsteered, and the nips loaded.
+
+        The nips are loaded first, at rest, for `SETTLE_S`: the wheels come down onto the
+        sheet and the sheet onto the idlers and platen (the curl tilts the strips under the
+        nips by micrometres). Then the velocities are set and the clock restarts at 0.
+        """
+        m, d, ids = self.model, self.data, self.ids
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_kinematics(m, d)
+        for k, nip in enumerate(ids.nips):
+            # The actuator carries the nip load less the assembly's weight, so that the wheel
+            # presses on the sheet with nip_force_n.
+            load = self.scenario.contact.nip_force_n - self._assembly_weight[k]
+            d.ctrl[nip.nip_force] = -load
+            # Lower the wheel onto the sheet's top surface.
+            d.qpos[nip.carriage_qpos] = self._sheet_top(k) - self.scenario.sheet.thickness_m
+        self._targets[:] = 0.0
+        self._feedforward[:] = 0.0
+        self._write_targets()
+        for _ in range(round(SETTLE_S / m.opt.timestep)):
+            mujoco.mj_step(m, d)
+        self._check_health()
+        speed = self.scenario.initial.speed_m_s
+        w0 = speed / self.scenario.mechanism.wheel_radius_m
+        d.qvel[:] = 0.0
+        d.qvel[ids.sheet_dof + 1] = speed  # free joint: linear velocity (world) first
+        for nip in ids.nips:
+            d.qvel[nip.roll_dof] = w0
+        self._targets[:] = [w0, w0, 0.0, 0.0, 0.0, 0.0]
+        self._write_targets()
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+        self._read_nip_forces()
+
+    def _sheet_top(self, k: int) -> float:
+        """Height of the sheet's top surface under nip k (after mj_kinematics)."""
+        d, sh = self.data, self.scenario.sheet
+        b = self.scenario.mechanism.nip_half_span_m
+        nip_point = np.array([(-b, b)[k], 0.0, 0.0])
+        for body in self.ids.strip_bodies:
+            rot = d.xmat[body].reshape(3, 3)
+            local = rot.T @ (nip_point - d.xpos[body])
+            if abs(local[0]) <= self.strip_width_m / 2.0 and abs(local[1]) <= sh.length_m / 2.0:
+                top = d.xpos[body] + rot @ np.array([local[0], local[1], sh.thickness_m / 2.0])
+                return float(top[2])
+        raise SimulationError(f"nip {k + 1} is not over the sheet", time_s=self.time_s)
+
+    def _write_targets(self) -> None:
+        d, tg, ff = self.data, self._targets, self._feedforward
+        for k, nip in enumerate(self.ids.nips):
+            d.ctrl[nip.drive] = tg[k]
+            d.ctrl[nip.steer] = tg[2 + k]
+            d.ctrl[nip.steer_rate] = tg[4 + k]
+            d.ctrl[nip.drive_torque] = ff[k]
+            d.ctrl[nip.steer_torque] = ff[2 + k]
+
+    def hold(self, roll_rate_rad_s: FloatArray, steer_rad: FloatArray) -> None:
+        """Open-loop manoeuvres: set the servo targets (rolling rates, steering angles at rest)
+        directly; a following `step` with u = 0 holds them."""
+        self._targets[:2] = roll_rate_rad_s
+        self._targets[2:4] = steer_rad
+        self._targets[4:] = 0.0
+        self._feedforward[:] = 0.0
+        self._write_targets()
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def step(self, u: FloatArray, period_s: float) -> None:
+        """Hold u (wheel accelerations) for one control period: integrate the servo targets
+        and step the physics `n_substeps` times; raise `SimulationError` on MuJoCo warnings
+        or a non-finite state, naming them and the time.
+
+        Each physics step is split (mj_step2, then mj_step1) so that when the period ends the
+        positions, velocities and contacts derived from the state are those of the new state
+        (mj_step leaves those of the step's start); the nip contact forces are read right
+        after the last mj_step2, as the forces that acted over the last step.
+        """
+        m, d, tg = self.model, self.data, self._targets
+        h = m.opt.timestep
+        self._feedforward[:] = self._inertia * u
+        for i in range(self.n_substeps):
+            tg[0] += u[0] * h
+            tg[1] += u[1] * h
+            tg[2] += tg[4] * h + 0.5 * u[2] * h * h
+            tg[3] += tg[5] * h + 0.5 * u[3] * h * h
+            tg[4] += u[2] * h
+            tg[5] += u[3] * h
+            self._write_targets()
+            self._apply_drag()
+            mujoco.mj_step2(m, d)
+            if i == self.n_substeps - 1:
+                self._read_nip_forces()
+            mujoco.mj_step1(m, d)
+        self._check_health()
+
+    def _read_nip_forces(self) -> None:
+        """Sum the normal and friction force of each wheel's contacts with the strips."""
+        m, d, ids = self.model, self.data, self.ids
+        self._normal[:] = 0.0
+        self._friction[:] = 0.0
+        pairs = d.contact.geom  # (ncon, 2), one array read instead of a wrapper per contact
+        on_sheet = np.isin(pairs, ids.strip_geoms).any(axis=1)
+        for k, nip in enumerate(ids.nips):
+            for c in np.flatnonzero(on_sheet & (pairs == nip.wheel_geom).any(axis=1)):
+                mujoco.mj_contactForce(m, d, int(c), self._force6)
+                self._normal[k] += self._force6[0]
+                self._friction[k] += math.hypot(self._force6[1], self._force6[2])
+
+    def _apply_drag(self) -> None:
+        drag = self.scenario.contact.platen_drag_n
+        if drag == 0.0:
+            return
+        m, d = self.model, self.data
+        per_strip = drag / len(self.ids.strip_bodies)
+        for body in self.ids.strip_bodies:
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, self._vel6, 0)
+            v = self._vel6[3:5]
+            speed = math.hypot(v[0], v[1])
+            d.xfrc_applied[body, :] = 0.0
+            if speed > 1e-9:
+                d.xfrc_applied[body, 0:2] = -per_strip * v / speed
+
+    def _check_health(self) -> None:
+        d = self.data
+        counts = d.warning.number  # (mjNWARNING,) one numpy read, not a Python loop
+        if counts.any():
+            bad = [f"{mujoco.mjtWarning(i).name} x{n}" for i, n in enumerate(counts) if n]
+            raise SimulationError(f"MuJoCo warnings: {', '.join(bad)}", time_s=self.time_s)
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            raise SimulationError("the MuJoCo state became non-finite", time_s=self.time_s)
+
+    # ---------------------------------------------------------------------- measurement
+    def _point_velocity(self, body: int, point: FloatArray) -> FloatArray:
+        """World velocity of the material point of `body` at world position `point`."""
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, body, self._vel6, 0
+        )
+        w, r = self._vel6[:3], point - self.data.xpos[body]
+        # omega x r written out: np.cross costs ~45 us a call on 3-vectors.
+        return self._vel6[3:] + np.array(
+            [w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]]
+        )
+
+    def _strip_under(self, point: FloatArray) -> tuple[int, FloatArray]:
+        """The strip whose footprint contains the world point's vertical projection, and the
+        point in that strip's frame."""
+        d, bodies = self.data, self.ids.strip_bodies
+        rot = d.xmat[bodies].reshape(-1, 3, 3)  # (n, 3, 3) world-from-strip
+        local = np.einsum("nji,nj->ni", rot, point - d.xpos[bodies])  # (n, 3) R^T (p - x)
+        inside = (np.abs(local[:, 0]) <= self.strip_width_m / 2.0) & (
+            np.abs(local[:, 1]) <= self.scenario.sheet.length_m / 2.0
+        )
+        hits = np.flatnonzero(inside)
+        if hits.size == 0:
+            raise SimulationError(
+                f"the sheet has left the nip at ({point[0]:.4f}, {point[1]:.4f}) m",
+                time_s=self.time_s,
+            )
+        i = int(hits[0])
+        return i, local[i]
+
+    def measure(self) -> Measurement:
+        """The paper's coordinates and the nip contacts, measured on the simulated sheet.
+
+        Each nip's measurement point is the wheel's lowest point (its nominal contact); the
+        sheet material there belongs to the strip under it. Forces are those of the last
+        physics step, summed over the MuJoCo contacts between the wheel and the strips, so a
+        wheel that has lifted off reads 0 N.
+        """
+        d, ids = self.data, self.ids
+        sc = self.scenario
+        r = sc.mechanism.wheel_radius_m
+        mu = sc.contact.wheel_friction
+        root = ids.strip_bodies[0]
+        c_world = d.xpos[root] + d.xmat[root].reshape(3, 3) @ self._c_local
+        v_c = self._point_velocity(root, c_world)
+        omega_z = float(self._vel6[2])
+        phi = _yaw(d.xquat[root])
+
+        normal, friction = self._normal.copy(), self._friction.copy()
+        along, across, ratio = np.zeros(2), np.zeros(2), np.zeros(2)
+        material = np.zeros((2, 2))  # (u, v) of each nip point on the sheet
+        points, v_mat = np.zeros((2, 3)), np.zeros((2, 3))
+        for k, nip in enumerate(ids.nips):
+            points[k] = d.xpos[nip.wheel_body] - np.array([0.0, 0.0, r])
+            strip, local = self._strip_under(points[k])
+            material[k] = ((strip + 0.5) * self.strip_width_m + local[0], local[1])
+            v_mat[k] = self._point_velocity(ids.strip_bodies[strip], points[k])
+            slip = v_mat[k] - self._point_velocity(nip.wheel_body, points[k])
+            steer = d.qpos[nip.steer_qpos]
+            along[k] = slip[0] * math.sin(steer) + slip[1] * math.cos(steer)  # along j_k
+            across[k] = slip[0] * math.cos(steer) - slip[1] * math.sin(steer)  # along i_k
+            ratio[k] = math.hypot(along[k], across[k]) / max(r * abs(d.qvel[nip.roll_dof]), 1e-12)
+        sliding = (normal > 0.0) & (friction >= SLIDING_FRACTION * mu * normal)
+        chord = points[1] - points[0]
+        distance = float(np.linalg.norm(chord))
+        # The sheet bends only about its strips' long axis, so it unrolls flat: the material
+        # distance between the nip points is the plane distance of their material coordinates.
+        delta = float(np.linalg.norm(material[1] - material[0])) - distance
+        # Material enters the span at nip 1 and leaves at nip 2 along the chord.
+        delta_dot = float((v_mat[0] - v_mat[1]) @ chord) / distance
+
+        p = np.zeros(8)
+        pdot = np.zeros(8)
+        p[X], p[Y], p[PHI], p[DELTA] = c_world[0], c_world[1], phi, delta
+        pdot[X], pdot[Y], pdot[PHI], pdot[DELTA] = v_c[0], v_c[1], omega_z, delta_dot
+        for k, nip in enumerate(ids.nips):
+            p[TH1 + k] = d.qpos[nip.roll_qpos]
+            pdot[TH1 + k] = d.qvel[nip.roll_dof]
+            p[PHI1 + k] = d.qpos[nip.steer_qpos]
+            pdot[PHI1 + k] = d.qvel[nip.steer_dof]
+        return Measurement(
+            time_s=self.time_s,
+            p=p,
+            pdot=pdot,
+            nips=NipContact(normal, along, across, ratio, sliding, material[:, 0]),
+            buckle_height_m=self._buckle_height(),
+        )
+
+    def _buckle_height(self) -> float:
+        """Highest strip centre between the nips above the flat sheet, m."""
+        d, ids = self.data, self.ids
+        b = self.scenario.mechanism.nip_half_span_m
+        xs = d.xpos[ids.strip_bodies, 0]
+        zs = d.xpos[ids.strip_bodies, 2] - self.scenario.sheet.thickness_m / 2.0
+        inside = np.abs(xs) < b
+        return float(zs[inside].max()) if inside.any() else 0.0
