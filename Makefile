@@ -15,8 +15,9 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-run: $(STAMP)  ## the main job: the paper's scenario, outputs in $(OUT)/paper
-	$(BIN)/twin run paper --plant analytic --out $(OUT)/paper
+run: $(STAMP)  ## the main job: the paper's scenario in the twin (and analytic), in $(OUT)/
+	$(BIN)/twin run paper --plant mujoco --out $(OUT)/paper
+	$(BIN)/twin run paper --plant analytic --out $(OUT)/paper-analytic
 
 test: $(STAMP)  ## the default suite (fast; what CI runs)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -m "not slow" -q
@@ -26,6 +27,7 @@ test-all: $(STAMP)
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.analytic
+	MPLBACKEND=Agg $(BIN)/python -m bench.twin
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -64,3 +64,31 @@ def test_console_script_runs(tmp_path: Path) -> None:
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert json.loads((tmp_path / "summary.json").read_text())["scenario"] == "paper-x10"
+
+
+def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
+    assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["plant"] == "mujoco" and summary["buckle_convention"] == "material"
+    assert set(summary["slip"]) == {"nip1", "nip2"}
+    for nip in summary["slip"].values():
+        assert {"max_speed_m_s", "rms_speed_m_s", "max_ratio", "sliding_fraction"} <= set(nip)
+    assert set(summary["model_divergence"]) == {"x_m", "y_m", "phi_rad", "delta_m"}
+    assert summary["real_time_factor"] > 0
+    for name in ("slip.png", "buckle.png", "fig8.png", "twin.npz"):
+        assert (tmp_path / name).stat().st_size > 1000
+
+
+def test_shell_sheet_is_refused_clearly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert (
+        main(["run", "paper", "--plant", "mujoco", "--sheet", "shell", "--out", str(tmp_path)]) == 2
+    )
+    assert "sheet.kind 'shell' is not implemented" in capsys.readouterr().err
+
+
+def test_model_export(tmp_path: Path) -> None:
+    import mujoco
+
+    path = tmp_path / "paper.xml"
+    assert main(["model", "export", "paper", str(path)]) == 0
+    assert mujoco.MjModel.from_xml_path(str(path)).nbody > 30

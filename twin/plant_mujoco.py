@@ -104,6 +104,8 @@ class MujocoPlant:
         )
         self._feedforward = np.zeros(4)
         self._normal, self._friction = np.zeros(2), np.zeros(2)
+        self._is_strip_geom = np.zeros(self.model.ngeom, dtype=bool)
+        self._is_strip_geom[self.ids.strip_geoms] = True
         self._targets = np.zeros(6)  # th1d_ref, th2d_ref, phi1_ref, phi2_ref, phi1d_ref, phi2d_ref
         self._vel6 = np.zeros(6)
         self._force6 = np.zeros(6)
@@ -215,7 +217,7 @@ class MujocoPlant:
         self._normal[:] = 0.0
         self._friction[:] = 0.0
         pairs = d.contact.geom  # (ncon, 2), one array read instead of a wrapper per contact
-        on_sheet = np.isin(pairs, ids.strip_geoms).any(axis=1)
+        on_sheet = self._is_strip_geom[pairs].any(axis=1)
         for k, nip in enumerate(ids.nips):
             for c in np.flatnonzero(on_sheet & (pairs == nip.wheel_geom).any(axis=1)):
                 mujoco.mj_contactForce(m, d, int(c), self._force6)

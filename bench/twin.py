@@ -1,0 +1,93 @@
+"""Benchmark: the MuJoCo twin's real-time factor on the paper scenario, against the raw
+stepping rate of the same model without Python in the loop (`mujoco.rollout`), measured in
+the same run, on one core.
+
+- twin: `run_mujoco(paper)`: the controller, the servo targets, the measurement of the sheet
+  and the nips, the analytic side-by-side and the recording, every control period.
+- raw: the same model from the same initial state, the same number of physics steps, its
+  controls held at their t = 0 values (no controller), stepped by `mujoco.rollout`.
+
+Loop overhead = twin wall time / raw wall time. Prints a table; `--json FILE` writes it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from twin.config import load_scenario
+from twin.loop import run_mujoco
+from twin.plant_mujoco import MujocoPlant
+
+
+def _raw_stepping(repeats: int) -> tuple[float, int]:
+    scenario = load_scenario("paper")
+    plant = MujocoPlant(scenario)
+    model, data = plant.model, plant.data
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    n_steps = round(scenario.duration_s / model.opt.timestep)
+    control = np.tile(data.ctrl.copy(), (1, n_steps, 1))
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        rollout.rollout(model, mujoco.MjData(model), state[None], control)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), n_steps
+
+
+def bench(repeats: int = 3) -> dict[str, Any]:
+    scenario = load_scenario("paper")
+    runs = [run_mujoco(scenario) for _ in range(repeats)]
+    twin_wall = statistics.median(r.wall_time_s for r in runs)
+    raw_wall, n_steps = _raw_stepping(repeats)
+    simulated = scenario.duration_s
+    return {
+        "scenario": scenario.name,
+        "sheet": scenario.sheet.kind.value,
+        "timestep_s": scenario.simulation.timestep_s,
+        "control_period_s": scenario.simulation.control_period_s,
+        "physics_steps": n_steps,
+        "twin_wall_s": twin_wall,
+        "twin_real_time_factor": simulated / twin_wall,
+        "raw_wall_s": raw_wall,
+        "raw_real_time_factor": simulated / raw_wall,
+        "raw_us_per_step": raw_wall / n_steps * 1e6,
+        "loop_overhead": twin_wall / raw_wall,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    res = bench(args.repeats)
+    print(
+        f"paper scenario on the MuJoCo twin ({res['sheet']} sheet, h = {res['timestep_s']:g} s, "
+        f"control every {res['control_period_s']:g} s), median of {args.repeats}"
+    )
+    print(
+        f"  twin (controller + measurement): {res['twin_wall_s']:.3f} s wall, "
+        f"real-time factor {res['twin_real_time_factor']:.2f}   (target >= 5)"
+    )
+    print(
+        f"  raw stepping (mujoco.rollout):   {res['raw_wall_s']:.3f} s wall, "
+        f"real-time factor {res['raw_real_time_factor']:.2f}, {res['raw_us_per_step']:.1f} us/step"
+    )
+    print(f"  loop overhead: {res['loop_overhead']:.2f}x raw stepping (target <= 2x)")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

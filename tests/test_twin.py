@@ -1,0 +1,196 @@
+"""The MuJoCo twin: the scene, the names, closed-form open-loop cases, the buckle sign, and
+the paper's scenario closed-loop against its targets (these run in CI)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from tests.conftest import with_changes
+from twin.config import Scenario
+from twin.errors import ConfigError, ModelError
+from twin.loop import run_mujoco
+from twin.mjcf import compile_model, export_xml
+from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, X, Y
+from twin.names import ModelIds
+from twin.plant_mujoco import MujocoPlant
+from twin.summary import summarise, summarise_twin
+
+R, W = 0.020, 25.0  # wheel radius and the scenario's rolling rate V / r
+
+
+@pytest.fixture(scope="module")
+def centred(paper: Scenario) -> Scenario:
+    """The paper's sheet entering centred and square: open-loop cases start from rest in x."""
+    return with_changes(
+        paper.source_text,
+        x="x_m = -0.012 => x_m = 0.0",
+        phi="phi_deg = 10.0 => phi_deg = 0.0",
+    )
+
+
+def _hold(
+    scenario: Scenario, rates: tuple[float, float], steer: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run a 60 ms open-loop manoeuvre; returns (t, p, pdot) per control period."""
+    plant = MujocoPlant(scenario)
+    plant.hold(np.array(rates), np.array(steer))
+    period = scenario.simulation.control_period_s
+    rows = []
+    for _ in range(round(0.06 / period)):
+        plant.step(np.zeros(4), period)
+        rows.append(plant.measure())
+    t = np.array([m.time_s for m in rows])
+    return t, np.array([m.p for m in rows]), np.array([m.pdot for m in rows])
+
+
+def _slope(t: np.ndarray, values: np.ndarray, after_s: float = 0.03) -> float:
+    """Least-squares rate of values over t > after_s (the servos have settled)."""
+    keep = t > after_s
+    return float(np.polyfit(t[keep], values[keep], 1)[0])
+
+
+def test_scene_runs_random_control_without_warnings(paper: Scenario) -> None:
+    """1 s of pseudo-random (bounded) control of every actuator: zero MuJoCo warnings."""
+    model = compile_model(paper)
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    limited = model.actuator_ctrllimited.astype(bool)
+    for _ in range(round(1.0 / model.opt.timestep)):
+        ctrl = rng.uniform(-1.0, 1.0, model.nu)
+        data.ctrl[:] = np.where(limited, lo + (ctrl + 1.0) / 2.0 * (hi - lo), 0.05 * ctrl)
+        mujoco.mj_step(model, data)
+    assert not data.warning.number.any(), data.warning.number
+    assert np.isfinite(data.qpos).all()
+
+
+def test_every_name_resolves_and_a_missing_one_is_named(paper: Scenario) -> None:
+    model = compile_model(paper)
+    ids = ModelIds.resolve(model, paper.sheet.n_strips)
+    assert len(ids.strip_bodies) == paper.sheet.n_strips
+    with pytest.raises(ModelError, match="body 'sheet_30'"):
+        ModelIds.resolve(model, paper.sheet.n_strips + 1)
+
+
+def test_exported_model_loads_alone(paper: Scenario, tmp_path: Path) -> None:
+    path = export_xml(paper, tmp_path / "paper.xml")
+    model = mujoco.MjModel.from_xml_path(str(path))
+    assert model.nq == compile_model(paper).nq and model.opt.timestep == 1e-4
+
+
+def test_straight_feed_moves_at_effective_radius(centred: Scenario) -> None:
+    """Unsteered, equal speeds: the sheet moves at r_eff thdot along y; r_eff is r less the
+    contact's penetration, within 0.1 % of r."""
+    t, p, _ = _hold(centred, (W, W), (0.0, 0.0))
+    speed = _slope(t, p[:, Y])
+    r_eff = speed / W
+    assert abs(r_eff - R) / R < 1e-3, r_eff
+    assert abs(_slope(t, p[:, X])) < 1e-4 and abs(_slope(t, p[:, PHI])) < 1e-3
+
+
+def test_constant_steer_gives_analytic_lateral_speed(centred: Scenario) -> None:
+    """Both wheels steered by alpha: lateral speed r thdot sin(alpha) within 1 %."""
+    alpha = 0.05
+    t, p, _ = _hold(centred, (W, W), (alpha, alpha))
+    lateral = _slope(t, p[:, X])
+    expected = R * W * math.sin(alpha)
+    assert abs(lateral - expected) / expected < 0.01, (lateral, expected)
+
+
+def test_wheel_speed_difference_gives_analytic_yaw_rate(centred: Scenario) -> None:
+    """Unsteered, th2dot > th1dot: phidot = r (th2dot - th1dot) / (2b + delta) within 1 %."""
+    t, p, _ = _hold(centred, (0.98 * W, 1.02 * W), (0.0, 0.0))
+    yaw = _slope(t, p[:, PHI])
+    expected = R * 0.04 * W / (0.2 + float(p[-1, DELTA]))
+    assert abs(yaw - expected) / expected < 0.01, (yaw, expected)
+
+
+def test_toe_in_buckles_the_sheet_with_the_material_sign(centred: Scenario) -> None:
+    """The buckle-sign question (ERRATA, last section), settled by measurement: with the
+    wheels toed in (phi1 > 0 > phi2) the sheet's delta, measured from its shape, grows at
+    r sin(phi1) th1dot - r sin(phi2) th2dot (material balance) within 1 %; the paper's eq 12
+    predicts the same rate with the opposite sign."""
+    t, p, pdot = _hold(centred, (W, W), (0.01, -0.01))
+    measured = _slope(t, p[:, DELTA])
+    keep = t > 0.03
+    s1, s2 = np.sin(p[keep, PHI1]), np.sin(p[keep, PHI2])
+    material = float(np.mean(R * s1 * pdot[keep, TH1] - R * s2 * pdot[keep, TH2]))
+    assert measured > 0.0
+    assert abs(measured - material) / material < 0.01, (measured, material)
+    paper = -material
+    assert abs(measured - paper) > 1.9 * abs(material)
+
+
+def test_toe_out_cannot_stretch_the_sheet(centred: Scenario) -> None:
+    """Toe-out asks for delta to shrink; the sheet is inextensible, so the nips slide and
+    delta stays put (within 1 um of where it was), far from the kinematic -10 mm/s."""
+    t, p, _ = _hold(centred, (W, W), (-0.01, 0.01))
+    assert abs(_slope(t, p[:, DELTA])) < 1e-4  # m/s, against 1e-2 m/s of kinematics
+    assert p[:, DELTA].min() > -1e-6
+
+
+def test_identical_runs_give_identical_records(paper: Scenario) -> None:
+    short = with_changes(paper.source_text, d="duration_s = 0.4 => duration_s = 0.01")
+    a, b = run_mujoco(short), run_mujoco(short)
+    np.testing.assert_array_equal(a.trajectory.p, b.trajectory.p)
+    np.testing.assert_array_equal(a.twin.slip_along_m_s, b.twin.slip_along_m_s)
+
+
+@pytest.fixture(scope="module")
+def paper_twin(paper: Scenario):  # type: ignore[no-untyped-def]
+    result = run_mujoco(paper)
+    assert result.completed, result.error
+    return result
+
+
+def test_paper_scenario_meets_the_twin_targets(paper_twin) -> None:  # type: ignore[no-untyped-def]
+    """Issue targets at t = 0.4 s: |x - x_d| <= 20 um, |phi - phi_d| <= 0.1 mrad,
+    |delta - delta_d| <= 1 um, and delta never below -1 um once the buckle has formed."""
+    tr = paper_twin.trajectory
+    s = summarise(tr)
+    assert abs(s["final_error"]["x_m"]) <= 20e-6
+    assert abs(s["final_error"]["phi_rad"]) <= 1e-4
+    assert abs(s["final_error"]["delta_m"]) <= 1e-6
+    formed = int(np.argmax(tr.p[:, DELTA] > tr.p[0, DELTA] + 0.5e-6))
+    assert formed > 0 and tr.p[formed:, DELTA].min() >= -1e-6
+    twin = summarise_twin(tr, paper_twin.twin)
+    for nip in ("nip1", "nip2"):
+        assert twin["slip"][nip]["max_ratio"] < 0.05
+        assert twin["slip"][nip]["sliding_fraction"] < 0.1
+
+
+def test_paper_controller_as_printed_on_the_twin(paper: Scenario) -> None:
+    """The paper's controller exactly as printed (paper sign in its model) on the twin, whose
+    sheet buckles with the material sign: the buckle loop has the wrong sign, delta never
+    reaches its 5 um (the sheet stays near flat), the wheels toe out against each other and
+    slide, and the lateral and skew errors miss the twin targets."""
+    printed = with_changes(
+        paper.source_text,
+        c='controller_convention = "material" => controller_convention = "paper"',
+    )
+    result = run_mujoco(printed)
+    tr = result.trajectory
+    s, twin = summarise(tr), summarise_twin(tr, result.twin)
+    assert tr.p[:, DELTA].max() < tr.p[0, DELTA] + 0.5e-6  # never buckles beyond its curl
+    assert abs(s["final_error"]["delta_m"]) > 4e-6
+    assert min(twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")) > 0.1
+    assert abs(s["final_error"]["x_m"]) > 20e-6 or abs(s["final_error"]["phi_rad"]) > 1e-4
+    assert tr.p[-1, PHI1] < 0.0 < tr.p[-1, PHI2]  # toe-out
+
+
+def test_bad_twin_settings_are_named(paper: Scenario) -> None:
+    with pytest.raises(ConfigError, match=r"control_period_s = 0.00025 must be an integer"):
+        with_changes(paper.source_text, c="control_period_s = 2e-4 => control_period_s = 2.5e-4")
+    with pytest.raises(ConfigError, match="contact_timeconst_s"):
+        with_changes(
+            paper.source_text,
+            c="nip_force_n = 2.0 => nip_force_n = 2.0\ncontact_timeconst_s = 1e-4",
+        )
+    off = with_changes(paper.source_text, y="y_m = 0.010 => y_m = 0.500")
+    with pytest.raises(ConfigError, match=r"nip 1 .* is not on the sheet"):
+        MujocoPlant(off)
