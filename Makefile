@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= recordings
 
-.PHONY: setup run test test-all bench lint format clean
+.PHONY: setup run test test-all test-slow bench lint format clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,9 @@ test: $(STAMP)  ## the default suite (fast; what CI runs)
 
 test-all: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+
+test-slow: $(STAMP)  ## only the tests marked slow (CI runs them after `make test`)
+	MPLBACKEND=Agg $(BIN)/python -m pytest -m slow -q
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.analytic

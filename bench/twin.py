@@ -6,6 +6,7 @@ the same run, on one core.
   and the nips, the analytic side-by-side and the recording, every control period.
 - raw: the same model from the same initial state, the same number of physics steps, its
   controls held at their t = 0 values (no controller), stepped by `mujoco.rollout`.
+- shell: `run_mujoco` with the flexcomp shell sheet, once (it is ~25x slower).
 
 Loop overhead = twin wall time / raw wall time. Prints a table; `--json FILE` writes it.
 """
@@ -13,6 +14,7 @@ Loop overhead = twin wall time / raw wall time. Prints a table; `--json FILE` wr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import time
@@ -23,7 +25,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from twin.config import load_scenario
+from twin.config import SheetKind, load_scenario
 from twin.loop import run_mujoco
 from twin.plant_mujoco import MujocoPlant
 
@@ -51,6 +53,10 @@ def bench(repeats: int = 3) -> dict[str, Any]:
     twin_wall = statistics.median(r.wall_time_s for r in runs)
     raw_wall, n_steps = _raw_stepping(repeats)
     simulated = scenario.duration_s
+    shell = dataclasses.replace(
+        scenario, sheet=dataclasses.replace(scenario.sheet, kind=SheetKind.SHELL)
+    )
+    shell_wall = run_mujoco(shell).wall_time_s
     return {
         "scenario": scenario.name,
         "sheet": scenario.sheet.kind.value,
@@ -63,6 +69,8 @@ def bench(repeats: int = 3) -> dict[str, Any]:
         "raw_real_time_factor": simulated / raw_wall,
         "raw_us_per_step": raw_wall / n_steps * 1e6,
         "loop_overhead": twin_wall / raw_wall,
+        "shell_wall_s": shell_wall,
+        "shell_real_time_factor": simulated / shell_wall,
     }
 
 
@@ -85,6 +93,8 @@ def main() -> None:
         f"real-time factor {res['raw_real_time_factor']:.2f}, {res['raw_us_per_step']:.1f} us/step"
     )
     print(f"  loop overhead: {res['loop_overhead']:.2f}x raw stepping (target <= 2x)")
+    print(f"  shell sheet (controller + measurement): {res['shell_wall_s']:.1f} s wall, "
+          f"real-time factor {res['shell_real_time_factor']:.3f}")  # fmt: skip
     if args.json:
         args.json.write_text(json.dumps(res, indent=2) + "\n")
 

@@ -79,11 +79,15 @@ def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
         assert (tmp_path / name).stat().st_size > 1000
 
 
-def test_shell_sheet_is_refused_clearly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert (
-        main(["run", "paper", "--plant", "mujoco", "--sheet", "shell", "--out", str(tmp_path)]) == 2
-    )
-    assert "sheet.kind 'shell' is not implemented" in capsys.readouterr().err
+def test_shell_sheet_runs_from_the_cli(tmp_path: Path, paper_text: str) -> None:
+    """--sheet shell swaps the sheet model (a short run: the shell is ~25x slower)."""
+    path = tmp_path / "short.toml"
+    path.write_text(paper_text.replace("duration_s = 0.4", "duration_s = 0.004"))
+    out = tmp_path / "out"
+    args = ["run", str(path), "--plant", "mujoco", "--sheet", "shell", "--out", str(out)]
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["sheet"] == "shell" and summary["completed"]
 
 
 def test_model_export(tmp_path: Path) -> None:

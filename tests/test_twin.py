@@ -3,6 +3,7 @@ the paper's scenario closed-loop against its targets (these run in CI)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -11,13 +12,14 @@ import numpy as np
 import pytest
 
 from tests.conftest import with_changes
-from twin.config import Scenario
+from twin.config import Scenario, SheetKind
 from twin.errors import ConfigError, ModelError
 from twin.loop import run_mujoco
 from twin.mjcf import compile_model, export_xml
 from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, X, Y
 from twin.names import ModelIds
 from twin.plant_mujoco import MujocoPlant
+from twin.sheets import StripSheet
 from twin.summary import summarise, summarise_twin
 
 R, W = 0.020, 25.0  # wheel radius and the scenario's rolling rate V / r
@@ -71,10 +73,13 @@ def test_scene_runs_random_control_without_warnings(paper: Scenario) -> None:
 
 def test_every_name_resolves_and_a_missing_one_is_named(paper: Scenario) -> None:
     model = compile_model(paper)
-    ids = ModelIds.resolve(model, paper.sheet.n_strips)
-    assert len(ids.strip_bodies) == paper.sheet.n_strips
+    ids = ModelIds.resolve(model)
+    assert ids.nips[0].wheel_geom != ids.nips[1].wheel_geom
+    sheet = StripSheet(model, mujoco.MjData(model), paper)
+    assert len(sheet.bodies) == paper.sheet.n_strips
+    more = dataclasses.replace(paper, sheet=dataclasses.replace(paper.sheet, n_strips=31))
     with pytest.raises(ModelError, match="body 'sheet_30'"):
-        ModelIds.resolve(model, paper.sheet.n_strips + 1)
+        StripSheet(model, mujoco.MjData(model), more)
 
 
 def test_exported_model_loads_alone(paper: Scenario, tmp_path: Path) -> None:
@@ -194,3 +199,45 @@ def test_bad_twin_settings_are_named(paper: Scenario) -> None:
     off = with_changes(paper.source_text, y="y_m = 0.010 => y_m = 0.500")
     with pytest.raises(ConfigError, match=r"nip 1 .* is not on the sheet"):
         MujocoPlant(off)
+
+
+@pytest.fixture(scope="module")
+def centred_shell(centred: Scenario) -> Scenario:
+    return dataclasses.replace(
+        centred, sheet=dataclasses.replace(centred.sheet, kind=SheetKind.SHELL)
+    )
+
+
+def test_shell_confirms_the_buckle_sign_and_kinematics(centred_shell: Scenario) -> None:
+    """The flexcomp shell (membrane + bending, no strips) gives the same answers as the
+    strips: toe-in buckles at the material rate (within 10 %: 9.37 against 10.00 mm/s, its
+    softer contact creeps more), constant steer moves the sheet at r thdot sin(alpha)
+    within 1 %, straight feed at r thdot within 0.1 %."""
+    t, p, pdot = _hold(centred_shell, (W, W), (0.01, -0.01))
+    keep = t > 0.03
+    material = float(
+        np.mean(
+            R * np.sin(p[keep, PHI1]) * pdot[keep, TH1]
+            - R * np.sin(p[keep, PHI2]) * pdot[keep, TH2]
+        )
+    )
+    measured = _slope(t, p[:, DELTA])
+    assert measured > 0.0 and abs(measured - material) / material < 0.1, (measured, material)
+    t, p, _ = _hold(centred_shell, (W, W), (0.05, 0.05))
+    assert abs(_slope(t, p[:, X]) / (R * W * math.sin(0.05)) - 1.0) < 0.01
+    t, p, _ = _hold(centred_shell, (W, W), (0.0, 0.0))
+    assert abs(_slope(t, p[:, Y]) / (R * W) - 1.0) < 1e-3
+
+
+@pytest.mark.slow
+def test_shell_validates_the_strips_on_the_paper_scenario(paper: Scenario, paper_twin) -> None:  # type: ignore[no-untyped-def]
+    """The paper scenario on the shell (about 20 s): its final state agrees with the strip
+    sheet's to 0.5 um in x, 0.01 mrad in phi and 0.5 um in delta, and meets the targets."""
+    shell = dataclasses.replace(paper, sheet=dataclasses.replace(paper.sheet, kind=SheetKind.SHELL))
+    result = run_mujoco(shell)
+    assert result.completed, result.error
+    a, b = summarise(result.trajectory), summarise(paper_twin.trajectory)
+    assert abs(a["final_error"]["x_m"] - b["final_error"]["x_m"]) < 0.5e-6
+    assert abs(a["final_error"]["phi_rad"] - b["final_error"]["phi_rad"]) < 1e-5
+    assert abs(a["final_error"]["delta_m"] - b["final_error"]["delta_m"]) < 0.5e-6
+    assert abs(a["final_error"]["x_m"]) <= 20e-6 and abs(a["final_error"]["delta_m"]) <= 1e-6

@@ -53,7 +53,7 @@ class AnalyticSettings:
 
 class SheetKind(enum.Enum):
     STRIPS = "strips"  # rigid strips hinged along the travel direction (twin/mjcf.py)
-    SHELL = "shell"  # a flexcomp dim=2 shell (not built yet)
+    SHELL = "shell"  # a flexcomp dim=2 shell with elastic2d bending and stretching
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,8 @@ class SheetConfig:
     #: delta(0) = 1.1 um (models/README.md, "curl").
     curl_m: float = 3e-4
     n_strips: int = 30
+    #: Shell only: vertex rows along travel (the columns across are n_strips + 1).
+    shell_rows: int = 11
     #: The sheet's reference point C (x, y, phi of the paper) is the material point on the
     #: sheet's centre line this far behind its leading edge, rigid with the flat part left of
     #: nip 1; x = 0 puts it midway between the nips.
@@ -308,6 +310,7 @@ _SHEET: Spec = {
     "poisson_ratio": (_fraction, SheetConfig.poisson_ratio),
     "curl_m": (_non_negative, SheetConfig.curl_m),
     "n_strips": (_count(4, 400), SheetConfig.n_strips),
+    "shell_rows": (_count(2, 400), SheetConfig.shell_rows),
     "reference_from_leading_edge_m": (_non_negative, SheetConfig.reference_from_leading_edge_m),
     "hinge_damping_s": (_non_negative, SheetConfig.hinge_damping_s),
 }

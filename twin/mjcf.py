@@ -102,10 +102,59 @@ def curl_angles(scenario: Scenario, u_nips: np.ndarray) -> np.ndarray:
     return -np.diff(tilt)  # a hinge turn about +y that lifts the next strip is negative
 
 
+def shell_grid(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The shell's vertices and triangles: material (u, v) (n, 2), world positions at t = 0
+    (n, 3) (placed like the strips, with the same curl), and triangles (m, 3).
+
+    Columns across: n_strips + 1 (vertex spacing = strip width); rows along: shell_rows.
+    """
+    sh = scenario.sheet
+    nu, nv = sh.n_strips + 1, sh.shell_rows
+    w = sh.width_m / sh.n_strips
+    u = np.linspace(0.0, sh.width_m, nu)
+    v = np.linspace(-sh.length_m / 2.0, sh.length_m / 2.0, nv)
+    uu, vv = np.meshgrid(u, v, indexing="ij")  # (nu, nv)
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+    root_xy, yaw, u_nips = _sheet_layout(scenario)
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.stack([uv[:, 0] - w / 2.0, uv[:, 1]], axis=1)  # root strip's frame
+    xy = root_xy + local @ np.array([[c, s], [-s, c]])
+    u1, u2 = u_nips
+    inside = (uv[:, 0] > u1) & (uv[:, 0] < u2)
+    z = sh.thickness_m / 2.0 + np.where(
+        inside, 0.5 * sh.curl_m * (1.0 - np.cos(2 * np.pi * (uv[:, 0] - u1) / (u2 - u1))), 0.0
+    )
+    points = np.column_stack([xy, z])
+    tris = []
+    for i in range(nu - 1):
+        for j in range(nv - 1):
+            a, b, cc, dd = i * nv + j, (i + 1) * nv + j, (i + 1) * nv + j + 1, i * nv + j + 1
+            tris += [(a, b, cc), (a, cc, dd)]
+    return uv, points, np.array(tris)
+
+
+def _shell_xml(scenario: Scenario) -> str:
+    """A flexcomp dim=2 shell: Saint Venant-Kirchhoff membrane plus Kirchhoff bending
+    (elastic2d "both"), the sheet's E, nu and t; its reference shape is its t = 0 shape, so
+    the curl is unstressed as for the strips."""
+    sh, contact = scenario.sheet, scenario.contact
+    _, points, tris = shell_grid(scenario)
+    mass = sh.grammage_g_m2 * 1e-3 * sh.width_m * sh.length_m
+    point_text = " ".join(f"{x:.9g}" for x in points.ravel())
+    element_text = " ".join(str(int(i)) for i in tris.ravel())
+    return (
+        f'<flexcomp name="sheet" type="direct" dim="2" radius="{sh.thickness_m / 2.0:.9g}" '
+        f'mass="{mass:.9g}" rgba="0.96 0.96 0.92 1" point="{point_text}" element="{element_text}">'
+        f'<contact condim="3" selfcollide="none" contype="{BOX_BITS}" conaffinity="1" '
+        f'friction="1 0 0" solref="{contact.contact_timeconst_s:.9g} 1"/>'
+        f'<elasticity young="{sh.youngs_modulus_pa:.9g}" poisson="{sh.poisson_ratio:.9g}" '
+        f'thickness="{sh.thickness_m:.9g}" elastic2d="both" damping="{sh.hinge_damping_s:.9g}"/>'
+        '<edge equality="false"/></flexcomp>'
+    )
+
+
 def build_spec(scenario: Scenario) -> mujoco.MjSpec:
     """The composed model of a scenario (scene + mechanism + sheet + idlers) as an MjSpec."""
-    if scenario.sheet.kind is not SheetKind.STRIPS:
-        raise ConfigError(f"sheet.kind {scenario.sheet.kind.value!r} is not implemented yet")
     try:
         spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     except Exception as exc:  # mujoco raises a plain ValueError on bad XML
@@ -146,8 +195,13 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
         nip = spec.actuator(f"{side}_nip_force")
         nip.ctrlrange = [-10.0 * contact.nip_force_n, 0.0]
     spec.geom("platen").solref = solref
-    _add_sheet(spec, scenario)
-    return spec
+    if scenario.sheet.kind is SheetKind.STRIPS:
+        _add_sheet(spec, scenario)
+        return spec
+    # The shell goes in as MJCF: flexcomp expands points and elements into bodies, joints
+    # and a flex at compile time, which is what its XML form is for.
+    xml = spec.to_xml().replace("</worldbody>", _shell_xml(scenario) + "</worldbody>", 1)
+    return mujoco.MjSpec.from_string(xml)
 
 
 def _add_sheet(spec: mujoco.MjSpec, scenario: Scenario) -> None:

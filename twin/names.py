@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mujoco
-import numpy as np
 
 from twin.errors import ModelError
 
@@ -34,7 +33,7 @@ def strip_hinge(i: int) -> str:
     return f"sheet_hinge_{i}"
 
 
-def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+def resolve_id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     index = mujoco.mj_name2id(model, kind, name)
     if index < 0:
         raise ModelError(f"the model has no {kind.name.removeprefix('mjOBJ_').lower()} {name!r}")
@@ -64,23 +63,21 @@ class NipIds:
 
 @dataclass(frozen=True)
 class ModelIds:
+    """Ids of the mechanism and the platen (the sheet's are resolved by `twin.sheets`)."""
+
     nips: tuple[NipIds, NipIds]
-    sheet_qpos: int  # free joint: position (3) then quaternion (4)
-    sheet_dof: int
-    strip_bodies: np.ndarray  # (n_strips,) body ids, left to right
-    strip_geoms: np.ndarray  # (n_strips,)
     platen: int
 
     @classmethod
-    def resolve(cls, model: mujoco.MjModel, n_strips: int) -> ModelIds:
+    def resolve(cls, model: mujoco.MjModel) -> ModelIds:
         """Look every name up; a missing one raises `ModelError` naming it."""
         j, b, g, a = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY,
                       mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_ACTUATOR)  # fmt: skip
         nips = []
         for side in SIDES:
-            carriage = _id(model, j, f"{side}_carriage_joint")
-            steer = _id(model, j, f"{side}_steer_joint")
-            roll = _id(model, j, f"{side}_roll_joint")
+            carriage = resolve_id(model, j, f"{side}_carriage_joint")
+            steer = resolve_id(model, j, f"{side}_steer_joint")
+            roll = resolve_id(model, j, f"{side}_roll_joint")
             nips.append(
                 NipIds(
                     carriage_qpos=int(model.jnt_qposadr[carriage]),
@@ -89,23 +86,15 @@ class ModelIds:
                     steer_dof=int(model.jnt_dofadr[steer]),
                     roll_qpos=int(model.jnt_qposadr[roll]),
                     roll_dof=int(model.jnt_dofadr[roll]),
-                    wheel_body=_id(model, b, f"{side}_wheel"),
-                    wheel_geom=_id(model, g, f"{side}_wheel"),
-                    idler_geom=_id(model, g, f"{side}_idler"),
-                    nip_force=_id(model, a, f"{side}_nip_force"),
-                    drive=_id(model, a, f"{side}_drive"),
-                    steer=_id(model, a, f"{side}_steer"),
-                    steer_rate=_id(model, a, f"{side}_steer_rate"),
-                    drive_torque=_id(model, a, f"{side}_drive_torque"),
-                    steer_torque=_id(model, a, f"{side}_steer_torque"),
+                    wheel_body=resolve_id(model, b, f"{side}_wheel"),
+                    wheel_geom=resolve_id(model, g, f"{side}_wheel"),
+                    idler_geom=resolve_id(model, g, f"{side}_idler"),
+                    nip_force=resolve_id(model, a, f"{side}_nip_force"),
+                    drive=resolve_id(model, a, f"{side}_drive"),
+                    steer=resolve_id(model, a, f"{side}_steer"),
+                    steer_rate=resolve_id(model, a, f"{side}_steer_rate"),
+                    drive_torque=resolve_id(model, a, f"{side}_drive_torque"),
+                    steer_torque=resolve_id(model, a, f"{side}_steer_torque"),
                 )
             )
-        sheet = _id(model, j, SHEET_JOINT)
-        return cls(
-            nips=(nips[0], nips[1]),
-            sheet_qpos=int(model.jnt_qposadr[sheet]),
-            sheet_dof=int(model.jnt_dofadr[sheet]),
-            strip_bodies=np.array([_id(model, b, strip_body(i)) for i in range(n_strips)]),
-            strip_geoms=np.array([_id(model, g, strip_geom(i)) for i in range(n_strips)]),
-            platen=_id(model, g, PLATEN),
-        )
+        return cls(nips=(nips[0], nips[1]), platen=resolve_id(model, g, PLATEN))

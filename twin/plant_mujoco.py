@@ -29,11 +29,12 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.config import Scenario, check_period
+from twin.config import Scenario, SheetKind, check_period
 from twin.errors import SimulationError
-from twin.mjcf import compile_model, reference_point_local
+from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y
-from twin.names import ModelIds
+from twin.names import ModelIds, NipIds
+from twin.sheets import ShellSheet, StripSheet, cross
 
 FloatArray = NDArray[np.float64]
 #: A contact whose friction force reaches this fraction of mu N is on the cone: sliding.
@@ -63,11 +64,6 @@ class Measurement:
     buckle_height_m: float
 
 
-def _yaw(quat: FloatArray) -> float:
-    w, x, y, z = quat
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 class MujocoPlant:
     """One scenario's MuJoCo model and data, with the paper's inputs and measurements."""
 
@@ -75,13 +71,12 @@ class MujocoPlant:
         self.scenario = scenario
         self.model = compile_model(scenario)
         self.data = mujoco.MjData(self.model)
-        self.ids = ModelIds.resolve(self.model, scenario.sheet.n_strips)
+        self.ids = ModelIds.resolve(self.model)
+        sheet_kind = StripSheet if scenario.sheet.kind is SheetKind.STRIPS else ShellSheet
+        self.sheet: StripSheet | ShellSheet = sheet_kind(self.model, self.data, scenario)
         self.n_substeps = check_period(
             scenario.simulation.control_period_s, scenario.simulation.timestep_s
         )
-        sh = scenario.sheet
-        self.strip_width_m = sh.width_m / sh.n_strips
-        self._c_local = reference_point_local(scenario)
         gravity = -self.model.opt.gravity[2]
         self._assembly_weight = [
             float(
@@ -104,8 +99,6 @@ class MujocoPlant:
         )
         self._feedforward = np.zeros(4)
         self._normal, self._friction = np.zeros(2), np.zeros(2)
-        self._is_strip_geom = np.zeros(self.model.ngeom, dtype=bool)
-        self._is_strip_geom[self.ids.strip_geoms] = True
         self._targets = np.zeros(6)  # th1d_ref, th2d_ref, phi1_ref, phi2_ref, phi1d_ref, phi2d_ref
         self._vel6 = np.zeros(6)
         self._force6 = np.zeros(6)
@@ -122,14 +115,16 @@ class MujocoPlant:
         """
         m, d, ids = self.model, self.data, self.ids
         mujoco.mj_resetData(m, d)
-        mujoco.mj_kinematics(m, d)
+        mujoco.mj_forward(m, d)  # kinematics and flex vertex positions
         for k, nip in enumerate(ids.nips):
             # The actuator carries the nip load less the assembly's weight, so that the wheel
             # presses on the sheet with nip_force_n.
             load = self.scenario.contact.nip_force_n - self._assembly_weight[k]
             d.ctrl[nip.nip_force] = -load
             # Lower the wheel onto the sheet's top surface.
-            d.qpos[nip.carriage_qpos] = self._sheet_top(k) - self.scenario.sheet.thickness_m
+            b = self.scenario.mechanism.nip_half_span_m
+            top = self.sheet.top_at(np.array([(-b, b)[k], 0.0, 0.0]))
+            d.qpos[nip.carriage_qpos] = top - self.scenario.sheet.thickness_m
         self._targets[:] = 0.0
         self._feedforward[:] = 0.0
         self._write_targets()
@@ -139,7 +134,7 @@ class MujocoPlant:
         speed = self.scenario.initial.speed_m_s
         w0 = speed / self.scenario.mechanism.wheel_radius_m
         d.qvel[:] = 0.0
-        d.qvel[ids.sheet_dof + 1] = speed  # free joint: linear velocity (world) first
+        self.sheet.set_velocity(0.0, speed)
         for nip in ids.nips:
             d.qvel[nip.roll_dof] = w0
         self._targets[:] = [w0, w0, 0.0, 0.0, 0.0, 0.0]
@@ -147,19 +142,6 @@ class MujocoPlant:
         d.time = 0.0
         mujoco.mj_forward(m, d)
         self._read_nip_forces()
-
-    def _sheet_top(self, k: int) -> float:
-        """Height of the sheet's top surface under nip k (after mj_kinematics)."""
-        d, sh = self.data, self.scenario.sheet
-        b = self.scenario.mechanism.nip_half_span_m
-        nip_point = np.array([(-b, b)[k], 0.0, 0.0])
-        for body in self.ids.strip_bodies:
-            rot = d.xmat[body].reshape(3, 3)
-            local = rot.T @ (nip_point - d.xpos[body])
-            if abs(local[0]) <= self.strip_width_m / 2.0 and abs(local[1]) <= sh.length_m / 2.0:
-                top = d.xpos[body] + rot @ np.array([local[0], local[1], sh.thickness_m / 2.0])
-                return float(top[2])
-        raise SimulationError(f"nip {k + 1} is not over the sheet", time_s=self.time_s)
 
     def _write_targets(self) -> None:
         d, tg, ff = self.data, self._targets, self._feedforward
@@ -217,7 +199,7 @@ class MujocoPlant:
         self._normal[:] = 0.0
         self._friction[:] = 0.0
         pairs = d.contact.geom  # (ncon, 2), one array read instead of a wrapper per contact
-        on_sheet = self._is_strip_geom[pairs].any(axis=1)
+        on_sheet = self.sheet.touches(pairs, d.contact)
         for k, nip in enumerate(ids.nips):
             for c in np.flatnonzero(on_sheet & (pairs == nip.wheel_geom).any(axis=1)):
                 mujoco.mj_contactForce(m, d, int(c), self._force6)
@@ -226,17 +208,8 @@ class MujocoPlant:
 
     def _apply_drag(self) -> None:
         drag = self.scenario.contact.platen_drag_n
-        if drag == 0.0:
-            return
-        m, d = self.model, self.data
-        per_strip = drag / len(self.ids.strip_bodies)
-        for body in self.ids.strip_bodies:
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, self._vel6, 0)
-            v = self._vel6[3:5]
-            speed = math.hypot(v[0], v[1])
-            d.xfrc_applied[body, :] = 0.0
-            if speed > 1e-9:
-                d.xfrc_applied[body, 0:2] = -per_strip * v / speed
+        if drag > 0.0:
+            self.sheet.apply_drag(drag)
 
     def _check_health(self) -> None:
         d = self.data
@@ -248,35 +221,6 @@ class MujocoPlant:
             raise SimulationError("the MuJoCo state became non-finite", time_s=self.time_s)
 
     # ---------------------------------------------------------------------- measurement
-    def _point_velocity(self, body: int, point: FloatArray) -> FloatArray:
-        """World velocity of the material point of `body` at world position `point`."""
-        mujoco.mj_objectVelocity(
-            self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, body, self._vel6, 0
-        )
-        w, r = self._vel6[:3], point - self.data.xpos[body]
-        # omega x r written out: np.cross costs ~45 us a call on 3-vectors.
-        return self._vel6[3:] + np.array(
-            [w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]]
-        )
-
-    def _strip_under(self, point: FloatArray) -> tuple[int, FloatArray]:
-        """The strip whose footprint contains the world point's vertical projection, and the
-        point in that strip's frame."""
-        d, bodies = self.data, self.ids.strip_bodies
-        rot = d.xmat[bodies].reshape(-1, 3, 3)  # (n, 3, 3) world-from-strip
-        local = np.einsum("nji,nj->ni", rot, point - d.xpos[bodies])  # (n, 3) R^T (p - x)
-        inside = (np.abs(local[:, 0]) <= self.strip_width_m / 2.0) & (
-            np.abs(local[:, 1]) <= self.scenario.sheet.length_m / 2.0
-        )
-        hits = np.flatnonzero(inside)
-        if hits.size == 0:
-            raise SimulationError(
-                f"the sheet has left the nip at ({point[0]:.4f}, {point[1]:.4f}) m",
-                time_s=self.time_s,
-            )
-        i = int(hits[0])
-        return i, local[i]
-
     def measure(self) -> Measurement:
         """The paper's coordinates and the nip contacts, measured on the simulated sheet.
 
@@ -289,22 +233,15 @@ class MujocoPlant:
         sc = self.scenario
         r = sc.mechanism.wheel_radius_m
         mu = sc.contact.wheel_friction
-        root = ids.strip_bodies[0]
-        c_world = d.xpos[root] + d.xmat[root].reshape(3, 3) @ self._c_local
-        v_c = self._point_velocity(root, c_world)
-        omega_z = float(self._vel6[2])
-        phi = _yaw(d.xquat[root])
-
+        c_world, phi, v_c, omega_z = self.sheet.pose()
         normal, friction = self._normal.copy(), self._friction.copy()
         along, across, ratio = np.zeros(2), np.zeros(2), np.zeros(2)
         material = np.zeros((2, 2))  # (u, v) of each nip point on the sheet
         points, v_mat = np.zeros((2, 3)), np.zeros((2, 3))
         for k, nip in enumerate(ids.nips):
             points[k] = d.xpos[nip.wheel_body] - np.array([0.0, 0.0, r])
-            strip, local = self._strip_under(points[k])
-            material[k] = ((strip + 0.5) * self.strip_width_m + local[0], local[1])
-            v_mat[k] = self._point_velocity(ids.strip_bodies[strip], points[k])
-            slip = v_mat[k] - self._point_velocity(nip.wheel_body, points[k])
+            material[k], v_mat[k] = self.sheet.material_at(points[k])
+            slip = v_mat[k] - self._wheel_surface_velocity(nip, points[k])
             steer = d.qpos[nip.steer_qpos]
             along[k] = slip[0] * math.sin(steer) + slip[1] * math.cos(steer)  # along j_k
             across[k] = slip[0] * math.cos(steer) - slip[1] * math.sin(steer)  # along i_k
@@ -332,14 +269,12 @@ class MujocoPlant:
             p=p,
             pdot=pdot,
             nips=NipContact(normal, along, across, ratio, sliding, material[:, 0]),
-            buckle_height_m=self._buckle_height(),
+            buckle_height_m=self.sheet.buckle_height(),
         )
 
-    def _buckle_height(self) -> float:
-        """Highest strip centre between the nips above the flat sheet, m."""
-        d, ids = self.data, self.ids
-        b = self.scenario.mechanism.nip_half_span_m
-        xs = d.xpos[ids.strip_bodies, 0]
-        zs = d.xpos[ids.strip_bodies, 2] - self.scenario.sheet.thickness_m / 2.0
-        inside = np.abs(xs) < b
-        return float(zs[inside].max()) if inside.any() else 0.0
+    def _wheel_surface_velocity(self, nip: NipIds, point: FloatArray) -> FloatArray:
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, nip.wheel_body, self._vel6, 0
+        )
+        lever = point - self.data.xpos[nip.wheel_body]
+        return self._vel6[3:] + cross(self._vel6[:3], lever)

@@ -39,6 +39,7 @@ def run_summary(result: RunResult) -> dict[str, Any]:
         "duration_s": float(tr.time_s[-1]),
         "requested_duration_s": result.scenario.duration_s,
         "completed": result.completed,
+        "sheet": result.scenario.sheet.kind.value if result.plant == "mujoco" else None,
         "error": None if result.error is None else str(result.error),
         "buckle_convention": (
             result.scenario.analytic.buckle_convention
