@@ -63,8 +63,8 @@ def test_plants_never_import_controllers() -> None:
 
 
 def test_sinks_only_consume_records() -> None:
-    """Summary, figures and reports read `Trajectory`/`RunResult`, never a plant or the loop."""
-    for module in ("twin.summary", "twin.figures", "twin.report"):
+    """Summary, figures, reports and recorders read records, never a plant or the loop."""
+    for module in ("twin.summary", "twin.figures", "twin.report", "twin.record", "twin.rerun_view"):
         reached = _reachable(GRAPH, module)
         assert not any(n.startswith(("twin.plant", "twin.loop", "mujoco")) for n in reached), (
             module,

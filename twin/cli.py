@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -39,6 +40,14 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("scenario")
     export.add_argument("file", type=Path)
     sub.add_parser("scenarios", help="list the shipped scenarios")
+    replay = sub.add_parser("replay", help="rebuild the Rerun recording of an MCAP archive")
+    replay.add_argument("file", type=Path)
+    how = replay.add_mutually_exclusive_group(required=True)
+    how.add_argument("--save", type=Path, metavar="OUT.rrd", help="write a .rrd file")
+    how.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
+    how.add_argument("--serve", action="store_true", help="serve it to the web viewer")
+    info = sub.add_parser("info", help="scenario, duration, channels and summary of an MCAP")
+    info.add_argument("file", type=Path)
     return parser
 
 
@@ -111,11 +120,71 @@ def _twin_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
     ]  # fmt: skip
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from twin.record import RecordingError, read_recording
+    from twin.rerun_view import write_rrd
+
+    try:
+        recording = read_recording(args.file)
+    except RecordingError as exc:
+        print(f"twin: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if not recording.complete:
+        print(f"twin: {args.file} is incomplete ({recording.error}); replaying what it holds",
+              file=sys.stderr)  # fmt: skip
+    if args.serve:
+        import rerun as rr
+
+        stream = write_rrd(recording, Path("/dev/null"), spawn=False)
+        url = rr.serve_grpc(recording=stream)
+        rr.serve_web_viewer(connect_to=url)
+        print(f"serving {args.file} at {url}; Ctrl-C to stop")
+        try:
+            signal.pause()
+        except KeyboardInterrupt:
+            return EXIT_OK
+        return EXIT_OK
+    write_rrd(recording, args.save or Path("replay.rrd"), spawn=args.spawn)
+    if args.save:
+        print(f"wrote {args.save}")
+    return EXIT_OK
+
+
+def _info(path: Path) -> int:
+    from twin.record import RecordingError, read_recording
+
+    try:
+        rec = read_recording(path)
+    except RecordingError as exc:
+        print(f"twin: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    toml = rec.metadata.get("scenario", {}).get("toml", "")
+    name = next((ln.split("=", 1)[1].strip().strip('"') for ln in toml.splitlines()
+                 if ln.startswith("name")), "?")  # fmt: skip
+    times = [t for ts in rec.times_ns.values() for t in ts]
+    run = rec.metadata.get("run", {})
+    print(f"  file        {path}{'' if rec.complete else f'  (incomplete: {rec.error})'}")
+    print(f"  scenario    {name}   plant {run.get('plant', '?')}   sheet {run.get('sheet', '?')}")
+    print(f"  duration    {max(times) * 1e-9 if times else 0.0:.6g} s simulated")
+    print(f"  versions    {rec.metadata.get('versions', {})}")
+    print("  channels")
+    for topic, msgs in rec.messages.items():
+        print(f"    {topic:<16} {len(msgs):>7} messages")
+    summary = rec.summary
+    if summary is None:
+        print("  summary     (none: the run did not finish)")
+    else:
+        print_table({**summary, "wall_time_s": None, "real_time_factor": None})
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "scenarios":
         print("\n".join(shipped_scenarios()))
         return EXIT_OK
+    if args.command in ("replay", "info"):
+        return _replay(args) if args.command == "replay" else _info(args.file)
     try:
         scenario = load_scenario(args.scenario)
         if getattr(args, "sheet", None):
@@ -126,17 +195,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "model":
         return _export(scenario, args.file)
     # Imported here so that `twin scenarios` and bad input answer without loading matplotlib.
-    from twin.loop import run_analytic, run_mujoco
+    from twin.loop import analytic_rows, run_analytic, run_mujoco
+    from twin.record import McapRecorder, read_recording, record_signals
     from twin.report import write_outputs
+    from twin.rerun_view import write_rrd
 
+    mcap_path = args.out / f"{scenario.name}.mcap"
     try:
-        result = run_analytic(scenario) if args.plant == "analytic" else run_mujoco(scenario)
-        summary = write_outputs(result, args.out)
+        with record_signals(), McapRecorder(
+            mcap_path, scenario_text=scenario.source_text, plant=args.plant,
+            sheet=scenario.sheet.kind.value if args.plant == "mujoco" else "none",
+            nip_half_span_m=scenario.mechanism.nip_half_span_m,
+            wheel_radius_m=scenario.mechanism.wheel_radius_m,
+        ) as recorder:  # fmt: skip
+            if args.plant == "analytic":
+                result = run_analytic(scenario)
+                for row in analytic_rows(result):
+                    recorder.write(row)
+            else:
+                result = run_mujoco(scenario, sinks=[recorder])
+            summary = write_outputs(result, args.out)
+            recorder.close(summary)
+        write_rrd(read_recording(mcap_path), args.out / f"{scenario.name}.rrd")
     except ConfigError as exc:
         print(f"twin: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except TwinError as exc:
-        print(f"twin: run failed: {exc}", file=sys.stderr)
+        print(f"twin: run failed: {exc} (recording so far: {mcap_path})", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print(f"twin: interrupted; the recording so far is closed: {mcap_path}", file=sys.stderr)
         return EXIT_FAILED
     print_table(summary)
     print(f"  outputs in {args.out}/")

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from collections.abc import Iterator, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -107,7 +108,13 @@ def run_analytic(scenario: Scenario, step_s: float | None = None) -> RunResult:
     )
 
 
-def run_mujoco(scenario: Scenario) -> RunResult:
+class RowSink(Protocol):
+    """A consumer of a run's samples as they happen (e.g. `twin.record.McapRecorder`)."""
+
+    def write(self, row: dict[str, Any]) -> None: ...
+
+
+def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
     """The paper's controller in the MuJoCo step loop, at `simulation.control_period_s`.
 
     Each control period: measure the sheet and the nips, run the controller (its DSC filter
@@ -126,7 +133,8 @@ def run_mujoco(scenario: Scenario) -> RunResult:
     controller = build_controller(scenario, convention)
     model = scenario.model(convention)
     plant = MujocoPlant(scenario)
-    rows: dict[str, list[FloatArray]] = {k: [] for k in _TWIN_FIELDS}
+    rows: dict[str, list[Any]] = {k: [] for k in _TWIN_FIELDS}
+    reference_rate = np.array(controller.reference.rates())
     error: SimulationError | None = None
     start = time.perf_counter()
     meas = plant.measure()
@@ -135,7 +143,11 @@ def run_mujoco(scenario: Scenario) -> RunResult:
     try:
         for i in range(n_steps + 1):
             cmd, z_next = controller.step(Observation(meas.time_s, meas.p, meas.pdot), z, period)
-            _record(rows, meas, cmd, analytic, model)
+            row = _row(meas, cmd, analytic, model, reference_rate, plant.sheet.section())
+            for key in _TWIN_FIELDS:
+                rows[key].append(row[key])
+            for sink in sinks:
+                sink.write(row)
             if i == n_steps:
                 break
             plant.step(cmd.u, period)
@@ -181,26 +193,56 @@ _TWIN_FIELDS = (
 )  # fmt: skip
 
 
-def _record(rows: dict[str, list[Any]], meas: Any, cmd: Command, analytic: FloatArray,
-            model: NipModel) -> None:  # fmt: skip
-    rows["time_s"].append(meas.time_s)
-    rows["p"].append(meas.p)
-    rows["pdot"].append(meas.pdot)
-    rows["u"].append(cmd.u)
-    rows["v"].append(cmd.v)
-    rows["steer_rate_unfiltered"].append(cmd.steer_rate_unfiltered)
-    rows["steer_rate_filtered"].append(cmd.steer_rate_filtered)
-    rows["surface"].append(cmd.surface)
-    rows["reference"].append(cmd.reference)
+def _row(meas: Any, cmd: Command, analytic: FloatArray, model: NipModel,
+         reference_rate: FloatArray, section: FloatArray) -> dict[str, Any]:  # fmt: skip
+    """One sample of a twin run: what the record keeps and what the sinks receive."""
     nips = meas.nips
-    rows["normal_force_n"].append(nips.normal_force_n)
-    rows["slip_along_m_s"].append(nips.slip_along_m_s)
-    rows["slip_across_m_s"].append(nips.slip_across_m_s)
-    rows["slip_ratio"].append(nips.slip_ratio)
-    rows["sliding"].append(nips.sliding)
-    rows["buckle_height_m"].append(meas.buckle_height_m)
-    rows["constraint_residual"].append(model.constraints(meas.p) @ meas.pdot)
-    rows["analytic_p"].append(analytic[:4].copy())
+    return {
+        "time_s": meas.time_s,
+        "p": meas.p,
+        "pdot": meas.pdot,
+        "u": cmd.u,
+        "v": cmd.v,
+        "steer_rate_unfiltered": cmd.steer_rate_unfiltered,
+        "steer_rate_filtered": cmd.steer_rate_filtered,
+        "surface": cmd.surface,
+        "reference": cmd.reference,
+        "reference_rate": reference_rate,
+        "normal_force_n": nips.normal_force_n,
+        "slip_along_m_s": nips.slip_along_m_s,
+        "slip_across_m_s": nips.slip_across_m_s,
+        "slip_ratio": nips.slip_ratio,
+        "sliding": nips.sliding,
+        "buckle_height_m": meas.buckle_height_m,
+        "constraint_residual": model.constraints(meas.p) @ meas.pdot,
+        "analytic_p": analytic[:4].copy(),
+        "section": section,
+    }
+
+
+def analytic_rows(result: RunResult) -> Iterator[dict[str, Any]]:
+    """The samples of an analytic run as sink rows; the sheet's section is drawn flat."""
+    tr, sheet = result.trajectory, result.scenario.sheet
+    for i in range(len(tr)):
+        yield {
+            "time_s": float(tr.time_s[i]), "p": tr.p[i], "pdot": tr.pdot[i], "u": tr.u[i],
+            "v": tr.v[i], "steer_rate_unfiltered": tr.steer_rate_unfiltered[i],
+            "steer_rate_filtered": tr.steer_rate_filtered[i], "surface": tr.surface[i],
+            "reference": tr.reference[i], "reference_rate": tr.reference_rate[i],
+            "section": flat_section(tr.p[i], sheet.width_m),
+        }  # fmt: skip
+
+
+def flat_section(p: FloatArray, width_m: float) -> FloatArray:
+    """(2, 3) where a flat, rigid sheet at pose p crosses the nip line (world y = 0)."""
+    x, y, phi = float(p[0]), float(p[1]), float(p[2])
+    c, s = math.cos(phi), math.sin(phi)
+    # Points C + a (c, s) + t (-s, c) with y = 0 at a = -W/2 and a = +W/2.
+    out = np.zeros((2, 3))
+    for k, a in enumerate((-width_m / 2.0, width_m / 2.0)):
+        t = -(y + a * s) / c
+        out[k, :2] = x + a * c - t * s, 0.0
+    return out
 
 
 def _kinematics_step(model: NipModel, p: FloatArray, eta: FloatArray, dt: float) -> FloatArray:

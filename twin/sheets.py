@@ -107,6 +107,19 @@ class StripSheet:
         """(ncon,) which contacts involve the sheet (pairs: d.contact.geom)."""
         return np.asarray(self._is_sheet_geom[pairs].any(axis=1))
 
+    def section(self) -> FloatArray:
+        """(n + 1, 3) the sheet's cross-section along the nip line (world y = 0): each strip's
+        two edges where they cross it, left to right (for the 3-D views)."""
+        d = self.data
+        rot = d.xmat[self.bodies].reshape(-1, 3, 3)
+        pos = d.xpos[self.bodies]
+        # Along each strip's long axis (its y) to where it crosses world y = 0.
+        s = -pos[:, 1] / rot[:, 1, 1]
+        centre = pos + rot[:, :, 1] * s[:, None]
+        left = centre - rot[:, :, 0] * (self.width / 2.0)
+        right = centre + rot[:, :, 0] * (self.width / 2.0)
+        return np.vstack([left[:1], right])
+
     def buckle_height(self) -> float:
         """Highest strip centre between the nips above the platen-level sheet, m."""
         d, b = self.data, self.scenario.mechanism.nip_half_span_m
@@ -208,6 +221,19 @@ class ShellSheet:
 
     def touches(self, _pairs: NDArray[np.int_], contact: mujoco.MjData) -> NDArray[np.bool_]:
         return np.asarray((contact.flex == self.flex).any(axis=1))
+
+    def section(self) -> FloatArray:
+        """(columns, 3) the sheet's cross-section along the nip line (world y = 0): each
+        column of vertices interpolated between the two rows that bracket it."""
+        sh = self.scenario.sheet
+        xyz = self._xyz().reshape(sh.n_strips + 1, sh.shell_rows, 3)
+        out = np.empty((xyz.shape[0], 3))
+        for i, column in enumerate(xyz):
+            y = column[:, 1]
+            j = int(np.clip(np.searchsorted(y, 0.0), 1, len(y) - 1))
+            f = (0.0 - y[j - 1]) / (y[j] - y[j - 1]) if y[j] != y[j - 1] else 0.0
+            out[i] = column[j - 1] + f * (column[j] - column[j - 1])
+        return out
 
     def buckle_height(self) -> float:
         xyz, b = self._xyz(), self.scenario.mechanism.nip_half_span_m

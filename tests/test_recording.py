@@ -1,0 +1,172 @@
+"""Recordings: MCAP round trip and byte determinism, crash safety (SIGTERM, SIGKILL of a real
+process), the Rerun replay, and checks by tools nobody here wrote (rerun's verifiers, the
+mcap reader with CRCs)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twin.cli import main
+from twin.record import RecordingError, read_recording
+
+RERUN = Path(sys.executable).with_name("rerun")
+
+
+def _run(args: list[str]) -> int:
+    return main(args)
+
+
+@pytest.fixture(scope="module")
+def analytic_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("analytic")
+    assert _run(["run", "paper", "--plant", "analytic", "--out", str(out)]) == 0
+    return out
+
+
+def test_mcap_round_trip_equals_the_trajectory(analytic_run: Path) -> None:
+    rec = read_recording(analytic_run / "paper.mcap")
+    assert rec.complete and rec.error is None
+    with np.load(analytic_run / "trajectory.npz") as tr:
+        np.testing.assert_array_equal(
+            rec.time_s("/sheet/state"), np.round(tr["time_s"] * 1e9) * 1e-9
+        )
+        np.testing.assert_array_equal(rec.column("/sheet/state", "x_m"), tr["p"][:, 0])
+        np.testing.assert_array_equal(rec.column("/sheet/state", "deltadot_m_s"), tr["pdot"][:, 3])
+        np.testing.assert_array_equal(rec.column("/controller", "u"), tr["u"])
+        np.testing.assert_array_equal(rec.column("/wheels", "steer_rad"), tr["p"][:, 6:8])
+    assert "toml" in rec.metadata["scenario"] and rec.metadata["run"]["plant"] == "analytic"
+    assert set(rec.metadata["versions"]) >= {"nipstwin", "mujoco", "numpy", "python"}
+    assert rec.summary is not None and rec.summary["buckle"]["peak_m"] < 6e-6
+
+
+def test_same_scenario_gives_byte_identical_mcap(analytic_run: Path, tmp_path: Path) -> None:
+    assert _run(["run", "paper", "--plant", "analytic", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "paper.mcap").read_bytes() == (analytic_run / "paper.mcap").read_bytes()
+
+
+def test_twin_recording_has_every_channel_and_is_deterministic(
+    tmp_path: Path, paper_text: str
+) -> None:
+    path = tmp_path / "short.toml"
+    path.write_text(paper_text.replace("duration_s = 0.4", "duration_s = 0.01"))
+    for out in ("a", "b"):
+        assert _run(["run", str(path), "--plant", "mujoco", "--out", str(tmp_path / out)]) == 0
+    a, b = (tmp_path / out / "paper.mcap" for out in ("a", "b"))
+    assert a.read_bytes() == b.read_bytes()
+    rec = read_recording(a)
+    assert set(rec.messages) == {"/sheet/state", "/reference", "/wheels", "/controller", "/nips",
+                                 "/sheet/buckle", "/analytic", "/tf", "/scene"}  # fmt: skip
+    assert len(rec.messages["/sheet/state"]) == 51 and len(rec.messages["/scene"]) == 11
+    tf = rec.messages["/tf"][0]["transforms"]
+    assert {t["child_frame_id"] for t in tf} == {"sheet", "left_fork", "left_wheel", "right_fork",
+                                                 "right_wheel"}  # fmt: skip
+
+
+def test_external_tools_accept_the_files(analytic_run: Path) -> None:
+    if not RERUN.exists():
+        pytest.skip("the rerun CLI is not installed beside this Python")
+    rrd = subprocess.run([str(RERUN), "rrd", "verify", str(analytic_run / "paper.rrd")],
+                         capture_output=True, text=True, check=False)  # fmt: skip
+    assert rrd.returncode == 0, rrd.stderr
+    check = subprocess.run([str(RERUN), "mcap", "check", str(analytic_run / "paper.mcap")],
+                           capture_output=True, text=True, check=False)  # fmt: skip
+    assert check.returncode == 0, check.stdout + check.stderr
+
+
+def test_replay_from_the_archive_verifies(analytic_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "replay.rrd"
+    assert _run(["replay", str(analytic_run / "paper.mcap"), "--save", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    if RERUN.exists():
+        done = subprocess.run([str(RERUN), "rrd", "verify", str(out)], capture_output=True,
+                              text=True, check=False)  # fmt: skip
+        assert done.returncode == 0, done.stderr
+
+
+def test_info_prints_the_run(analytic_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert _run(["info", str(analytic_run / "paper.mcap")]) == 0
+    out = capsys.readouterr().out
+    assert "scenario    paper" in out and "/sheet/state" in out and "1601 messages" in out
+    assert "peak buckle" in out
+
+
+def test_bad_files_get_clear_errors(tmp_path: Path, analytic_run: Path,
+                                    capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    with pytest.raises(RecordingError, match="no recording at"):
+        read_recording(tmp_path / "missing.mcap")
+    text = tmp_path / "notes.mcap"
+    text.write_text("hello")
+    with pytest.raises(RecordingError, match="is not an MCAP file"):
+        read_recording(text)
+    assert _run(["info", str(text)]) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes((analytic_run / "paper.mcap").read_bytes()[:40])
+    with pytest.raises(RecordingError, match="holds no readable message"):
+        read_recording(cut)
+
+
+def test_a_run_that_fails_half_way_leaves_a_closed_recording(
+    tmp_path: Path, paper_text: str
+) -> None:
+    path = tmp_path / "ahead.toml"
+    path.write_text(paper_text.replace("y_m = 0.010", "y_m = 0.300"))
+    assert _run(["run", str(path), "--plant", "analytic", "--out", str(tmp_path / "out")]) == 1
+    rec = read_recording(tmp_path / "out" / "paper.mcap")
+    assert rec.complete and rec.summary is not None
+    assert rec.summary["completed"] is False and "wheel 2" in rec.summary["error"]
+    assert 0 < len(rec.messages["/sheet/state"]) < 1601
+
+
+def _start_twin_run(out: Path) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "twin.cli", "run", "paper", "--plant", "mujoco", "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+
+
+def _wait_for_bytes(path: Path, size: int, proc: subprocess.Popen[bytes]) -> None:
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline:
+        if path.exists() and path.stat().st_size >= size:
+            return
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended before writing {size} bytes")
+        time.sleep(0.02)
+    proc.kill()
+    pytest.fail("the recording did not grow")
+
+
+def test_sigkill_leaves_every_chunk_readable(tmp_path: Path) -> None:
+    """A real process killed mid-run: every message of its completed chunks can be read."""
+    proc = _start_twin_run(tmp_path)
+    mcap = tmp_path / "paper.mcap"
+    _wait_for_bytes(mcap, 300_000, proc)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    rec = read_recording(mcap)
+    assert not rec.complete and rec.summary is None
+    states = rec.messages["/sheet/state"]
+    assert 10 < len(states) < 2001
+    t = rec.time_s("/sheet/state")
+    assert (np.diff(t) > 0).all() and t[0] == 0.0
+
+
+def test_sigterm_closes_the_recording_validly(tmp_path: Path) -> None:
+    proc = _start_twin_run(tmp_path)
+    mcap = tmp_path / "paper.mcap"
+    _wait_for_bytes(mcap, 300_000, proc)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 1
+    rec = read_recording(mcap)
+    assert rec.complete and rec.summary is not None and rec.summary["completed"] is False
+    assert "signal 15" in json.dumps(rec.summary)

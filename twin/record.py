@@ -1,0 +1,406 @@
+"""The archive: every run to MCAP, and MCAP back to arrays (a sink: it only consumes rows).
+
+One message per topic per sample; message times are simulation time in nanoseconds, so the
+same run gives a byte-identical file. JSON messages with JSON schemas: the `nipstwin.*`
+topics carry the signals, `/tf` (foxglove.FrameTransforms) and `/scene`
+(foxglove.SceneUpdate) the 3-D scene, in Foxglove's well-known schemas so that its 3-D and
+Plot panels show a run without setup. Chunked (64 KiB), zstd-compressed, indexed, with CRCs.
+
+Crash safety: `McapRecorder` is a context manager that finishes the file on any exception;
+`record_signals` turns SIGINT and SIGTERM into exceptions so that they do too. A process
+killed outright leaves its chunks so far; `read_recording` reads every message up to the last
+complete chunk of such a file and says it was incomplete.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import signal
+import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from types import FrameType
+from typing import IO, Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from twin import __version__
+from twin.errors import TwinError
+
+FloatArray = np.ndarray
+CHUNK_BYTES = 64 * 1024
+#: The 3-D scene (/tf, /scene) is written at 1 kHz, the signals at every sample: encoding the
+#: scene at the twin's 5 kHz doubled the run time.
+SCENE_PERIOD_S = 1e-3
+LIBRARY = f"nipstwin {__version__}"
+
+
+class RecordingError(TwinError):
+    """A recording file is missing, not MCAP, or unreadable."""
+
+
+# ------------------------------------------------------------------------------ schemas
+def _numbers(*names: str) -> dict[str, Any]:
+    return {n: {"type": "number"} for n in names}
+
+
+def _pairs(*names: str) -> dict[str, Any]:
+    return {n: {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
+            for n in names}  # fmt: skip
+
+
+def _schema(title: str, properties: dict[str, Any]) -> bytes:
+    return json.dumps(
+        {"title": title, "type": "object", "properties": properties}, sort_keys=True
+    ).encode()
+
+
+_VEC3 = {"type": "object", "properties": _numbers("x", "y", "z")}
+_QUAT = {"type": "object", "properties": _numbers("x", "y", "z", "w")}
+_TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
+_POSE = {"type": "object", "properties": {"position": _VEC3, "orientation": _QUAT}}
+_COLOR = {"type": "object", "properties": _numbers("r", "g", "b", "a")}
+FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = {
+    "foxglove.FrameTransforms": {
+        "transforms": {"type": "array", "items": {"type": "object", "properties": {
+            "timestamp": _TIME, "parent_frame_id": {"type": "string"},
+            "child_frame_id": {"type": "string"}, "translation": _VEC3, "rotation": _QUAT}}},
+    },
+    "foxglove.SceneUpdate": {
+        "deletions": {"type": "array"},
+        "entities": {"type": "array", "items": {"type": "object", "properties": {
+            "timestamp": _TIME, "frame_id": {"type": "string"}, "id": {"type": "string"},
+            "lifetime": _TIME, "frame_locked": {"type": "boolean"},
+            "lines": {"type": "array"}, "spheres": {"type": "array"},
+            "arrows": {"type": "array"}, "cubes": {"type": "array"}}}},
+    },
+}  # fmt: skip
+
+#: topic -> (schema name, {field: shape}); shape () is a number, (2,) a pair per nip.
+TOPICS: dict[str, tuple[str, dict[str, tuple[int, ...]]]] = {
+    "/sheet/state": ("nipstwin.SheetState", {
+        "x_m": (), "y_m": (), "phi_rad": (), "delta_m": (),
+        "xdot_m_s": (), "ydot_m_s": (), "phidot_rad_s": (), "deltadot_m_s": ()}),
+    "/reference": ("nipstwin.Reference", {
+        "x_m": (), "y_m": (), "phi_rad": (), "delta_m": (),
+        "xdot_m_s": (), "ydot_m_s": (), "phidot_rad_s": (), "deltadot_m_s": ()}),
+    "/wheels": ("nipstwin.Wheels", {
+        "roll_rad": (2,), "steer_rad": (2,), "roll_rate_rad_s": (2,), "steer_rate_rad_s": (2,)}),
+    "/controller": ("nipstwin.Controller", {
+        "u": (4,), "v": (4,), "steer_rate_unfiltered_rad_s": (2,),
+        "steer_rate_filtered_rad_s": (2,), "surface_rad_s": (2,)}),
+    "/nips": ("nipstwin.NipContacts", {
+        "normal_force_n": (2,), "slip_along_m_s": (2,), "slip_across_m_s": (2,),
+        "slip_ratio": (2,), "sliding": (2,)}),
+    "/sheet/buckle": ("nipstwin.Buckle", {"delta_m": (), "height_m": ()}),
+    "/analytic": ("nipstwin.AnalyticSideBySide", {
+        "x_m": (), "y_m": (), "phi_rad": (), "delta_m": (),
+        "divergence": (4,), "constraint_residual_m_s": (4,)}),
+}  # fmt: skip
+TWIN_ONLY = ("/nips", "/sheet/buckle", "/analytic")
+
+
+def _template(fields: dict[str, tuple[int, ...]]) -> tuple[str, list[str]]:
+    """A %-template of a topic's JSON message with its keys sorted."""
+    keys = sorted(fields)
+    parts = []
+    for key in keys:
+        shape = fields[key]
+        slot = "%r" if shape == () else "[" + ",".join(["%r"] * shape[0]) + "]"
+        parts.append(f'"{key}":{slot}')
+    return "{" + ",".join(parts) + "}", keys
+
+
+_TEMPLATES = {topic: _template(fields) for topic, (_, fields) in TOPICS.items()}
+
+
+def _signal_schema(name: str, fields: dict[str, tuple[int, ...]]) -> bytes:
+    props: dict[str, Any] = {}
+    for key, shape in fields.items():
+        props[key] = (
+            {"type": "number"} if shape == ()
+            else {"type": "array", "items": {"type": "number"}, "minItems": shape[0],
+                  "maxItems": shape[0]}
+        )  # fmt: skip
+    return _schema(name, props)
+
+
+def _time(t_ns: int) -> dict[str, int]:
+    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
+
+
+def _yaw_quat(angle: float) -> dict[str, float]:
+    return {"x": 0.0, "y": 0.0, "z": math.sin(angle / 2.0), "w": math.cos(angle / 2.0)}
+
+
+def _x_quat(angle: float) -> dict[str, float]:
+    return {"x": math.sin(angle / 2.0), "y": 0.0, "z": 0.0, "w": math.cos(angle / 2.0)}
+
+
+def versions() -> dict[str, str]:
+    """Versions of the run's software (read from package metadata: a recorder imports no
+    simulator) and the git commit of the checkout when there is one."""
+    out = {"nipstwin": __version__, "python": platform.python_version()}
+    for package in ("numpy", "mujoco", "rerun-sdk", "mcap"):
+        try:
+            out[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[package] = "not installed"
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
+            cwd=Path(__file__).resolve().parent, timeout=5,
+        ).stdout.strip()  # fmt: skip
+        out["git_commit"] = commit
+    except (OSError, subprocess.SubprocessError):
+        out["git_commit"] = "unknown"
+    return out
+
+
+# ------------------------------------------------------------------------------- writer
+class McapRecorder:
+    """Writes one run as it happens: `write(row)` per sample, `close(summary)` at the end."""
+
+    def __init__(self, path: Path, *, scenario_text: str, plant: str, sheet: str,
+                 nip_half_span_m: float, wheel_radius_m: float) -> None:  # fmt: skip
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: IO[bytes] = path.open("wb")
+        self._writer = Writer(
+            self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD, enable_crcs=True
+        )
+        self._writer.start(profile="", library=LIBRARY)
+        self._writer.add_metadata("scenario", {"toml": scenario_text})
+        self._writer.add_metadata("versions", versions())
+        self._writer.add_metadata("run", {
+            "plant": plant, "sheet": sheet, "nip_half_span_m": repr(nip_half_span_m),
+            "wheel_radius_m": repr(wheel_radius_m)})  # fmt: skip
+        self.b, self.r = nip_half_span_m, wheel_radius_m
+        self._channels: dict[str, int] = {}
+        topics = [t for t in TOPICS if plant == "mujoco" or t not in TWIN_ONLY]
+        for topic in topics:
+            name, fields = TOPICS[topic]
+            schema = self._writer.register_schema(name, "jsonschema", _signal_schema(name, fields))
+            self._channels[topic] = self._writer.register_channel(topic, "json", schema)
+        for topic, name in (
+            ("/tf", "foxglove.FrameTransforms"),
+            ("/scene", "foxglove.SceneUpdate"),
+        ):
+            schema = self._writer.register_schema(
+                name, "jsonschema", _schema(name, FOXGLOVE_SCHEMAS[name])
+            )
+            self._channels[topic] = self._writer.register_channel(topic, "json", schema)
+        self._sequence = 0
+        self._next_scene_ns = 0
+        self.closed = False
+
+    def __enter__(self) -> McapRecorder:
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: object
+    ) -> None:
+        if not self.closed:
+            self.close({"completed": False, "error": f"{kind.__name__}: {exc}" if kind else None})
+
+    def _put(self, topic: str, t_ns: int, message: dict[str, Any]) -> None:
+        data = json.dumps(message, sort_keys=True, separators=(",", ":")).encode()
+        self._writer.add_message(self._channels[topic], t_ns, data, t_ns, self._sequence)
+        self._sequence += 1
+
+    def _put_fields(self, topic: str, t_ns: int, values: dict[str, Any]) -> None:
+        """A signal message through its precompiled template (json.dumps of a dict costs
+        ~40 us; this ~5 us), keys sorted like json.dumps(sort_keys=True) would."""
+        template, keys = _TEMPLATES[topic]
+        flat: list[float] = []
+        for key in keys:
+            value = values[key]
+            if isinstance(value, float | int | np.floating | np.bool_):
+                flat.append(float(value))
+            else:
+                flat.extend(float(v) for v in np.asarray(value, dtype=float).tolist())
+        data = (template % tuple(flat)).encode()
+        self._writer.add_message(self._channels[topic], t_ns, data, t_ns, self._sequence)
+        self._sequence += 1
+
+    def write(self, row: dict[str, Any]) -> None:
+        """One sample: the keys of a loop row (`time_s`, `p`, `pdot`, `u`, ...; twin rows also
+        `normal_force_n`, ..., `section`)."""
+        t_ns = round(float(row["time_s"]) * 1e9)
+        p, pdot = np.asarray(row["p"], dtype=float), np.asarray(row["pdot"], dtype=float)
+        ref, ref_rate = row["reference"], row["reference_rate"]
+        names = list(TOPICS["/sheet/state"][1])
+        self._put_fields("/sheet/state", t_ns, dict(zip(names, [*p[:4], *pdot[:4]], strict=True)))
+        self._put_fields("/reference", t_ns, dict(zip(names, [*ref, *ref_rate], strict=True)))
+        self._put_fields("/wheels", t_ns, {
+            "roll_rad": p[4:6], "steer_rad": p[6:8], "roll_rate_rad_s": pdot[4:6],
+            "steer_rate_rad_s": pdot[6:8]})  # fmt: skip
+        self._put_fields("/controller", t_ns, {
+            "u": row["u"], "v": row["v"],
+            "steer_rate_unfiltered_rad_s": row["steer_rate_unfiltered"],
+            "steer_rate_filtered_rad_s": row["steer_rate_filtered"],
+            "surface_rad_s": row["surface"]})  # fmt: skip
+        if "/nips" in self._channels:
+            self._put_fields("/nips", t_ns, row)
+            self._put_fields(
+                "/sheet/buckle", t_ns, {"delta_m": p[3], "height_m": row["buckle_height_m"]}
+            )
+            analytic = np.asarray(row["analytic_p"], dtype=float)
+            self._put_fields("/analytic", t_ns, {
+                "x_m": analytic[0], "y_m": analytic[1], "phi_rad": analytic[2],
+                "delta_m": analytic[3], "divergence": p[:4] - analytic,
+                "constraint_residual_m_s": row["constraint_residual"]})  # fmt: skip
+        if t_ns >= self._next_scene_ns:  # the 3-D scene at SCENE_PERIOD_S: plenty to watch
+            self._put("/tf", t_ns, self._frames(t_ns, p))
+            self._put("/scene", t_ns, self._scene(t_ns, row))
+            self._next_scene_ns = t_ns + round(SCENE_PERIOD_S * 1e9)
+
+    def _frames(self, t_ns: int, p: FloatArray) -> dict[str, Any]:
+        stamp = _time(t_ns)
+        transforms = [{
+            "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": "sheet",
+            "translation": {"x": float(p[0]), "y": float(p[1]), "z": 0.0},
+            "rotation": _yaw_quat(float(p[2]))}]  # fmt: skip
+        for k, side in enumerate(("left", "right")):
+            transforms.append(
+                {
+                    "timestamp": stamp,
+                    "parent_frame_id": "world",
+                    "child_frame_id": f"{side}_fork",
+                    "translation": {"x": (-self.b, self.b)[k], "y": 0.0, "z": self.r},
+                    "rotation": _yaw_quat(-float(p[6 + k])),
+                }
+            )  # steering is clockwise
+            transforms.append({
+                "timestamp": stamp, "parent_frame_id": f"{side}_fork",
+                "child_frame_id": f"{side}_wheel", "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+                "rotation": _x_quat(float(p[4 + k]))})  # fmt: skip
+        return {"transforms": transforms}
+
+    def _scene(self, t_ns: int, row: dict[str, Any]) -> dict[str, Any]:
+        stamp, zero = _time(t_ns), {"sec": 0, "nsec": 0}
+        section = np.asarray(row["section"])
+        sheet = {
+            "timestamp": stamp, "frame_id": "world", "id": "sheet", "lifetime": zero,
+            "frame_locked": False, "metadata": [],
+            "lines": [{"type": 0, "pose": {"position": {"x": 0, "y": 0, "z": 0},
+                                           "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+                       "thickness": 2.0, "scale_invariant": True,
+                       "points": [{"x": float(a), "y": float(b), "z": float(c)}
+                                  for a, b, c in section],
+                       "color": {"r": 0.95, "g": 0.95, "b": 0.85, "a": 1.0}, "colors": [],
+                       "indices": []}],
+            "spheres": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
+            "texts": [], "models": []}  # fmt: skip
+        wheels = []
+        for side in ("left", "right"):
+            wheels.append({
+                "timestamp": stamp, "frame_id": f"{side}_wheel", "id": f"{side}_wheel",
+                "lifetime": zero, "frame_locked": True, "metadata": [],
+                "spheres": [{"pose": {"position": {"x": 0, "y": 0, "z": 0},
+                                      "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+                             "size": {"x": 2 * self.r, "y": 2 * self.r, "z": 2 * self.r},
+                             "color": {"r": 0.15, "g": 0.15, "b": 0.15, "a": 0.8}}],
+                "lines": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
+                "texts": [], "models": []})  # fmt: skip
+        return {"deletions": [], "entities": [sheet, *wheels]}
+
+    def close(self, summary: dict[str, Any] | None) -> None:
+        """Finish the file: the run's summary as metadata (wall-clock figures left out so
+        that the file stays reproducible), then the summary section and footer."""
+        if self.closed:
+            return
+        clean = {
+            k: v for k, v in (summary or {}).items() if k not in ("wall_time_s", "real_time_factor")
+        }
+        self._writer.add_metadata("summary", {"json": json.dumps(clean, sort_keys=True)})
+        self._writer.finish()
+        self._file.close()
+        self.closed = True
+
+
+class _Interrupted(BaseException):
+    """SIGTERM as an exception, so that `with` blocks finish their files."""
+
+
+@contextmanager
+def record_signals() -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM raise (KeyboardInterrupt, `_Interrupted`)."""
+
+    def on_term(signum: int, frame: FrameType | None) -> None:
+        raise _Interrupted(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+# ------------------------------------------------------------------------------- reader
+@dataclass
+class Recording:
+    """An MCAP file read back: per topic, the message times (ns) and the decoded messages."""
+
+    path: Path
+    complete: bool
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    times_ns: dict[str, list[int]] = field(default_factory=dict)
+    messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    error: str | None = None
+
+    def column(self, topic: str, key: str) -> FloatArray:
+        """(n,) or (n, k) array of one field of a topic."""
+        return np.array([m[key] for m in self.messages.get(topic, [])], dtype=float)
+
+    def time_s(self, topic: str) -> FloatArray:
+        return np.array(self.times_ns.get(topic, []), dtype=np.int64) * 1e-9
+
+    @property
+    def summary(self) -> dict[str, Any] | None:
+        text = self.metadata.get("summary", {}).get("json")
+        return None if text is None else dict(json.loads(text))
+
+
+def read_recording(path: Path) -> Recording:
+    """Every message of an MCAP file, with CRCs checked; a file cut short (a killed process)
+    yields what its complete chunks hold, with `complete = False` and the reason."""
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(f"no recording at {str(path)!r}")
+    with path.open("rb") as f:
+        magic = f.read(8)
+        if magic != b"\x89MCAP0\r\n":
+            raise RecordingError(
+                f"{str(path)!r} is not an MCAP file (its first bytes are {magic!r})"
+            )
+        f.seek(0)
+        rec = Recording(path=path, complete=False)
+        topics: dict[int, str] = {}
+        try:
+            for record in StreamReader(f, validate_crcs=True).records:
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message):
+                    topic = topics[record.channel_id]
+                    rec.times_ns.setdefault(topic, []).append(record.log_time)
+                    rec.messages.setdefault(topic, []).append(json.loads(record.data))
+                elif isinstance(record, Metadata):
+                    rec.metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Schema):
+                    pass
+            rec.complete = "summary" in rec.metadata
+        except (McapError, EOFError, ValueError, KeyError) as exc:
+            rec.error = f"{type(exc).__name__}: {exc}"
+    if not rec.messages and rec.error is not None:
+        raise RecordingError(f"{str(path)!r} holds no readable message ({rec.error})")
+    return rec

@@ -1,0 +1,169 @@
+"""The Rerun replay of a recording: built from the MCAP archive alone (`twin.record`), so a
+replay later shows exactly what `twin run` showed.
+
+One timeline, `sim_time` (simulation seconds). Static geometry (platen, nip axes) is logged
+once; every time series goes in bulk with `send_columns`; a blueprint opens the recording laid
+out: the 3-D view (platen, steered wheels, the sheet's section at the nip line deforming,
+slip arrows scaled to be seen, the buckle height) beside the paper's Fig. 5-8 signals, slip
+per nip and twin-vs-analytic divergence.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from twin.record import Recording
+
+TIMELINE = "sim_time"
+#: Slip arrows: 1 mm/s of slip draws 20 mm long.
+SLIP_ARROW_S = 20.0
+
+
+def _recording_id(recording: Recording) -> str:
+    """A stable id from the run's content, so the same MCAP gives the same replay id."""
+    text = recording.metadata.get("scenario", {}).get("toml", "") + str(recording.path.name)
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def blueprint(twin: bool) -> rrb.Blueprint:
+    series = [
+        rrb.TimeSeriesView(origin="/fig5", name="Fig. 5 position errors"),
+        rrb.TimeSeriesView(origin="/fig6", name="Fig. 6 steering angles [deg]"),
+        rrb.TimeSeriesView(origin="/fig7", name="Fig. 7 wheel speeds [rad/s]"),
+        rrb.TimeSeriesView(origin="/fig8", name="Fig. 8 buckle delta [um]"),
+    ]
+    if twin:
+        series += [
+            rrb.TimeSeriesView(origin="/slip", name="slip at the nips [mm/s]"),
+            rrb.TimeSeriesView(origin="/divergence", name="twin - analytic"),
+        ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="/world", name="steerable nips"),
+            rrb.Grid(*series),
+            column_shares=[2, 3],
+        ),
+        collapse_panels=True,
+    )
+
+
+def _scalars(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarray) -> None:
+    rr.send_columns(
+        path,
+        indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+        columns=rr.Scalars.columns(scalars=values),
+        recording=rec,
+    )
+
+
+def write_rrd(recording: Recording, path: Path, spawn: bool = False) -> rr.RecordingStream:
+    """Build the Rerun recording of an MCAP recording; save it to `path` (and/or spawn a
+    viewer). Returns the stream (e.g. to serve it)."""
+    run = recording.metadata.get("run", {})
+    b, r = float(run.get("nip_half_span_m", "0.1")), float(run.get("wheel_radius_m", "0.02"))
+    twin = "/nips" in recording.messages
+    rec = rr.RecordingStream("nipstwin", recording_id=_recording_id(recording))
+    if spawn:
+        rec.spawn()
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        rec.save(path)
+    rec.send_blueprint(blueprint(twin))
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log("world/platen", rr.Boxes3D(centers=[[0, 0, -0.0005]], half_sizes=[[0.25, 0.25, 0.0005]],
+                                       colors=[[200, 205, 210, 80]]), static=True)  # fmt: skip
+
+    t = recording.time_s("/sheet/state")
+    state = {k: recording.column("/sheet/state", k) for k in ("x_m", "y_m", "phi_rad", "delta_m")}
+    ref = {k: recording.column("/reference", k) for k in ("x_m", "y_m", "phi_rad", "delta_m")}
+    _scalars(rec, "fig5/x_minus_xd_mm", t, (state["x_m"] - ref["x_m"]) * 1e3)
+    _scalars(rec, "fig5/y_minus_yd_mm", t, (state["y_m"] - ref["y_m"]) * 1e3)
+    _scalars(rec, "fig5/phi_minus_phid_deg", t, np.degrees(state["phi_rad"] - ref["phi_rad"]))
+    steer = recording.column("/wheels", "steer_rad")
+    roll_rate = recording.column("/wheels", "roll_rate_rad_s")
+    roll = recording.column("/wheels", "roll_rad")
+    for k in range(2):
+        _scalars(rec, f"fig6/phi{k + 1}", t, np.degrees(steer[:, k]))
+        _scalars(rec, f"fig7/th{k + 1}dot", t, roll_rate[:, k])
+    _scalars(rec, "fig8/delta", t, state["delta_m"] * 1e6)
+    _scalars(rec, "fig8/delta_d", t, ref["delta_m"] * 1e6)
+
+    # The 3-D scene: wheels steered and rolling, the sheet's section at the nip line.
+    for k, side in enumerate(("left", "right")):
+        x = (-b, b)[k]
+        yaw = -steer[:, k]  # steering angles are clockwise
+        roll_q = np.stack([np.sin(roll[:, k] / 2), np.zeros_like(t), np.zeros_like(t),
+                           np.cos(roll[:, k] / 2)], axis=1)  # fmt: skip
+        rr.send_columns(
+            f"world/{side}_fork",
+            indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+            columns=rr.Transform3D.columns(
+                translation=np.tile([x, 0.0, r], (len(t), 1)),
+                quaternion=np.stack(
+                    [np.zeros_like(t), np.zeros_like(t), np.sin(yaw / 2), np.cos(yaw / 2)], axis=1
+                ),
+            ),
+            recording=rec,
+        )
+        rr.send_columns(
+            f"world/{side}_fork/wheel",
+            indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+            columns=rr.Transform3D.columns(quaternion=roll_q),
+            recording=rec,
+        )
+        rec.log(f"world/{side}_fork/wheel/tyre", rr.Ellipsoids3D(half_sizes=[[r, r, r]],
+                colors=[[40, 40, 40, 120]], fill_mode="MajorWireframe"), static=True)  # fmt: skip
+        heading = np.stack([np.sin(steer[:, k]), np.cos(steer[:, k]), np.zeros_like(t)], axis=1)
+        rr.send_columns(
+            f"world/{side}_heading",
+            indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+            columns=rr.Arrows3D.columns(
+                vectors=0.03 * heading, origins=np.tile([x, 0, 2 * r], (len(t), 1))
+            ),
+            recording=rec,
+        )
+    sections = [np.array([[p["x"], p["y"], p["z"]] for p in m["entities"][0]["lines"][0]["points"]])
+                for m in recording.messages["/scene"]]  # fmt: skip
+    exaggerate = np.array([1.0, 1.0, 50.0])  # the buckle is tenths of a millimetre high
+    rr.send_columns(
+        "world/sheet_section",
+        indexes=[rr.TimeColumn(TIMELINE, duration=recording.time_s("/scene"))],
+        columns=rr.LineStrips3D.columns(strips=[s * exaggerate for s in sections]).partition(
+            [1] * len(sections)
+        ),
+        recording=rec,
+    )
+    rec.log("world/sheet_section", rr.AnyValues(note="height drawn 50x"), static=True)
+
+    if twin:
+        along = recording.column("/nips", "slip_along_m_s")
+        across = recording.column("/nips", "slip_across_m_s")
+        for k in range(2):
+            _scalars(rec, f"slip/nip{k + 1}_along", t, along[:, k] * 1e3)
+            _scalars(rec, f"slip/nip{k + 1}_across", t, across[:, k] * 1e3)
+            s, c = np.sin(steer[:, k]), np.cos(steer[:, k])
+            east = along[:, k] * s + across[:, k] * c
+            north = along[:, k] * c - across[:, k] * s
+            world = np.stack([east, north, np.zeros_like(t)], axis=1)
+            rr.send_columns(
+                f"world/slip_nip{k + 1}",
+                indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                columns=rr.Arrows3D.columns(
+                    vectors=SLIP_ARROW_S * world, origins=np.tile([(-b, b)[k], 0, 0], (len(t), 1))
+                ),
+                recording=rec,
+            )
+        height = recording.column("/sheet/buckle", "height_m")
+        _scalars(rec, "fig8/buckle_height_x0.01", t, height * 1e6 * 0.01)
+        div = recording.column("/analytic", "divergence")
+        _scalars(rec, "divergence/x_um", t, div[:, 0] * 1e6)
+        _scalars(rec, "divergence/y_um", t, div[:, 1] * 1e6)
+        _scalars(rec, "divergence/phi_urad", t, div[:, 2] * 1e6)
+        _scalars(rec, "divergence/delta_um", t, div[:, 3] * 1e6)
+    rec.flush()
+    return rec
