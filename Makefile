@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= recordings
 
-.PHONY: setup run test test-all test-slow bench lint format clean
+.PHONY: setup run test test-all test-slow bench screenshot lint format clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -31,6 +31,14 @@ test-slow: $(STAMP)  ## only the tests marked slow (CI runs them after `make tes
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.analytic
 	MPLBACKEND=Agg $(BIN)/python -m bench.twin
+	MPLBACKEND=Agg $(BIN)/python -m bench.recording
+
+screenshot: run  ## docs/rerun_layout.png from recordings/paper/paper.rrd (needs a Vulkan driver:
+	# apt-get install mesa-vulkan-drivers gives the CPU one; the viewer runs headless)
+	# Compacted first: the headless viewer shoots before a many-chunk file has fully loaded.
+	$(BIN)/rerun rrd optimize $(OUT)/paper/paper.rrd -o $(OUT)/paper/paper-compact.rrd
+	XDG_RUNTIME_DIR=$${XDG_RUNTIME_DIR:-/tmp} $(BIN)/rerun --headless --renderer vulkan \
+	  --window-size 1280x720 --screenshot-to docs/rerun_layout.png $(OUT)/paper/paper-compact.rrd
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

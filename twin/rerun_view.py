@@ -117,7 +117,7 @@ def write_rrd(recording: Recording, path: Path, spawn: bool = False) -> rr.Recor
             recording=rec,
         )
         rec.log(f"world/{side}_fork/wheel/tyre", rr.Ellipsoids3D(half_sizes=[[r, r, r]],
-                colors=[[40, 40, 40, 120]], fill_mode="MajorWireframe"), static=True)  # fmt: skip
+                colors=[[170, 170, 180, 255]], fill_mode="Solid"), static=True)  # fmt: skip
         heading = np.stack([np.sin(steer[:, k]), np.cos(steer[:, k]), np.zeros_like(t)], axis=1)
         rr.send_columns(
             f"world/{side}_heading",
