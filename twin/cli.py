@@ -6,6 +6,7 @@ Exit codes: 0 ok, 2 bad input (a `ConfigError`, or a usage error), 1 the run fai
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
 import signal
@@ -135,18 +136,18 @@ def _replay(args: argparse.Namespace) -> int:
     if args.serve:
         import rerun as rr
 
-        stream = write_rrd(recording, Path("/dev/null"), spawn=False)
-        url = rr.serve_grpc(recording=stream)
-        rr.serve_web_viewer(connect_to=url)
-        print(f"serving {args.file} at {url}; Ctrl-C to stop")
-        try:
+        url = write_rrd(recording, None, sink="serve")
+        rr.serve_web_viewer(connect_to=url, open_browser=False)
+        print(f"serving {args.file}: Rerun gRPC at {url}, web viewer on http://localhost:9090; "
+              "Ctrl-C to stop")  # fmt: skip
+        with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is how a user stops serving
             signal.pause()
-        except KeyboardInterrupt:
-            return EXIT_OK
         return EXIT_OK
-    write_rrd(recording, args.save or Path("replay.rrd"), spawn=args.spawn)
-    if args.save:
-        print(f"wrote {args.save}")
+    if args.spawn:
+        write_rrd(recording, None, sink="spawn")
+        return EXIT_OK
+    write_rrd(recording, args.save)
+    print(f"wrote {args.save}")
     return EXIT_OK
 
 

@@ -61,18 +61,24 @@ def _scalars(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarr
     )
 
 
-def write_rrd(recording: Recording, path: Path, spawn: bool = False) -> rr.RecordingStream:
-    """Build the Rerun recording of an MCAP recording; save it to `path` (and/or spawn a
-    viewer). Returns the stream (e.g. to serve it)."""
+def write_rrd(recording: Recording, path: Path | None, sink: str = "save") -> str | None:
+    """Build the Rerun recording of an MCAP recording and send it to `sink`: "save" (to
+    `path`), "spawn" (a native viewer) or "serve" (a gRPC server, returned as its URL, for
+    the web viewer). The sink is chosen before anything is logged, so it receives it all."""
     run = recording.metadata.get("run", {})
     b, r = float(run.get("nip_half_span_m", "0.1")), float(run.get("wheel_radius_m", "0.02"))
     twin = "/nips" in recording.messages
     rec = rr.RecordingStream("nipstwin", recording_id=_recording_id(recording))
-    if spawn:
+    url = None
+    if sink == "spawn":
         rec.spawn()
-    else:
+    elif sink == "serve":
+        url = rec.serve_grpc()
+    elif path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         rec.save(path)
+    else:
+        raise ValueError("write_rrd: sink 'save' needs a path")
     rec.send_blueprint(blueprint(twin))
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log("world/platen", rr.Boxes3D(centers=[[0, 0, -0.0005]], half_sizes=[[0.25, 0.25, 0.0005]],
@@ -166,4 +172,4 @@ def write_rrd(recording: Recording, path: Path, spawn: bool = False) -> rr.Recor
         _scalars(rec, "divergence/phi_urad", t, div[:, 2] * 1e6)
         _scalars(rec, "divergence/delta_um", t, div[:, 3] * 1e6)
     rec.flush()
-    return rec
+    return url
