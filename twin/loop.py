@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator, Sequence
+from dataclasses import fields
 from typing import Any, Protocol
 
 import numpy as np
@@ -158,39 +159,20 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
         error = exc
     wall = time.perf_counter() - start
     arrays = {k: np.array(v) for k, v in rows.items()}
-    n = len(arrays["time_s"])
-    trajectory = Trajectory(
-        time_s=arrays["time_s"],
-        p=arrays["p"],
-        pdot=arrays["pdot"],
-        u=arrays["u"],
-        v=arrays["v"],
-        steer_rate_unfiltered=arrays["steer_rate_unfiltered"],
-        steer_rate_filtered=arrays["steer_rate_filtered"],
-        surface=arrays["surface"],
-        reference=arrays["reference"],
-        reference_rate=np.broadcast_to(controller.reference.rates(), (n, 4)).copy(),
-    )
-    simulated = float(arrays["time_s"][-1]) if n else 0.0
+    trajectory = Trajectory(**{f.name: arrays[f.name] for f in fields(Trajectory)})
+    simulated = float(arrays["time_s"][-1]) if len(trajectory) else 0.0
+    arrays["sliding"] = arrays["sliding"].astype(bool)
     twin = TwinRecord(
-        normal_force_n=arrays["normal_force_n"],
-        slip_along_m_s=arrays["slip_along_m_s"],
-        slip_across_m_s=arrays["slip_across_m_s"],
-        slip_ratio=arrays["slip_ratio"],
-        sliding=arrays["sliding"].astype(bool),
-        buckle_height_m=arrays["buckle_height_m"],
-        constraint_residual=arrays["constraint_residual"],
-        analytic_p=arrays["analytic_p"],
+        **{f.name: arrays[f.name] for f in fields(TwinRecord) if f.name != "real_time_factor"},
         real_time_factor=simulated / wall if wall > 0 else math.inf,
     )
     return RunResult(scenario, "mujoco", trajectory, wall, error, twin)
 
 
-_TWIN_FIELDS = (
-    "time_s", "p", "pdot", "u", "v", "steer_rate_unfiltered", "steer_rate_filtered", "surface",
-    "reference", "normal_force_n", "slip_along_m_s", "slip_across_m_s", "slip_ratio", "sliding",
-    "buckle_height_m", "constraint_residual", "analytic_p",
-)  # fmt: skip
+#: What a twin run keeps of each row: the fields of its `Trajectory` and `TwinRecord`.
+_TWIN_FIELDS = tuple(
+    f.name for cls in (Trajectory, TwinRecord) for f in fields(cls) if f.name != "real_time_factor"
+)
 
 
 def _row(meas: Any, cmd: Command, analytic: FloatArray, model: NipModel,
