@@ -68,9 +68,10 @@
   </worldbody>
 
   <actuator>
-    <!-- Nip force: ctrl is the downward load in N (negative pushes down). -->
-    <motor name="left_nip_force" joint="left_carriage_joint" ctrlrange="-20 0"/>
-    <motor name="right_nip_force" joint="right_carriage_joint" ctrlrange="-20 0"/>
+    <!-- Nip force: ctrl in N, negative pushes down; it carries the nip load less the
+         assembly's weight, so it lifts for loads under ~1 N (range set by twin/mjcf.py). -->
+    <motor name="left_nip_force" joint="left_carriage_joint" ctrlrange="-20 5"/>
+    <motor name="right_nip_force" joint="right_carriage_joint" ctrlrange="-20 5"/>
     <!-- Rolling: a velocity servo on the commanded rolling rate (the integral of u1, u2).
          Gains are rescaled from the scenario's [actuation] section by twin/mjcf.py. -->
     <velocity name="left_drive" joint="left_roll_joint" kv="0.01"/>

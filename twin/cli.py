@@ -11,6 +11,7 @@ import dataclasses
 import math
 import signal
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,12 @@ def _parser() -> argparse.ArgumentParser:
     how.add_argument("--serve", action="store_true", help="serve it to the web viewer")
     info = sub.add_parser("info", help="scenario, duration, channels and summary of an MCAP")
     info.add_argument("file", type=Path)
+    study = sub.add_parser("study", help="studies of the twin")
+    study_sub = study.add_subparsers(dest="study", required=True)
+    noslip = study_sub.add_parser("noslip", help="where the no-slip assumption holds")
+    noslip.add_argument("--quick", action="store_true", help="the ends of every sweep (< 2 min)")
+    noslip.add_argument("--out", type=Path, required=True)
+    noslip.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     return parser
 
 
@@ -151,6 +158,24 @@ def _replay(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _study(args: argparse.Namespace) -> int:
+    from twin.study import noslip_study, print_progress
+
+    if args.workers < 1:
+        print(f"twin: bad input: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    start = time.perf_counter()
+    rows = noslip_study(args.out, quick=args.quick, workers=args.workers, progress=print_progress)
+    failed = [r["name"] for r in rows if r.get("error")]
+    holds = sum(1 for r in rows if r.get("holds"))
+    print(
+        f"  {len(rows)} cases in {time.perf_counter() - start:.0f} s: the no-slip assumption "
+        f"holds in {holds}, fails in {len(rows) - holds - len(failed)}, {len(failed)} runs failed"
+    )
+    print(f"  report: {args.out / 'report.md'}")
+    return EXIT_OK
+
+
 def _info(path: Path) -> int:
     from twin.record import RecordingError, read_recording
 
@@ -186,6 +211,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     if args.command in ("replay", "info"):
         return _replay(args) if args.command == "replay" else _info(args.file)
+    if args.command == "study":
+        return _study(args)
     try:
         scenario = load_scenario(args.scenario)
         if getattr(args, "sheet", None):

@@ -192,8 +192,10 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
         spec.actuator(f"{side}_steer").biasprm[1] = -act.steer_kp
         spec.actuator(f"{side}_steer_rate").gainprm[0] = act.steer_kv
         spec.actuator(f"{side}_steer_rate").biasprm[2] = -act.steer_kv
+        # The actuator carries the nip load less the assembly's weight (~1 N): for a load
+        # lighter than the assembly it must lift, so its range spans both signs.
         nip = spec.actuator(f"{side}_nip_force")
-        nip.ctrlrange = [-10.0 * contact.nip_force_n, 0.0]
+        nip.ctrlrange = [-10.0 * contact.nip_force_n - 5.0, 5.0]
     spec.geom("platen").solref = solref
     if scenario.sheet.kind is SheetKind.STRIPS:
         _add_sheet(spec, scenario)

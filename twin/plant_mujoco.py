@@ -53,6 +53,7 @@ class NipContact:
     slip_ratio: FloatArray  # (2,)
     sliding: NDArray[np.bool_]  # (2,)
     material_u_m: FloatArray  # (2,) material coordinate of the contact across the sheet
+    friction_force_n: FloatArray  # (2,) magnitude of the tangential contact force
 
 
 @dataclass(frozen=True)
@@ -268,7 +269,7 @@ class MujocoPlant:
             time_s=self.time_s,
             p=p,
             pdot=pdot,
-            nips=NipContact(normal, along, across, ratio, sliding, material[:, 0]),
+            nips=NipContact(normal, along, across, ratio, sliding, material[:, 0], friction),
             buckle_height_m=self.sheet.buckle_height(),
         )
 

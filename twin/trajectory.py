@@ -71,6 +71,7 @@ class TwinRecord:
     slip_across_m_s: FloatArray  # (n, 2) ... across the heading
     slip_ratio: FloatArray  # (n, 2) |v_slip| / (r |th_dot|)
     sliding: NDArray[np.bool_]  # (n, 2) friction force on the cone
+    friction_force_n: FloatArray  # (n, 2) tangential contact force: the traction supplied
     buckle_height_m: FloatArray  # (n,)
     constraint_residual: FloatArray  # (n, 4) A(p) pdot on the measured state (eq 7), m/s
     analytic_p: FloatArray  # (n, 4) x, y, phi, delta of eqs 9-12 driven by measured eta
