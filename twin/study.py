@@ -113,6 +113,9 @@ def cases(quick: bool) -> list[Case]:
         pick([0.0, 0.5, 2.0, 4.0]),
     )
     sweep("open loop", "steer", "grammage_g_m2", "sheet.grammage_g_m2", pick([60.0, 80.0, 160.0]))
+    sweep(
+        "open loop", "toe-in", "youngs_modulus_pa", "sheet.youngs_modulus_pa", pick([2e9, 4e9, 8e9])
+    )
     for n in pick(forces) if quick else forces:
         for mu in [1.0] if quick else frictions:
             out.append(
@@ -168,51 +171,80 @@ def _steer_targets(manoeuvre: str, t: float) -> tuple[float, float]:
     return 0.0, 0.0
 
 
-def _open_loop(scenario: Scenario, manoeuvre: str) -> dict[str, np.ndarray]:
-    from twin.loop import _kinematics_step  # the analytic side-by-side of the twin's loop
+def _open_loop(scenario: Scenario, manoeuvre: str, mcap: Path) -> dict[str, np.ndarray]:
+    """Hold a manoeuvre's wheel targets (u = 0) for the scenario's duration, recording it
+    like any twin run (controller fields zero: there is none)."""
+    from controllers.paper import Command
+    from twin.loop import _kinematics_step, _row
     from twin.plant_mujoco import MujocoPlant
+    from twin.record import McapRecorder
 
     plant = MujocoPlant(scenario)
     model = scenario.model(scenario.simulation.controller_convention)
     w = scenario.initial.speed_m_s / scenario.mechanism.wheel_radius_m
     period = scenario.simulation.control_period_s
-    rows: dict[str, list[Any]] = {
-        k: []
-        for k in (
-            "t",
-            "p",
-            "pdot",
-            "along",
-            "across",
-            "ratio",
-            "sliding",
-            "friction",
-            "normal",
-            "analytic",
-        )
-    }
-    meas = plant.measure()
-    analytic = meas.p.copy()
-    for _ in range(round(scenario.duration_s / period)):
-        plant.hold(np.array([w, w]), np.array(_steer_targets(manoeuvre, meas.time_s)))
-        plant.step(np.zeros(4), period)
-        analytic = _kinematics_step(model, analytic, meas.pdot[4:], period)
+    z4, z2 = np.zeros(4), np.zeros(2)
+    idle = Command(u=z4, v=z4, steer_rate_unfiltered=z2, steer_rate_filtered=z2,
+                   filter_rate=z2, surface=z2, reference=z4)  # fmt: skip
+    rows: list[dict[str, Any]] = []
+    with McapRecorder(
+        mcap, scenario_text=scenario.source_text, plant="mujoco",
+        sheet=scenario.sheet.kind.value, nip_half_span_m=scenario.mechanism.nip_half_span_m,
+        wheel_radius_m=scenario.mechanism.wheel_radius_m,
+    ) as recorder:  # fmt: skip
         meas = plant.measure()
-        nips = meas.nips
-        for key, value in (
-            ("t", meas.time_s),
-            ("p", meas.p),
-            ("pdot", meas.pdot),
-            ("along", nips.slip_along_m_s),
-            ("across", nips.slip_across_m_s),
-            ("ratio", nips.slip_ratio),
-            ("sliding", nips.sliding),
-            ("friction", nips.friction_force_n),
-            ("normal", nips.normal_force_n),
-            ("analytic", analytic[:4].copy()),
-        ):
-            rows[key].append(value)
-    return {k: np.array(v) for k, v in rows.items()}
+        analytic = meas.p.copy()
+        for _ in range(round(scenario.duration_s / period)):
+            plant.hold(np.array([w, w]), np.array(_steer_targets(manoeuvre, meas.time_s)))
+            plant.step(np.zeros(4), period)
+            analytic = _kinematics_step(model, analytic, meas.pdot[4:], period)
+            meas = plant.measure()
+            row = _row(meas, idle, analytic, model, z4, plant.sheet.section())
+            recorder.write(row)
+            rows.append(row)
+        recorder.close({"completed": True, "manoeuvre": manoeuvre})
+    return {
+        "t": np.array([r["time_s"] for r in rows]), "p": np.array([r["p"] for r in rows]),
+        "pdot": np.array([r["pdot"] for r in rows]),
+        "along": np.array([r["slip_along_m_s"] for r in rows]),
+        "across": np.array([r["slip_across_m_s"] for r in rows]),
+        "ratio": np.array([r["slip_ratio"] for r in rows]),
+        "sliding": np.array([r["sliding"] for r in rows]),
+        "friction": np.array([r["friction_force_n"] for r in rows]),
+        "normal": np.array([r["normal_force_n"] for r in rows]),
+        "height": np.array([r["buckle_height_m"] for r in rows]),
+        "analytic": np.array([r["analytic_p"] for r in rows]),
+    }  # fmt: skip
+
+
+def buckle_push_n(scenario: Scenario, delta_m: np.ndarray, height_m: np.ndarray) -> np.ndarray:
+    """The compression a buckle of height h and excess length delta puts on the nips.
+
+    A raised-cosine bump z = h/2 (1 - cos(2 pi s / l)) has excess length delta = (pi h)^2 /
+    (4 l), so its length is l = (pi h)^2 / (4 delta); a plate strip of bending stiffness D L
+    clamped over l carries the Euler load P = 4 pi^2 D L / l^2. (At the paper scenario's
+    delta = 5 um, h = 0.39 mm: l = 75 mm, P = 1.09 N against 1.24 N measured.)
+    """
+    from twin.mjcf import bending_rigidity
+
+    d = bending_rigidity(scenario) * scenario.sheet.length_m
+    delta = np.maximum(delta_m, 1e-12)
+    length = (np.pi * np.maximum(height_m, 0.0)) ** 2 / (4.0 * delta)
+    with np.errstate(divide="ignore"):
+        push = np.where(length > 1e-4, 4.0 * np.pi**2 * d / np.maximum(length, 1e-4) ** 2, 0.0)
+    return np.asarray(np.where(delta_m > 1e-9, push, 0.0))
+
+
+def traction_demand_n(scenario: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
+    """(n,) the traction each nip must supply by the model: half the sheet's inertia force
+    (its measured acceleration), half the platen drag, and the buckle's push."""
+    sh = scenario.sheet
+    mass = sh.grammage_g_m2 * 1e-3 * sh.width_m * sh.length_m
+    vel = r["pdot"][:, :2]
+    acc = np.gradient(vel, r["t"], axis=0) if len(r["t"]) > 2 else np.zeros_like(vel)
+    inertia = 0.5 * mass * np.hypot(acc[:, 0], acc[:, 1])
+    drag = 0.5 * scenario.contact.platen_drag_n
+    return inertia + drag + buckle_push_n(scenario, r["p"][:, 3], r["height"])
 
 
 def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
@@ -228,10 +260,14 @@ def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
     try:
         scenario = scenario_for(case)
         row["mu_n"] = scenario.contact.wheel_friction * scenario.contact.nip_force_n
+        row["nip_force_n"] = scenario.contact.nip_force_n
+        row["wheel_friction"] = scenario.contact.wheel_friction
         if case.manoeuvre == "closed-loop":
             row.update(_closed_loop(scenario, out_dir / "cases" / f"{case.name}.mcap"))
         else:
-            row.update(_metrics(scenario, _open_loop(scenario, case.manoeuvre)))
+            mcap = out_dir / "cases" / f"{case.name}.mcap"
+            row.update(_metrics(scenario, _open_loop(scenario, case.manoeuvre, mcap)))
+            row["recording"] = str(mcap)
         row["error"] = None
     except (TwinError, SimulationError) as exc:
         row["error"] = str(exc)
@@ -243,6 +279,7 @@ def _metrics(scenario: Scenario, r: dict[str, np.ndarray]) -> dict[str, Any]:
     model = scenario.model(scenario.simulation.controller_convention)
     steady = r["t"] > STEADY_AFTER_S
     speed = np.hypot(r["along"], r["across"])
+    demand = traction_demand_n(scenario, r)
     residual = np.abs(np.einsum("nij,nj->ni", model.constraints(r["p"]), r["pdot"]))
     div = np.abs(r["p"][:, :4] - r["analytic"]).max(axis=0)
     return {
@@ -262,6 +299,8 @@ def _metrics(scenario: Scenario, r: dict[str, np.ndarray]) -> dict[str, Any]:
         # and the median once steady; the larger nip of the two.
         "traction_peak_n": float(np.percentile(r["friction"], 99, axis=0).max()),
         "traction_steady_n": float(np.median(r["friction"][steady], axis=0).max()),
+        "demand_steady_n": float(np.median(demand[steady])),
+        "demand_peak_n": float(np.percentile(demand, 99)),
         "holds": bool(
             div[0] < DIVERGENCE_TOL_M
             and div[1] < DIVERGENCE_TOL_M
@@ -301,6 +340,7 @@ def _closed_loop(scenario: Scenario, mcap: Path) -> dict[str, Any]:
         "sliding": tw.sliding,
         "friction": tw.friction_force_n,
         "analytic": tw.analytic_p,
+        "height": tw.buckle_height_m,
     }
     out = _metrics(scenario, r)
     out["tracking_error"] = s["final_error"]
@@ -371,37 +411,51 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
         "",
         "## Every case",
         "",
-        "| case | mu N [N] | max slip ratio | creep [um/s] | sliding | traction (p99) [N] "
-        "| div x [um] | div phi [mrad] | div delta [um] | holds |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| case | mu N [N] | max slip ratio along / across | creep [um/s] | sliding "
+        "| traction (p99) [N] | max A(p) pdot [mm/s] | div x / y [um] | div phi [mrad] "
+        "| div delta [um] | holds |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if r.get("error"):
-            lines.append(f"| {r['name']} | {_fmt(r.get('mu_n'))} | failed: {r['error']} |||||||")
+            lines.append(f"| {r['name']} | {_fmt(r.get('mu_n'))} | failed: {r['error']} ||||||||")
             continue
         d = r["divergence"]
         lines.append(
-            f"| {r['name']} | {_fmt(r['mu_n'])} | {_fmt(r['slip_ratio_max'])} | "
+            f"| {r['name']} | {_fmt(r['mu_n'])} | {_fmt(r['slip_ratio_along_max'])} / "
+            f"{_fmt(r['slip_ratio_across_max'])} | "
             f"{_fmt(r['creep_um_s'])} | {r['sliding_fraction']:.1%} | "
-            f"{_fmt(r['traction_peak_n'])} | "
-            f"{_fmt(d['x_m'], 1e6)} | {_fmt(d['phi_rad'], 1e3)} | {_fmt(d['delta_m'], 1e6)} | "
+            f"{_fmt(r['traction_peak_n'])} | {_fmt(r['pfaffian_residual_max_m_s'], 1e3)} | "
+            f"{_fmt(d['x_m'], 1e6)} / {_fmt(d['y_m'], 1e6)} | {_fmt(d['phi_rad'], 1e3)} | "
+            f"{_fmt(d['delta_m'], 1e6)} | "
             f"{'yes' if r['holds'] else 'no'} |"
         )
     closed = [r for r in ok if r["manoeuvre"] == "closed-loop"]
     if closed:
+        reference = max(closed, key=lambda r: r["mu_n"])
         lines += [
             "",
             "## The paper's scenario against the friction cone",
             "",
-            "| mu N [N] | traction p99 / steady [N] | sliding | x - x_d at 0.4 s [um] "
-            "| delta - delta_d [um] |",
-            "|---|---|---|---|---|",
+            "The traction each nip must supply by the model (`traction_demand_n`: half the "
+            "sheet's inertia force, half the drag, and the Euler load of the buckle measured on "
+            "the sheet) beside what it supplied and the cone mu N. The prediction: the no-slip "
+            f"trajectory (the most generous case, mu N = {_fmt(reference['mu_n'])} N) needs "
+            f"{_fmt(reference['demand_peak_n'])} N at its peak (99th percentile) and "
+            f"{_fmt(reference['demand_steady_n'])} N steady, so a case is *predicted to slide* "
+            "when its mu N is below that peak.",
+            "",
+            "| nip force [N] | mu | mu N [N] | demand, steady [N] | traction p99 / steady [N] "
+            "| predicted to slide | sliding | x - x_d at 0.4 s [um] | delta - delta_d [um] |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         for r in sorted(closed, key=lambda r: r["mu_n"]):
             e = r["tracking_error"]
             lines.append(
-                f"| {_fmt(r['mu_n'])} | {_fmt(r['traction_peak_n'])} / "
+                f"| {r['nip_force_n']:g} | {r['wheel_friction']:g} | {_fmt(r['mu_n'])} | "
+                f"{_fmt(r['demand_steady_n'])} | {_fmt(r['traction_peak_n'])} / "
                 f"{_fmt(r['traction_steady_n'])} | "
+                f"{'yes' if r['mu_n'] < reference['demand_peak_n'] else 'no'} | "
                 f"{r['sliding_fraction']:.1%} | {_fmt(e['x_m'], 1e6)} | "
                 f"{_fmt(e['delta_m'], 1e6)} |"
             )
