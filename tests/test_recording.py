@@ -161,12 +161,14 @@ def test_sigkill_leaves_every_chunk_readable(tmp_path: Path) -> None:
     assert (np.diff(t) > 0).all() and t[0] == 0.0
 
 
-def test_sigterm_closes_the_recording_validly(tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_stopping_signal_closes_the_recording_validly(tmp_path: Path, signum: int) -> None:
+    """The run stops at the next sample, finishes the file, and says why."""
     proc = _start_twin_run(tmp_path)
     mcap = tmp_path / "paper.mcap"
     _wait_for_bytes(mcap, 300_000, proc)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signum)
     assert proc.wait(timeout=30) == 1
     rec = read_recording(mcap)
     assert rec.complete and rec.summary is not None and rec.summary["completed"] is False
-    assert "signal 15" in json.dumps(rec.summary)
+    assert f"stopped by signal {int(signum)}" in json.dumps(rec.summary)

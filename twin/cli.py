@@ -248,11 +248,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"twin: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except TwinError as exc:
-        print(f"twin: run failed: {exc} (recording so far: {mcap_path})", file=sys.stderr)
-        return EXIT_FAILED
-    except KeyboardInterrupt:
-        print(f"twin: interrupted; the recording so far is closed: {mcap_path}", file=sys.stderr)
+    except TwinError as exc:  # Interrupted (SIGINT/SIGTERM) included
+        print(f"twin: run failed: {exc} (recording so far, closed: {mcap_path})", file=sys.stderr)
         return EXIT_FAILED
     print_table(summary)
     print(f"  outputs in {args.out}/")

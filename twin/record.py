@@ -7,7 +7,8 @@ topics carry the signals, `/tf` (foxglove.FrameTransforms) and `/scene`
 Plot panels show a run without setup. Chunked (64 KiB), zstd-compressed, indexed, with CRCs.
 
 Crash safety: `McapRecorder` is a context manager that finishes the file on any exception;
-`record_signals` turns SIGINT and SIGTERM into exceptions so that they do too. A process
+under `record_signals`, SIGINT and SIGTERM stop the run at the next sample with
+`Interrupted`, so that they do too. A process
 killed outright leaves its chunks so far; `read_recording` reads every message up to the last
 complete chunk of such a file and says it was incomplete.
 """
@@ -235,6 +236,8 @@ class McapRecorder:
     def write(self, row: dict[str, Any]) -> None:
         """One sample: the keys of a loop row (`time_s`, `p`, `pdot`, `u`, ...; twin rows also
         `normal_force_n`, ..., `section`)."""
+        if _stop["signum"] is not None:
+            raise Interrupted(f"stopped by signal {_stop['signum']}")
         t_ns = round(float(row["time_s"]) * 1e9)
         p, pdot = np.asarray(row["p"], dtype=float), np.asarray(row["pdot"], dtype=float)
         ref, ref_rate = row["reference"], row["reference_rate"]
@@ -328,22 +331,31 @@ class McapRecorder:
         self.closed = True
 
 
-class _Interrupted(BaseException):
-    """SIGTERM as an exception, so that `with` blocks finish their files."""
+class Interrupted(TwinError):
+    """The run was asked to stop (SIGINT or SIGTERM); raised at the next sample."""
+
+
+#: The signal received inside `record_signals`, if any. The handler only notes it: raising
+#: from the handler could land in the middle of the MCAP writer's own bookkeeping (a signal
+#: handler runs between any two bytecodes) and leave a chunk half-written.
+_stop: dict[str, int | None] = {"signum": None}
 
 
 @contextmanager
 def record_signals() -> Iterator[None]:
-    """Within the block, SIGINT and SIGTERM raise (KeyboardInterrupt, `_Interrupted`)."""
+    """Within the block, SIGINT and SIGTERM make the next `McapRecorder.write` raise
+    `Interrupted`, so the run stops at a sample boundary and the file is finished."""
 
-    def on_term(signum: int, frame: FrameType | None) -> None:
-        raise _Interrupted(f"signal {signum}")
+    def note(signum: int, frame: FrameType | None) -> None:
+        _stop["signum"] = signum
 
-    previous = signal.signal(signal.SIGTERM, on_term)
+    _stop["signum"] = None
+    previous = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 # ------------------------------------------------------------------------------- reader
