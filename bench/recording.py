@@ -30,11 +30,7 @@ def bench(repeats: int = 3) -> dict[str, Any]:
             run_mujoco(scenario)
             bare.append(time.perf_counter() - start)
             start = time.perf_counter()
-            with McapRecorder(
-                mcap, scenario_text=scenario.source_text, plant="mujoco", sheet="strips",
-                nip_half_span_m=scenario.mechanism.nip_half_span_m,
-                wheel_radius_m=scenario.mechanism.wheel_radius_m,
-            ) as recorder:  # fmt: skip
+            with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
                 run_mujoco(scenario, sinks=[recorder])
                 recorder.close({"completed": True})
             recorded.append(time.perf_counter() - start)

@@ -230,12 +230,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     mcap_path = args.out / f"{scenario.name}.mcap"
     try:
-        with record_signals(), McapRecorder(
-            mcap_path, scenario_text=scenario.source_text, plant=args.plant,
-            sheet=scenario.sheet.kind.value if args.plant == "mujoco" else "none",
-            nip_half_span_m=scenario.mechanism.nip_half_span_m,
-            wheel_radius_m=scenario.mechanism.wheel_radius_m,
-        ) as recorder:  # fmt: skip
+        with (
+            record_signals(),
+            McapRecorder.for_scenario(mcap_path, scenario, args.plant) as recorder,
+        ):
             if args.plant == "analytic":
                 result = run_analytic(scenario)
                 for row in analytic_rows(result):

@@ -144,7 +144,7 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
     try:
         for i in range(n_steps + 1):
             cmd, z_next = controller.step(Observation(meas.time_s, meas.p, meas.pdot), z, period)
-            row = _row(meas, cmd, analytic, model, reference_rate, plant.sheet.section())
+            row = twin_row(meas, cmd, analytic, model, reference_rate, plant.sheet.section())
             for key in _TWIN_FIELDS:
                 rows[key].append(row[key])
             for sink in sinks:
@@ -152,7 +152,7 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
             if i == n_steps:
                 break
             plant.step(cmd.u, period)
-            analytic = _kinematics_step(model, analytic, meas.pdot[4:], period)
+            analytic = kinematics_step(model, analytic, meas.pdot[4:], period)
             meas = plant.measure()
             z = z_next
     except SimulationError as exc:
@@ -175,7 +175,7 @@ _TWIN_FIELDS = tuple(
 )
 
 
-def _row(meas: Any, cmd: Command, analytic: FloatArray, model: NipModel,
+def twin_row(meas: Any, cmd: Command, analytic: FloatArray, model: NipModel,
          reference_rate: FloatArray, section: FloatArray) -> dict[str, Any]:  # fmt: skip
     """One sample of a twin run: what the record keeps and what the sinks receive."""
     nips = meas.nips
@@ -228,7 +228,7 @@ def flat_section(p: FloatArray, width_m: float) -> FloatArray:
     return out
 
 
-def _kinematics_step(model: NipModel, p: FloatArray, eta: FloatArray, dt: float) -> FloatArray:
+def kinematics_step(model: NipModel, p: FloatArray, eta: FloatArray, dt: float) -> FloatArray:
     """One RK4 step of pdot = G(p) eta (eqs 9-13) with the measured eta held."""
     b, r, sg = model.nip_half_span_m, model.wheel_radius_m, model.sigma
     w1, w2 = float(eta[0]), float(eta[1])

@@ -35,6 +35,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from twin import __version__
+from twin.config import Scenario
 from twin.errors import TwinError
 
 FloatArray = np.ndarray
@@ -203,6 +204,18 @@ class McapRecorder:
         self._sequence = 0
         self._next_scene_ns = 0
         self.closed = False
+
+    @classmethod
+    def for_scenario(cls, path: Path, scenario: Scenario, plant: str) -> McapRecorder:
+        """The recorder of a run of `scenario` on `plant` ("analytic" or "mujoco")."""
+        return cls(
+            path,
+            scenario_text=scenario.source_text,
+            plant=plant,
+            sheet=scenario.sheet.kind.value if plant == "mujoco" else "none",
+            nip_half_span_m=scenario.mechanism.nip_half_span_m,
+            wheel_radius_m=scenario.mechanism.wheel_radius_m,
+        )
 
     def __enter__(self) -> McapRecorder:
         return self

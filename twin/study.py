@@ -175,7 +175,7 @@ def _open_loop(scenario: Scenario, manoeuvre: str, mcap: Path) -> dict[str, np.n
     """Hold a manoeuvre's wheel targets (u = 0) for the scenario's duration, recording it
     like any twin run (controller fields zero: there is none)."""
     from controllers.paper import Command
-    from twin.loop import _kinematics_step, _row
+    from twin.loop import kinematics_step, twin_row
     from twin.plant_mujoco import MujocoPlant
     from twin.record import McapRecorder
 
@@ -187,19 +187,15 @@ def _open_loop(scenario: Scenario, manoeuvre: str, mcap: Path) -> dict[str, np.n
     idle = Command(u=z4, v=z4, steer_rate_unfiltered=z2, steer_rate_filtered=z2,
                    filter_rate=z2, surface=z2, reference=z4)  # fmt: skip
     rows: list[dict[str, Any]] = []
-    with McapRecorder(
-        mcap, scenario_text=scenario.source_text, plant="mujoco",
-        sheet=scenario.sheet.kind.value, nip_half_span_m=scenario.mechanism.nip_half_span_m,
-        wheel_radius_m=scenario.mechanism.wheel_radius_m,
-    ) as recorder:  # fmt: skip
+    with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
         meas = plant.measure()
         analytic = meas.p.copy()
         for _ in range(round(scenario.duration_s / period)):
             plant.hold(np.array([w, w]), np.array(_steer_targets(manoeuvre, meas.time_s)))
             plant.step(np.zeros(4), period)
-            analytic = _kinematics_step(model, analytic, meas.pdot[4:], period)
+            analytic = kinematics_step(model, analytic, meas.pdot[4:], period)
             meas = plant.measure()
-            row = _row(meas, idle, analytic, model, z4, plant.sheet.section())
+            row = twin_row(meas, idle, analytic, model, z4, plant.sheet.section())
             recorder.write(row)
             rows.append(row)
         recorder.close({"completed": True, "manoeuvre": manoeuvre})
@@ -315,14 +311,7 @@ def _closed_loop(scenario: Scenario, mcap: Path) -> dict[str, Any]:
     from twin.record import McapRecorder
     from twin.summary import summarise, summarise_twin
 
-    with McapRecorder(
-        mcap,
-        scenario_text=scenario.source_text,
-        plant="mujoco",
-        sheet=scenario.sheet.kind.value,
-        nip_half_span_m=scenario.mechanism.nip_half_span_m,
-        wheel_radius_m=scenario.mechanism.wheel_radius_m,
-    ) as recorder:
+    with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
         result = run_mujoco(scenario, sinks=[recorder])
         if result.twin is None:  # run_mujoco always measures the twin
             raise TwinError(f"case {scenario.name!r}: the run has no twin record")
