@@ -50,6 +50,13 @@ def _parser() -> argparse.ArgumentParser:
     how.add_argument("--serve", action="store_true", help="serve it to the web viewer")
     info = sub.add_parser("info", help="scenario, duration, channels and summary of an MCAP")
     info.add_argument("file", type=Path)
+    sw = sub.add_parser("sweep", help="a sweep spec: grids and random draws of a scenario")
+    sw.add_argument("spec", type=Path, help="sweep spec TOML, or a shipped one by name (envelope)")
+    sw.add_argument("--out", type=Path, required=True)
+    sw.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
+    sw.add_argument(
+        "--ray", metavar="ADDRESS", help="run on a Ray cluster ('auto', an address, or 'local')"
+    )
     study = sub.add_parser("study", help="studies of the twin")
     study_sub = study.add_subparsers(dest="study", required=True)
     noslip = study_sub.add_parser("noslip", help="where the no-slip assumption holds")
@@ -176,6 +183,44 @@ def _study(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from twin.sweep import parse_spec, sweep
+
+    try:
+        shipped = Path(__file__).resolve().parent / "sweeps" / f"{args.spec}.toml"
+        if not args.spec.is_file() and shipped.is_file():
+            args.spec = shipped  # a shipped spec by name, e.g. `twin sweep envelope`
+        if not args.spec.is_file():
+            raise ConfigError(f"sweep spec {str(args.spec)!r} does not exist")
+        if args.workers < 1:
+            raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+        spec = parse_spec(args.spec.read_text(), origin=str(args.spec))
+    except ConfigError as exc:
+        print(f"twin: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    def progress(done: int, total: int) -> None:
+        sys.stderr.write(f"\r  {done}/{total} runs")
+        if done == total:
+            sys.stderr.write("\n")
+
+    start = time.perf_counter()
+    try:
+        out = sweep(spec, args.out, workers=args.workers, ray_address=args.ray, progress=progress)
+    except ConfigError as exc:
+        print(f"twin: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    rows = out["rows"]
+    passed = sum(1 for r in rows if r["pass"])
+    print(
+        f"  {len(rows)} runs ({time.perf_counter() - start:.1f} s): {passed} pass, "
+        f"{len(rows) - passed} fail, {sum(1 for r in rows if r.get('error'))} raised; "
+        f"{len(out['boundary'])} boundary points"
+    )
+    print(f"  results: {args.out / 'results.parquet'}, report: {args.out / 'report.md'}")
+    return EXIT_OK
+
+
 def _info(path: Path) -> int:
     from twin.record import RecordingError, read_recording
 
@@ -213,6 +258,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _replay(args) if args.command == "replay" else _info(args.file)
     if args.command == "study":
         return _study(args)
+    if args.command == "sweep":
+        return _sweep(args)
     try:
         scenario = load_scenario(args.scenario)
         if getattr(args, "sheet", None):

@@ -9,6 +9,7 @@ raise `ConfigError` naming the key, the value and what is allowed. Degrees appea
 from __future__ import annotations
 
 import enum
+import json
 import math
 import tomllib
 from collections.abc import Callable
@@ -431,6 +432,23 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
         )
     except ConfigError as exc:
         raise ConfigError(f"{origin}: {exc}") from None
+
+
+def with_overrides(text: str, overrides: dict[str, Any]) -> str:
+    """Scenario TOML text with {"section.key": value} (or {"key": value}) replaced or added,
+    for studies and sweeps; the result is validated when parsed, like any scenario."""
+    data = tomllib.loads(text)
+    for key, value in overrides.items():
+        section, _, name = key.rpartition(".")
+        table = data.setdefault(section, {}) if section else data
+        if not isinstance(table, dict):
+            raise ConfigError(f"override {key!r}: {section!r} is not a table of the scenario")
+        table[name] = value
+    lines = [f"{k} = {json.dumps(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for name, table in data.items():
+        if isinstance(table, dict):
+            lines += [f"[{name}]", *(f"{k} = {json.dumps(v)}" for k, v in table.items())]
+    return "\n".join(lines) + "\n"
 
 
 def shipped_scenarios() -> list[str]:

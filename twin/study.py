@@ -25,7 +25,6 @@ import math
 import multiprocessing
 import sys
 import time
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from twin.config import Scenario, load_scenario, parse_scenario
+from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.errors import SimulationError, TwinError
 
 #: Tolerances of "the no-slip assumption holds" over a pass (the issue's suggestion).
@@ -55,30 +54,13 @@ class Case:
     overrides: dict[str, Any] = field(default_factory=dict)  # "section.key" -> value
 
 
-def _dump_toml(data: dict[str, Any]) -> str:
-    lines: list[tuple[str, Any]] = []
-    tables: list[tuple[str, Any]] = []
-    for key, value in data.items():
-        (tables if isinstance(value, dict) else lines).append((key, value))
-    out = [f"{k} = {json.dumps(v)}" for k, v in lines]
-    for name, table in tables:
-        out.append(f"[{name}]")
-        out += [f"{k} = {json.dumps(v)}" for k, v in table.items()]
-    return "\n".join(out) + "\n"
-
-
 def scenario_for(case: Case) -> Scenario:
     """The paper scenario with the case's overrides (square and centred for open loop)."""
-    data = tomllib.loads(load_scenario("paper").source_text)
-    data["name"] = "noslip-" + case.name
+    overrides: dict[str, Any] = {"name": "noslip-" + case.name}
     if case.manoeuvre != "closed-loop":
-        data["initial"]["x_m"] = 0.0
-        data["initial"]["phi_deg"] = 0.0
-        data["duration_s"] = OPEN_LOOP_S
-    for key, value in case.overrides.items():
-        section, name = key.split(".")
-        data.setdefault(section, {})[name] = value
-    return parse_scenario(_dump_toml(data), origin=f"study case {case.name!r}")
+        overrides.update({"initial.x_m": 0.0, "initial.phi_deg": 0.0, "duration_s": OPEN_LOOP_S})
+    text = with_overrides(load_scenario("paper").source_text, {**overrides, **case.overrides})
+    return parse_scenario(text, origin=f"study case {case.name!r}")
 
 
 def cases(quick: bool) -> list[Case]:

@@ -1,0 +1,157 @@
+"""Sweeps: the plan, determinism across workers and backends, resume, error rows, and the
+envelope refinement against an independent scan."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from twin.cli import main
+from twin.errors import ConfigError
+from twin.sweep import parse_spec, plan, run_key, sweep
+
+SMALL = """
+name = "small"
+base = "paper"
+plant = "analytic"
+seed = 7
+samples = 3
+[[vary]]
+key = "initial.x_m"
+grid = [-0.05, 0.0, 0.05]
+[[vary]]
+key = "initial.phi_deg"
+distribution = "truncnormal"
+mean = 0.0
+std = 8.0
+low = -15.0
+high = 15.0
+[criteria]
+no_stretch = true
+steer_max_deg = 90.0
+"""
+
+
+def _table(path: Path) -> str:
+    """The Parquet table as canonical JSON (so that NaN == NaN, as a table's reader means)."""
+    return json.dumps(pq.read_table(path).to_pylist(), sort_keys=True)
+
+
+def test_plan_is_seeded_and_keyed() -> None:
+    spec = parse_spec(SMALL)
+    a, b = plan(spec), plan(spec)
+    assert a == b and len(a) == 9
+    assert all(-15.0 <= p["initial.phi_deg"] <= 15.0 for p in a)
+    assert len({run_key(spec, p) for p in a}) == 9
+    other = parse_spec(SMALL.replace("seed = 7", "seed = 8"))
+    assert plan(other) != a
+
+
+def test_same_table_whatever_the_worker_count(tmp_path: Path) -> None:
+    spec = parse_spec(SMALL)
+    sweep(spec, tmp_path / "one", workers=1)
+    sweep(spec, tmp_path / "two", workers=2)
+    one, two = (
+        _table(tmp_path / "one" / "results.parquet"),
+        _table(tmp_path / "two" / "results.parquet"),
+    )
+    assert one == two
+    rows = json.loads(one)
+    assert len(rows) == 9 and all(isinstance(r["pass"], bool) for r in rows)
+
+
+def test_resume_runs_only_what_is_missing(tmp_path: Path) -> None:
+    spec = parse_spec(SMALL)
+    out = tmp_path / "resume"
+    sweep(spec, out, workers=1)
+    journal = out / "runs.jsonl"
+    lines = journal.read_text().splitlines()
+    journal.write_text("\n".join(lines[:4]) + "\n")  # as if interrupted after 4 runs
+    sweep(spec, out, workers=1)
+    keys = [json.loads(line)["key"] for line in journal.read_text().splitlines()]
+    assert len(keys) == 9 and len(set(keys)) == 9  # the 5 missing ones ran, once each
+    sweep(spec, out, workers=1)
+    assert len(journal.read_text().splitlines()) == 9  # nothing left to run
+
+
+def test_a_run_that_raises_is_a_row_with_its_error(tmp_path: Path) -> None:
+    spec = parse_spec(
+        SMALL.replace(
+            'key = "initial.x_m"\ngrid = [-0.05, 0.0, 0.05]',
+            'key = "initial.y_m"\ngrid = [0.01, 0.3]',
+        )
+    )
+    rows = sweep(spec, tmp_path, workers=1)["rows"]
+    failed = [r for r in rows if r["initial.y_m"] == 0.3]
+    assert failed and all(not r["pass"] and "rolling speed" in r["error"] for r in failed)
+    assert all(r["error"] is None for r in rows if r["initial.y_m"] == 0.01)
+
+
+def test_refinement_locates_a_known_boundary(tmp_path: Path) -> None:
+    """At phi0 = 0 the sheet's lateral error at 0.4 s exceeds 10 um beyond some entry offset
+    x* (the larger the offset, the longer the correction). A dense, independent scan brackets
+    x* to 1 mm; the sweep's bisection on a 4 cm grid must land within its 1 mm tolerance."""
+    text = """
+name = "edge"
+base = "paper"
+plant = "analytic"
+[[vary]]
+key = "initial.phi_deg"
+grid = [0.0]
+[[vary]]
+key = "initial.x_m"
+grid = [0.0, 0.04, 0.08, 0.12, 0.16, 0.2]
+[criteria]
+final_error_x_max_m = 1e-5
+[refine]
+along = "initial.x_m"
+across = "initial.phi_deg"
+tolerance = 0.001
+"""
+    spec = parse_spec(text)
+    out = sweep(spec, tmp_path / "edge", workers=1)
+    (edge,) = out["boundary"]
+    dense = json.dumps([round(float(x), 4) for x in np.arange(0.10, 0.20, 0.001)])
+    scan_text = text.replace("grid = [0.0, 0.04, 0.08, 0.12, 0.16, 0.2]", f"grid = {dense}")
+    scan = parse_spec(scan_text.split("[refine]")[0])
+    rows = sweep(scan, tmp_path / "scan", workers=2)["rows"]
+    first_fail = min(r["initial.x_m"] for r in rows if not r["pass"])
+    assert abs(edge["initial.x_m"] - first_fail) <= 0.001 + 1e-9, (edge, first_fail)
+
+
+def test_bad_specs_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(ConfigError, match=r"vary\[0\]\.key 'nowhere\.x' is not 'section.name'"):
+        parse_spec(SMALL.replace('"initial.x_m"', '"nowhere.x"'))
+    with pytest.raises(ConfigError, match="distribution must be one of"):
+        parse_spec(SMALL.replace('"truncnormal"', '"cauchy"'))
+    with pytest.raises(ConfigError, match="unknown criterion 'speed'"):
+        parse_spec(SMALL + "speed = 1\n")
+    assert main(["sweep", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_the_shipped_envelope_sweep_runs(tmp_path: Path) -> None:
+    spec_path = Path(__file__).resolve().parents[1] / "twin" / "sweeps" / "envelope.toml"
+    assert main(["sweep", str(spec_path), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "report.md").read_text().count("|") > 20
+    assert (tmp_path / "envelope.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_same_table(tmp_path: Path) -> None:
+    """The same sweep on a local Ray instance started here gives the local table."""
+    ray = pytest.importorskip("ray")
+    spec = parse_spec(SMALL)
+    sweep(spec, tmp_path / "local", workers=2)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        sweep(spec, tmp_path / "ray", ray_address="auto")
+    finally:
+        ray.shutdown()
+    assert _table(tmp_path / "local" / "results.parquet") == _table(
+        tmp_path / "ray" / "results.parquet"
+    )
