@@ -155,3 +155,28 @@ def test_ray_backend_gives_the_same_table(tmp_path: Path) -> None:
     assert _table(tmp_path / "local" / "results.parquet") == _table(
         tmp_path / "ray" / "results.parquet"
     )
+
+
+def test_a_gain_can_be_swept_entry_by_entry(tmp_path: Path) -> None:
+    """`controller.k[3]` varies one entry of a gain list (the buckle's damping gain k4)."""
+    spec = parse_spec(
+        SMALL.split("[[vary]]")[0]
+        + """
+[[vary]]
+key = "controller.k[3]"
+grid = [300.0, 600.0]
+[criteria]
+no_stretch = true
+"""
+    )
+    rows = sweep(spec, tmp_path, workers=1)["rows"]
+    assert [r["controller.k[3]"] for r in rows] == [300.0, 600.0]
+    assert rows[0]["peak_buckle_m"] != rows[1]["peak_buckle_m"]
+    with pytest.raises(ConfigError, match=r"has no entry \[7"):
+        sweep(
+            parse_spec(
+                SMALL.split("[[vary]]")[0] + '[[vary]]\nkey = "controller.k[7]"\ngrid = [1.0]\n'
+            ),
+            tmp_path / "bad",
+            workers=1,
+        )

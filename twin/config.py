@@ -435,15 +435,24 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
 
 
 def with_overrides(text: str, overrides: dict[str, Any]) -> str:
-    """Scenario TOML text with {"section.key": value} (or {"key": value}) replaced or added,
-    for studies and sweeps; the result is validated when parsed, like any scenario."""
+    """Scenario TOML text with {"section.key": value} (or {"key": value}, or one list entry
+    {"controller.k[3]": value}) replaced or added, for studies and sweeps; the result is
+    validated when parsed, like any scenario."""
     data = tomllib.loads(text)
     for key, value in overrides.items():
         section, _, name = key.rpartition(".")
         table = data.setdefault(section, {}) if section else data
         if not isinstance(table, dict):
             raise ConfigError(f"override {key!r}: {section!r} is not a table of the scenario")
-        table[name] = value
+        name, bracket, index = name.partition("[")
+        if bracket:  # one entry of a list, e.g. controller.k[3]
+            entries = table.get(name)
+            i = int(index.rstrip("]")) if index.rstrip("]").isdigit() else -1
+            if not isinstance(entries, list) or not 0 <= i < len(entries):
+                raise ConfigError(f"override {key!r}: {name!r} has no entry [{index}")
+            entries[i] = value
+        else:
+            table[name] = value
     lines = [f"{k} = {json.dumps(v)}" for k, v in data.items() if not isinstance(v, dict)]
     for name, table in data.items():
         if isinstance(table, dict):

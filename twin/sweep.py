@@ -104,8 +104,15 @@ def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
         where = f"vary[{i}]."
         key = str(_need(v, "key", where))
         section, _, name = key.partition(".")
+        name, bracket, index = name.partition("[")  # controller.k[3]: one entry of a list
         if not name or section not in base_data or not isinstance(base_data[section], dict):
             raise ConfigError(f"{origin}: {where}key {key!r} is not 'section.name' of the scenario")
+        entries = base_data[section].get(name)
+        if bracket and not (
+            isinstance(entries, list) and index.rstrip("]").isdigit()
+            and int(index.rstrip("]")) < len(entries)
+        ):  # fmt: skip
+            raise ConfigError(f"{origin}: {where}key {key!r}: {name!r} has no entry [{index}")
         if "grid" in v:
             grid = v["grid"]
             if not isinstance(grid, list) or not grid:
