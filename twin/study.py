@@ -52,6 +52,8 @@ class Case:
     varied: str  # the parameter varied ("base" for none)
     value: float | str
     overrides: dict[str, Any] = field(default_factory=dict)  # "section.key" -> value
+    steer_rad: float = 0.05  # "steer": both wheels at this angle; "steer-rate": ramp to 0.2
+    steer_rate_rad_s: float = PEAK_STEER_RATE_RAD_S  # "steer-rate": the ramp's rate
 
 
 def scenario_for(case: Case) -> Scenario:
@@ -84,6 +86,28 @@ def cases(quick: bool) -> list[Case]:
     frictions = [0.1, 0.3, 1.0]
     for manoeuvre in ("straight", "steer", "toe-in", "steer-rate"):
         out.append(Case(f"{manoeuvre}-base", "open loop", manoeuvre, "base", "-"))
+    for angle in pick([0.01, 0.05, 0.1, 0.2]):
+        out.append(
+            Case(
+                f"steer-steer_rad-{angle}",
+                "open loop",
+                "steer",
+                "steer_rad",
+                angle,
+                steer_rad=angle,
+            )
+        )
+    for rate in pick([2.0, 5.0, 10.0, 20.0]):
+        out.append(
+            Case(
+                f"steer-rate-steer_rate_rad_s-{rate}",
+                "open loop",
+                "steer-rate",
+                "steer_rate_rad_s",
+                rate,
+                steer_rate_rad_s=rate,
+            )
+        )
     sweep("open loop", "toe-in", "nip_force_n", "contact.nip_force_n", pick(forces))
     sweep("open loop", "steer-rate", "wheel_friction", "contact.wheel_friction", pick(frictions))
     sweep("open loop", "straight", "speed_m_s", "initial.speed_m_s", pick([0.25, 0.5, 1.0]))
@@ -142,18 +166,19 @@ def cases(quick: bool) -> list[Case]:
 
 
 # ---------------------------------------------------------------------------- one case
-def _steer_targets(manoeuvre: str, t: float) -> tuple[float, float]:
+def _steer_targets(case: Case, t: float) -> tuple[float, float]:
+    manoeuvre = case.manoeuvre
     if manoeuvre == "steer":
-        return 0.05, 0.05
+        return case.steer_rad, case.steer_rad
     if manoeuvre == "toe-in":
         return 0.01, -0.01
     if manoeuvre == "steer-rate":  # both wheels ramped at the paper's peak rate to 0.2 rad
-        angle = min(PEAK_STEER_RATE_RAD_S * t, 0.2)
+        angle = min(case.steer_rate_rad_s * t, 0.2)
         return angle, angle
     return 0.0, 0.0
 
 
-def _open_loop(scenario: Scenario, manoeuvre: str, mcap: Path) -> dict[str, np.ndarray]:
+def _open_loop(scenario: Scenario, case: Case, mcap: Path) -> dict[str, np.ndarray]:
     """Hold a manoeuvre's wheel targets (u = 0) for the scenario's duration, recording it
     like any twin run (controller fields zero: there is none)."""
     from controllers.paper import Command
@@ -173,14 +198,14 @@ def _open_loop(scenario: Scenario, manoeuvre: str, mcap: Path) -> dict[str, np.n
         meas = plant.measure()
         analytic = meas.p.copy()
         for _ in range(round(scenario.duration_s / period)):
-            plant.hold(np.array([w, w]), np.array(_steer_targets(manoeuvre, meas.time_s)))
+            plant.hold(np.array([w, w]), np.array(_steer_targets(case, meas.time_s)))
             plant.step(np.zeros(4), period)
             analytic = kinematics_step(model, analytic, meas.pdot[4:], period)
             meas = plant.measure()
             row = twin_row(meas, idle, analytic, model, z4, plant.sheet.section())
             recorder.write(row)
             rows.append(row)
-        recorder.close({"completed": True, "manoeuvre": manoeuvre})
+        recorder.close({"completed": True, "manoeuvre": case.manoeuvre})
     return {
         "t": np.array([r["time_s"] for r in rows]), "p": np.array([r["p"] for r in rows]),
         "pdot": np.array([r["pdot"] for r in rows]),
@@ -244,7 +269,7 @@ def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
             row.update(_closed_loop(scenario, out_dir / "cases" / f"{case.name}.mcap"))
         else:
             mcap = out_dir / "cases" / f"{case.name}.mcap"
-            row.update(_metrics(scenario, _open_loop(scenario, case.manoeuvre, mcap)))
+            row.update(_metrics(scenario, _open_loop(scenario, case, mcap)))
             row["recording"] = str(mcap)
         row["error"] = None
     except (TwinError, SimulationError) as exc:
