@@ -1,6 +1,7 @@
-"""The MuJoCo plant: the mechanism and the strip sheet, where contact physics decides slip and
-buckle. It applies the paper's inputs (wheel accelerations) through servos, steps the physics
-and measures the paper's coordinates and the nip contacts from the simulated sheet itself.
+"""The MuJoCo plant: the mechanism and the sheet (strips or shell, seen through
+`twin.sheets`), where contact physics decides slip and buckle. It applies the paper's inputs
+(wheel accelerations) through servos and feedforward torques, steps the physics and measures
+the paper's coordinates and the nip contacts from the simulated sheet itself.
 
 Actuation: the commanded accelerations u (J eta_dot = u, eq 14) are integrated over each control
 period into servo targets: rolling rates th_k_dot_ref (velocity servos) and steering angles and
@@ -9,12 +10,12 @@ scenario's `[actuation]` section; models/README.md gives their time constants.
 
 Measurement (in SI, per control period), `Measurement`:
 - x, y, phi: the sheet's reference point C (`twin.mjcf.reference_point_local`), rigid with the
-  root strip (the flat part left of nip 1): x = 0 when C is midway between the nips (ERRATA
-  conventions).
+  flat part left of nip 1 (the root strip; for the shell a rigid fit of that part): x = 0
+  when C is midway between the nips (ERRATA conventions).
 - delta: the material length of sheet between the two nip contact points minus their
   straight-line distance; its rate from the material velocities at the contacts along the
   line joining them (material in at nip 1, out at nip 2); the buckle height is the highest
-  strip edge between the nips.
+  point of the sheet between the nips.
 - per nip: contact normal force, slip velocity (sheet material velocity minus wheel surface
   velocity at the contact) along and across the wheel heading, slip ratio |v_slip| / (r
   |th_dot|), and whether the contact slides (friction force on the cone, >= 99 % of mu N).
@@ -195,7 +196,7 @@ class MujocoPlant:
         self._check_health()
 
     def _read_nip_forces(self) -> None:
-        """Sum the normal and friction force of each wheel's contacts with the strips."""
+        """Sum the normal and friction force of each wheel's contacts with the sheet."""
         m, d, ids = self.model, self.data, self.ids
         self._normal[:] = 0.0
         self._friction[:] = 0.0
@@ -226,8 +227,8 @@ class MujocoPlant:
         """The paper's coordinates and the nip contacts, measured on the simulated sheet.
 
         Each nip's measurement point is the wheel's lowest point (its nominal contact); the
-        sheet material there belongs to the strip under it. Forces are those of the last
-        physics step, summed over the MuJoCo contacts between the wheel and the strips, so a
+        sheet material there is found by `twin.sheets`. Forces are those of the last
+        physics step, summed over the MuJoCo contacts between the wheel and the sheet, so a
         wheel that has lifted off reads 0 N.
         """
         d, ids = self.data, self.ids
@@ -250,7 +251,7 @@ class MujocoPlant:
         sliding = (normal > 0.0) & (friction >= SLIDING_FRACTION * mu * normal)
         chord = points[1] - points[0]
         distance = float(np.linalg.norm(chord))
-        # The sheet bends only about its strips' long axis, so it unrolls flat: the material
+        # The sheet's material coordinates are those of its flat reference: the material
         # distance between the nip points is the plane distance of their material coordinates.
         delta = float(np.linalg.norm(material[1] - material[0])) - distance
         # Material enters the span at nip 1 and leaves at nip 2 along the chord.
