@@ -28,6 +28,10 @@ def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert summary["valid"] is True and summary["warnings"] == []
     assert summary["wall_time_s"] > 0
     assert summary["buckle"]["peak_m"] < 6e-6 and summary["buckle"]["stretched"] is False
+    from twin.trajectory import Trajectory
+
+    back = Trajectory.load_npz(tmp_path / "trajectory.npz")  # the record reads back whole
+    assert back.p.shape == (1601, 8) and back.reference_rate.shape == (1601, 4)
     with np.load(tmp_path / "trajectory.npz") as data:
         for key in ("time_s", "p", "pdot", "eta", "u", "reference", "steer_rate_filtered"):
             assert key in data

@@ -47,8 +47,3 @@ class AnalyticPlant:
         the wheel motion, so one RK4 step per control period is accurate.
         """
         return rk4_step(lambda _t, x: self.derivative(x, u), 0.0, state, dt)
-
-    @staticmethod
-    def split(state: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(p, pdot) views of a state (..., 16)."""
-        return state[..., :8], state[..., 8:]
