@@ -59,6 +59,7 @@ class StripSheet:
         self.root_dof = int(model.jnt_dofadr[joint])
         self._c_local = reference_point_local(scenario)
         self._vel6 = np.zeros(6)
+        self._hints: dict[float, int] = {}  # nip x -> the strip found under it last
 
     def set_velocity(self, vx: float, vy: float) -> None:
         """The whole sheet translating at (vx, vy) (free joint: world linear velocity first)."""
@@ -77,16 +78,38 @@ class StripSheet:
         v = self.point_velocity(root, c)
         return c, _yaw(d.xquat[root]), v, float(self._vel6[2])
 
+    def _inside(self, i: int, point: FloatArray) -> FloatArray | None:
+        """The point in strip i's frame if it lies over that strip, else None."""
+        body = self.bodies[i]
+        local = self.data.xmat[body].reshape(3, 3).T @ (point - self.data.xpos[body])
+        if abs(local[0]) <= self.width / 2.0 and abs(local[1]) <= self.half_length:
+            return np.asarray(local)
+        return None
+
     def _locate(self, point: FloatArray) -> tuple[int, FloatArray]:
+        """The strip under the point, and the point in its frame. A nip moves across strips
+        by at most one between control periods, so the strip found last time for this
+        point, and its neighbours, are tried before a search of all strips."""
+        key = round(float(point[0]), 3)  # which nip: they sit 2b apart
+        hint = self._hints.get(key)
+        if hint is not None:
+            for i in (hint, hint - 1, hint + 1):
+                if 0 <= i < self.n:
+                    local = self._inside(i, point)
+                    if local is not None:
+                        self._hints[key] = i
+                        return i, local
         d = self.data
         rot = d.xmat[self.bodies].reshape(-1, 3, 3)  # (n, 3, 3) world-from-strip
-        local = np.einsum("nji,nj->ni", rot, point - d.xpos[self.bodies])  # (n, 3) R^T (p - x)
+        local_all = np.einsum("nji,nj->ni", rot, point - d.xpos[self.bodies])  # R^T (p - x)
         hits = np.flatnonzero(
-            (np.abs(local[:, 0]) <= self.width / 2.0) & (np.abs(local[:, 1]) <= self.half_length)
+            (np.abs(local_all[:, 0]) <= self.width / 2.0)
+            & (np.abs(local_all[:, 1]) <= self.half_length)
         )
         if hits.size == 0:
             raise _missing(point, float(d.time))
-        return int(hits[0]), local[int(hits[0])]
+        self._hints[key] = int(hits[0])
+        return int(hits[0]), local_all[int(hits[0])]
 
     def material_at(self, point: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(u, v) of the sheet under the world point, and that material point's velocity."""
