@@ -144,7 +144,9 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
     try:
         for i in range(n_steps + 1):
             cmd, z_next = controller.step(Observation(meas.time_s, meas.p, meas.pdot), z, period)
-            row = twin_row(meas, cmd, analytic, model, reference_rate, plant.sheet.section())
+            # The sheet's 3-D section is only for the sinks' scenes: not computed without them.
+            section = plant.sheet.section() if sinks else None
+            row = twin_row(meas, cmd, analytic, model, reference_rate, section)
             for key in _TWIN_FIELDS:
                 rows[key].append(row[key])
             for sink in sinks:
@@ -176,7 +178,7 @@ _TWIN_FIELDS = tuple(
 
 
 def twin_row(meas: Any, cmd: Command, analytic: FloatArray, model: NipModel,
-         reference_rate: FloatArray, section: FloatArray) -> dict[str, Any]:  # fmt: skip
+         reference_rate: FloatArray, section: FloatArray | None) -> dict[str, Any]:  # fmt: skip
     """One sample of a twin run: what the record keeps and what the sinks receive."""
     nips = meas.nips
     return {

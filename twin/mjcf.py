@@ -75,6 +75,11 @@ def _sheet_layout(scenario: Scenario) -> tuple[np.ndarray, float, np.ndarray]:
     return root, ini.phi_rad, u_nips
 
 
+def nip_material_u(scenario: Scenario) -> np.ndarray:
+    """(2,) where the nips sit across the sheet at t = 0 (material u from its left edge)."""
+    return _sheet_layout(scenario)[2]
+
+
 def reference_point_local(scenario: Scenario) -> np.ndarray:
     """C in the root strip's frame: the centre line, `reference_from_leading_edge_m` behind
     the leading edge (+y is the direction of travel)."""

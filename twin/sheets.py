@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from twin.config import Scenario
 from twin.errors import SimulationError
-from twin.mjcf import reference_point_local, shell_grid
+from twin.mjcf import nip_material_u, reference_point_local, shell_grid
 from twin.names import SHEET_JOINT, resolve_id, strip_body, strip_geom
 
 FloatArray = NDArray[np.float64]
@@ -176,11 +176,8 @@ class ShellSheet:
         bodies = model.flex_vertbodyid[self._verts]
         self.bodies = bodies
         self.dofs = model.body_dofadr[bodies]  # (n,) each vertex: slide joints x, y, z
-        b = scenario.mechanism.nip_half_span_m
         # The flat part left of nip 1 at t = 0 (20 mm clear of it) carries the sheet's pose.
-        u_nip1 = float(np.min(self.uv[:, 0][np.abs(self._xyz()[:, 0] + b) < 0.01], initial=np.inf))
-        left = self.uv[:, 0] < (u_nip1 - 0.02 if np.isfinite(u_nip1) else 0.05)
-        self._left = np.flatnonzero(left)
+        self._left = np.flatnonzero(self.uv[:, 0] < nip_material_u(scenario)[0] - 0.02)
         self._uv_left_mean = self.uv[self._left].mean(axis=0)
         self._c_uv = self._reference_uv()
 
