@@ -4,11 +4,17 @@
   <include file="nips.xml"/>
 
   <compiler angle="radian" autolimits="true"/>
-  <!-- Settings chosen by measurement (models/README.md): elliptic cones and a high impratio
-       keep the soft contacts' creep small; Newton solves the small, stiff problem in a few
-       iterations; the discrete integrator stays stable with the stiff strip hinges. -->
-  <option timestep="1e-4" integrator="discrete" cone="elliptic" impratio="100" solver="Newton"
-          iterations="50" tolerance="1e-10" gravity="0 0 -9.81"/>
+  <!-- Settings chosen by measurement (models/README.md): elliptic cones (the nips' creep law
+       is mapped onto their friction rows, twin/nips.py); impratio is set from the scenario's
+       creep coefficients by twin/mjcf.py (100 for MuJoCo's own soft friction); Newton solves
+       the small, stiff problem in a few iterations; implicitfast keeps the friction rows'
+       damping that the creep law sets (MuJoCo 4's discrete integrator recomputes it in
+       mj_step2). Islands are off: the creep law rotates the nips' Jacobian rows, and with
+       islands MuJoCo keeps a transposed copy that Python cannot update. -->
+  <option timestep="1e-4" integrator="implicitfast" cone="elliptic" impratio="1" solver="Newton"
+          iterations="50" tolerance="1e-10" gravity="0 0 -9.81">
+    <flag island="disable"/>
+  </option>
 
   <visual>
     <global offwidth="1280" offheight="720"/>

@@ -86,7 +86,10 @@ def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
 def test_shell_sheet_runs_from_the_cli(tmp_path: Path, paper_text: str) -> None:
     """--sheet shell swaps the sheet model (a short run: the shell is ~25x slower)."""
     path = tmp_path / "short.toml"
-    path.write_text(paper_text.replace("duration_s = 0.4", "duration_s = 0.004"))
+    text = paper_text.replace("duration_s = 0.4", "duration_s = 0.004")
+    text = text.replace("nip_force_n = 2.0", 'nip_force_n = 2.0\ncreep = "solver"')
+    text = text.replace("timestep_s = 1e-4 ", 'integrator = "discrete"\ntimestep_s = 1e-4 ')
+    path.write_text(text)
     out = tmp_path / "out"
     args = ["run", str(path), "--plant", "mujoco", "--sheet", "shell", "--out", str(out)]
     assert main(args) == 0

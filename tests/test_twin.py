@@ -163,7 +163,7 @@ def test_paper_scenario_meets_the_twin_targets(paper_twin) -> None:  # type: ign
     assert abs(s["final_error"]["delta_m"]) <= 1e-6
     formed = int(np.argmax(tr.p[:, DELTA] > tr.p[0, DELTA] + 0.5e-6))
     assert formed > 0 and tr.p[formed:, DELTA].min() >= -1e-6
-    twin = summarise_twin(tr, paper_twin.twin)
+    twin = summarise_twin(tr, paper_twin.twin, paper_twin.scenario.contact.cone_n)
     for nip in ("nip1", "nip2"):
         assert twin["slip"][nip]["max_ratio"] < 0.05
         assert twin["slip"][nip]["sliding_fraction"] < 0.1
@@ -180,7 +180,7 @@ def test_paper_controller_as_printed_on_the_twin(paper: Scenario) -> None:
     )
     result = run_mujoco(printed)
     tr = result.trajectory
-    s, twin = summarise(tr), summarise_twin(tr, result.twin)
+    s, twin = summarise(tr), summarise_twin(tr, result.twin, result.scenario.contact.cone_n)
     assert tr.p[:, DELTA].max() < tr.p[0, DELTA] + 0.5e-6  # never buckles beyond its curl
     assert abs(s["final_error"]["delta_m"]) > 4e-6
     assert min(twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")) > 0.1

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import math
 import signal
 import sys
@@ -16,7 +15,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from twin.config import Scenario, SheetKind, load_scenario, shipped_scenarios
+from twin.config import (
+    Scenario,
+    load_scenario,
+    parse_scenario,
+    shipped_scenarios,
+    with_overrides,
+)
 from twin.errors import ConfigError, TwinError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -99,10 +104,9 @@ def print_table(summary: dict[str, Any]) -> None:
 
 
 def with_sheet_kind(scenario: Scenario, kind: str) -> Scenario:
-    """The scenario with its sheet model replaced (`--sheet`)."""
-    return dataclasses.replace(
-        scenario, sheet=dataclasses.replace(scenario.sheet, kind=SheetKind(kind))
-    )
+    """The scenario with its sheet model replaced (`--sheet`), validated like any scenario."""
+    text = with_overrides(scenario.source_text, {"sheet.kind": kind})
+    return parse_scenario(text, origin=f"scenario {scenario.name!r} with --sheet {kind}")
 
 
 def _export(scenario: Scenario, path: Path) -> int:

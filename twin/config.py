@@ -52,6 +52,11 @@ class AnalyticSettings:
     buckle_convention: BuckleConvention = BuckleConvention.PAPER
 
 
+class CreepMode(enum.Enum):
+    PHYSICAL = "physical"  # F = K x creepage up to mu N, K stated (rolling-contact theory)
+    SOLVER = "solver"  # MuJoCo's own soft friction (its creep is a solver artefact)
+
+
 class SheetKind(enum.Enum):
     STRIPS = "strips"  # rigid strips hinged along the travel direction (twin/mjcf.py)
     SHELL = "shell"  # a flexcomp dim=2 shell with elastic2d bending and stretching
@@ -68,11 +73,12 @@ class SheetConfig:
     thickness_m: float = 1e-4
     youngs_modulus_pa: float = 4e9
     poisson_ratio: float = 0.3
-    #: Height of the sheet's natural (unstressed) upward arch between the nips. A flat sheet
-    #: lying on the platen cannot start a buckle (gravity holds it down, and a flat chain has
-    #: no moment to lift it), so the nips slide instead; 0.3 mm survives gravity and gives
-    #: delta(0) = 1.1 um (models/README.md, "curl").
-    curl_m: float = 3e-4
+    #: The twin's sheet starts buckled by this much (excess length between the nips, m), settled
+    #: into the heavy-elastica ruck that gravity makes of it, with the nips sticking (the
+    #: sheet is naturally flat). A flat sheet on the platen cannot start a buckle without
+    #: sliding: a small ruck pushes the nips apart hardest (2.1 N at 1.1 um, 1.39 N at 5 um;
+    #: models/README.md, "The initial buckle"). The analytic plant starts from initial.delta_m.
+    initial_buckle_m: float = 5e-6
     n_strips: int = 30
     #: Shell only: vertex rows along travel (the columns across are n_strips + 1).
     shell_rows: int = 11
@@ -95,6 +101,29 @@ class ContactConfig:
     idler_radius_m: float = 0.005  # the frictionless ball idler under each nip
     #: Soft-contact time constant of the nips and the platen; MuJoCo needs >= 2 timesteps.
     contact_timeconst_s: float = 2e-4
+    #: How a nip creeps: "physical", the linear rolling-contact law F = K x creepage up to the
+    #: cone mu N (twin/nips.py maps it onto MuJoCo's friction rows); "solver", MuJoCo's own
+    #: soft friction, kept as the comparison (models/README.md, "Nip creep").
+    creep: CreepMode = CreepMode.PHYSICAL
+    #: K of one nip, N per unit creepage, along and across the wheel's heading. None: a typical
+    #: rubber roller (twin.contact_theory.TYPICAL_ROLLER) at this scenario's nip_force_n.
+    creep_coefficient_along_n: float | None = None
+    creep_coefficient_across_n: float | None = None
+
+    @property
+    def cone_n(self) -> float:
+        """mu N: the most tangential force one nip can carry before it slides."""
+        return self.wheel_friction * self.nip_force_n
+
+    def creep_coefficients_n(self) -> tuple[float, float]:
+        """(K_along, K_across) of one nip: the scenario's, or the typical roller's at its load."""
+        from twin.contact_theory import TYPICAL_ROLLER
+
+        along, across = TYPICAL_ROLLER.creep_coefficients_n(self.nip_force_n)
+        return (
+            along if self.creep_coefficient_along_n is None else self.creep_coefficient_along_n,
+            across if self.creep_coefficient_across_n is None else self.creep_coefficient_across_n,
+        )
 
 
 @dataclass(frozen=True)
@@ -103,9 +132,13 @@ class SimulationConfig:
 
     timestep_s: float = 1e-4
     control_period_s: float = 2e-4
-    integrator: str = "discrete"
+    #: implicitfast: MuJoCo 4's "discrete" integrator recomputes the constraint impedance inside
+    #: mj_step2, which would overwrite the physical creep law's friction-row damping.
+    integrator: str = "implicitfast"
     cone: str = "elliptic"
-    impratio: float = 100.0
+    #: None: 100 for solver creep (keeps its creep small); for physical creep the smallest
+    #: value >= 1 that lets the mapping reach the scenario's K (twin/nips.py, `auto_impratio`).
+    impratio: float | None = None
     solver: str = "Newton"
     iterations: int = 50
     tolerance: float = 1e-10
@@ -197,6 +230,13 @@ def _non_negative(key: str, value: Any) -> float:
     return number
 
 
+def _at_least_one(key: str, value: Any) -> float:
+    number = _number(key, value)
+    if number < 1.0:
+        raise ConfigError(f"{key} must be >= 1, got {value!r}")
+    return number
+
+
 def _fraction(key: str, value: Any) -> float:
     number = _number(key, value)
     if not 0.0 <= number < 0.5:
@@ -222,18 +262,18 @@ def _choice(allowed: tuple[str, ...]) -> Callable[[str, Any], str]:
     return check
 
 
-def _sheet_kind(key: str, value: Any) -> SheetKind:
-    allowed = [k.value for k in SheetKind]
-    if value not in allowed:
-        raise ConfigError(f"{key} must be one of {allowed}, got {value!r}")
-    return SheetKind(value)
+def _enum(kind: type[enum.Enum]) -> Callable[[str, Any], Any]:
+    def check(key: str, value: Any) -> Any:
+        allowed = [k.value for k in kind]
+        if value not in allowed:
+            raise ConfigError(f"{key} must be one of {allowed}, got {value!r}")
+        return kind(value)
+
+    return check
 
 
-def _convention(key: str, value: Any) -> BuckleConvention:
-    allowed = [c.value for c in BuckleConvention]
-    if value not in allowed:
-        raise ConfigError(f"{key} must be one of {allowed}, got {value!r}")
-    return BuckleConvention(value)
+_sheet_kind = _enum(SheetKind)
+_convention = _enum(BuckleConvention)
 
 
 Spec = dict[str, tuple[Callable[[str, Any], Any], Any]]
@@ -309,7 +349,7 @@ _SHEET: Spec = {
     "thickness_m": (_positive, SheetConfig.thickness_m),
     "youngs_modulus_pa": (_positive, SheetConfig.youngs_modulus_pa),
     "poisson_ratio": (_fraction, SheetConfig.poisson_ratio),
-    "curl_m": (_non_negative, SheetConfig.curl_m),
+    "initial_buckle_m": (_non_negative, SheetConfig.initial_buckle_m),
     "n_strips": (_count(4, 400), SheetConfig.n_strips),
     "shell_rows": (_count(2, 400), SheetConfig.shell_rows),
     "reference_from_leading_edge_m": (_non_negative, SheetConfig.reference_from_leading_edge_m),
@@ -321,6 +361,9 @@ _CONTACT: Spec = {
     "platen_drag_n": (_non_negative, ContactConfig.platen_drag_n),
     "idler_radius_m": (_positive, ContactConfig.idler_radius_m),
     "contact_timeconst_s": (_positive, ContactConfig.contact_timeconst_s),
+    "creep": (_enum(CreepMode), ContactConfig.creep),
+    "creep_coefficient_along_n": (_positive, None),
+    "creep_coefficient_across_n": (_positive, None),
 }
 _SIMULATION: Spec = {
     "timestep_s": (_positive, SimulationConfig.timestep_s),
@@ -328,7 +371,7 @@ _SIMULATION: Spec = {
     "integrator": (_choice(("discrete", "implicitfast", "implicit", "Euler", "RK4")),
                    SimulationConfig.integrator),
     "cone": (_choice(("elliptic", "pyramidal")), SimulationConfig.cone),
-    "impratio": (_positive, SimulationConfig.impratio),
+    "impratio": (_at_least_one, None),
     "solver": (_choice(("Newton", "CG", "PGS")), SimulationConfig.solver),
     "iterations": (_count(1, 10000), SimulationConfig.iterations),
     "tolerance": (_positive, SimulationConfig.tolerance),
@@ -341,6 +384,9 @@ _ACTUATION: Spec = {
     "steer_kv": (_positive, ActuationConfig.steer_kv),
 }
 CONTROLLER_KINDS = ("paper",)
+#: Integrators under which MuJoCo keeps the friction rows' reference damping that the physical
+#: creep law sets (measured, twin/nips.py).
+PHYSICAL_CREEP_INTEGRATORS = ("implicitfast", "Euler")
 
 
 def check_period(control_period_s: float, timestep_s: float) -> int:
@@ -372,6 +418,30 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
         sim = _section(top["simulation"], "simulation", _SIMULATION)
         act = _section(top["actuation"], "actuation", _ACTUATION)
         check_period(sim["control_period_s"], sim["timestep_s"])
+        if sheet["kind"] is SheetKind.SHELL and (
+            contact["creep"] is CreepMode.PHYSICAL or sim["integrator"] != "discrete"
+        ):
+            raise ConfigError(
+                "sheet.kind = 'shell' needs contact.creep = 'solver' and simulation.integrator "
+                "= 'discrete' (got {!r}, {!r}): MuJoCo 4 integrates flex elasticity only under "
+                "'discrete' (or explicitly), and the shell's sparse constraint Jacobian cannot "
+                "carry the physical creep law (twin/nips.py)".format(
+                    contact["creep"].value, sim["integrator"]
+                )
+            )
+        if contact["creep"] is CreepMode.PHYSICAL:
+            if sim["integrator"] not in PHYSICAL_CREEP_INTEGRATORS:
+                raise ConfigError(
+                    f"simulation.integrator = {sim['integrator']!r} cannot run contact.creep = "
+                    f"'physical': use one of {list(PHYSICAL_CREEP_INTEGRATORS)} (MuJoCo 4's "
+                    f"{sim['integrator']!r} recomputes the friction rows' damping, which carries "
+                    f"the creep law), or contact.creep = 'solver'"
+                )
+            if sim["cone"] != "elliptic":
+                raise ConfigError(
+                    f"simulation.cone = {sim['cone']!r} cannot run contact.creep = 'physical': "
+                    f"the creep law is mapped onto elliptic friction rows"
+                )
         if contact["contact_timeconst_s"] < 2.0 * sim["timestep_s"]:
             raise ConfigError(
                 f"contact.contact_timeconst_s = {contact['contact_timeconst_s']!r} must be at "

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Any, Protocol
 
 import numpy as np
@@ -21,7 +21,7 @@ from twin.closed_loop import ClosedLoop
 from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
 from twin.integrate import check_step, rk4_step
-from twin.model import BuckleConvention, NipModel, g_entries
+from twin.model import BuckleConvention, NipModel, sheet_rates
 from twin.plant_analytic import N_STATE, AnalyticPlant
 from twin.trajectory import RunResult, Trajectory, TwinRecord
 
@@ -140,13 +140,13 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
     start = time.perf_counter()
     meas = plant.measure()
     z = controller.initial_filter_state(0.0, meas.p, meas.pdot)
-    analytic = meas.p.copy()
+    side = SideBySide(model, meas, period)
     try:
         for i in range(n_steps + 1):
             cmd, z_next = controller.step(Observation(meas.time_s, meas.p, meas.pdot), z, period)
             # The sheet's 3-D section is only for the sinks' scenes: not computed without them.
             section = plant.sheet.section() if sinks else None
-            row = twin_row(meas, cmd, analytic, model, reference_rate, section)
+            row = twin_row(meas, cmd, side, model, reference_rate, section)
             for key in _TWIN_FIELDS:
                 rows[key].append(row[key])
             for sink in sinks:
@@ -154,8 +154,8 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
             if i == n_steps:
                 break
             plant.step(cmd.u, period)
-            analytic = kinematics_step(model, analytic, meas.pdot[4:], period)
             meas = plant.measure()
+            side.advance(meas)
             z = z_next
     except SimulationError as exc:
         error = exc
@@ -164,21 +164,49 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
     trajectory = Trajectory(**{f.name: arrays[f.name] for f in fields(Trajectory)})
     simulated = float(arrays["time_s"][-1]) if len(trajectory) else 0.0
     arrays["sliding"] = arrays["sliding"].astype(bool)
+    arrays["lost_contact"] = arrays["lost_contact"].astype(bool)
     twin = TwinRecord(
-        **{f.name: arrays[f.name] for f in fields(TwinRecord) if f.name != "real_time_factor"},
+        **{f.name: arrays[f.name] for f in fields(TwinRecord) if f.name not in _RUN_FIELDS},
         real_time_factor=simulated / wall if wall > 0 else math.inf,
+        creep=plant.creep_report(),
     )
     return RunResult(scenario, "mujoco", trajectory, wall, error, twin)
 
 
+#: What a `TwinRecord` holds of the run as a whole, not per sample.
+_RUN_FIELDS = ("real_time_factor", "creep")
 #: What a twin run keeps of each row: the fields of its `Trajectory` and `TwinRecord`.
 _TWIN_FIELDS = tuple(
-    f.name for cls in (Trajectory, TwinRecord) for f in fields(cls) if f.name != "real_time_factor"
+    f.name for cls in (Trajectory, TwinRecord) for f in fields(cls) if f.name not in _RUN_FIELDS
 )
 
 
-def twin_row(meas: Any, cmd: Command, analytic: FloatArray, model: NipModel,
-         reference_rate: FloatArray, section: FloatArray | None) -> dict[str, Any]:  # fmt: skip
+class SideBySide:
+    """The twin's accountable side-by-side: from the twin's state at t = 0, the paper's no-slip
+    kinematics (`analytic`) and the same kinematics plus the measured contact slip
+    (`reconstruction`), both driven by the measured wheels held first-order between samples.
+    What the twin departs from `analytic` is the no-slip assumption's error; what it departs
+    from `reconstruction` is what the measured slip does not account for."""
+
+    def __init__(self, model: NipModel, meas: Any, period_s: float) -> None:
+        self.model, self.period_s = model, period_s
+        self.analytic = meas.p[:4].copy()
+        self.reconstruction = meas.p[:4].copy()
+        self._last = NipSample.of(meas)
+
+    def advance(self, meas: Any) -> None:
+        """Integrate both over the sample interval that ends at `meas`."""
+        now = NipSample.of(meas)
+        m, dt = self.model, self.period_s
+        self.analytic = kinematics_step(m, self.analytic, self._last, now, dt, with_slip=False)
+        self.reconstruction = kinematics_step(
+            m, self.reconstruction, self._last, now, dt, with_slip=True
+        )
+        self._last = now
+
+
+def twin_row(meas: Any, cmd: Command, side: SideBySide, model: NipModel,
+             reference_rate: FloatArray, section: FloatArray | None) -> dict[str, Any]:  # fmt: skip
     """One sample of a twin run: what the record keeps and what the sinks receive."""
     nips = meas.nips
     return {
@@ -198,9 +226,13 @@ def twin_row(meas: Any, cmd: Command, analytic: FloatArray, model: NipModel,
         "slip_ratio": nips.slip_ratio,
         "sliding": nips.sliding,
         "friction_force_n": nips.friction_force_n,
+        "traction_along_n": nips.traction_along_n,
+        "traction_across_n": nips.traction_across_n,
+        "lost_contact": nips.lost_contact,
         "buckle_height_m": meas.buckle_height_m,
         "constraint_residual": model.constraints(meas.p) @ meas.pdot,
-        "analytic_p": analytic[:4].copy(),
+        "analytic_p": side.analytic.copy(),
+        "reconstruction_p": side.reconstruction.copy(),
         "section": section,
     }
 
@@ -230,19 +262,42 @@ def flat_section(p: FloatArray, width_m: float) -> FloatArray:
     return out
 
 
-def kinematics_step(model: NipModel, p: FloatArray, eta: FloatArray, dt: float) -> FloatArray:
-    """One RK4 step of pdot = G(p) eta (eqs 9-13) with the measured eta held."""
+@dataclass(frozen=True)
+class NipSample:
+    """What drives the side-by-side at one sample, per wheel, (2,) each: the measured rolling
+    rates, steering angles, and slip at the contacts (sheet minus wheel, along/across)."""
+
+    roll_rate: FloatArray
+    steer: FloatArray
+    slip_along: FloatArray
+    slip_across: FloatArray
+
+    @classmethod
+    def of(cls, meas: Any) -> NipSample:
+        return cls(meas.pdot[4:6].copy(), meas.p[6:8].copy(),
+                   meas.nips.slip_along_m_s.copy(), meas.nips.slip_across_m_s.copy())  # fmt: skip
+
+
+def kinematics_step(model: NipModel, q: FloatArray, start: NipSample, end: NipSample,
+                    dt: float, with_slip: bool) -> FloatArray:  # fmt: skip
+    """One RK4 step of the sheet's (x, y, phi, delta) over a sample interval, driven by the
+    measured wheels held first-order (rolling rates, steering angles and, `with_slip`, the
+    measured contact slip linearly interpolated between the samples): the paper's no-slip
+    kinematics (eqs 9-12) without slip, the twin's reconstruction with it."""
     b, r, sg = model.nip_half_span_m, model.wheel_radius_m, model.sigma
-    w1, w2 = float(eta[0]), float(eta[1])
+    s = 1.0 if with_slip else 0.0
 
-    def rate(_t: float, q: FloatArray) -> FloatArray:
-        # Python floats through the model's kernel: ~10x cheaper than the array path.
-        x, y, d, a1, a2 = float(q[0]), float(q[1]), float(q[3]), float(q[6]), float(q[7])
-        g = g_entries(b, r, sg, x, y, d, math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2))
-        out = np.empty(8)
-        out[:4] = (g[0] * w1 + g[1] * w2, g[2] * w1 + g[3] * w2,
-                   g[4] * w1 + g[5] * w2, g[6] * w1 + g[7] * w2)  # fmt: skip
-        out[4:] = eta
-        return out
+    def rate(t: float, p: FloatArray) -> FloatArray:
+        f = t / dt
+        v = np.empty(4)
+        for k in range(2):
+            w = (1.0 - f) * start.roll_rate[k] + f * end.roll_rate[k]
+            a = (1.0 - f) * start.steer[k] + f * end.steer[k]
+            along = r * w + s * ((1.0 - f) * start.slip_along[k] + f * end.slip_along[k])
+            across = s * ((1.0 - f) * start.slip_across[k] + f * end.slip_across[k])
+            sa, ca = math.sin(a), math.cos(a)
+            v[2 * k], v[2 * k + 1] = along * sa + across * ca, along * ca - across * sa
+        x, y, d = float(p[0]), float(p[1]), float(p[3])
+        return np.array(sheet_rates(b, sg, x, y, d, v[0], v[1], v[2], v[3]))
 
-    return rk4_step(rate, 0.0, p, dt)
+    return rk4_step(rate, 0.0, q, dt)

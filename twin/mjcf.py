@@ -22,7 +22,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from twin.config import Scenario, SheetKind
+from twin.config import CreepMode, Scenario, SheetKind
 from twin.errors import ConfigError, ModelError
 from twin.names import SHEET_JOINT, SIDES, strip_body, strip_geom, strip_hinge, strip_support
 
@@ -90,26 +90,33 @@ def reference_point_local(scenario: Scenario) -> np.ndarray:
     )
 
 
-def curl_angles(scenario: Scenario, u_nips: np.ndarray) -> np.ndarray:
-    """Initial hinge angles, shape (n - 1,): a raised-cosine arch of height curl_m between the
-    nips' material coordinates, flat outside, with zero slope at the nips (as a sheet
-    clamped in a nip takes). Each strip's tilt is the chord of the arch over its width, so the
-    heights close exactly: the sheet is at platen level at both nips."""
+def arch_height_m(scenario: Scenario, u_nips: np.ndarray) -> float:
+    """Height of the raised-cosine arch over the span whose excess length is the scenario's
+    initial buckle: delta = (pi h)^2 / (4 l) for z = h/2 (1 - cos(2 pi s / l))."""
+    span = float(u_nips[1] - u_nips[0])
+    return 2.0 / math.pi * math.sqrt(scenario.sheet.initial_buckle_m * span)
+
+
+def arch_angles(scenario: Scenario, u_nips: np.ndarray) -> np.ndarray:
+    """Initial hinge angles, shape (n - 1,): a raised-cosine arch between the nips' material
+    coordinates (excess length `initial_buckle_m`), flat outside, with zero slope at the nips
+    (as a sheet clamped in a nip takes); gravity then settles it into a ruck (the plant's
+    reset). Each strip's tilt is the chord of the arch over its width, so the heights close
+    exactly: the sheet is at platen level at both nips."""
     sh = scenario.sheet
     n, w = sh.n_strips, sh.width_m / sh.n_strips
     edges = np.arange(n + 1) * w
     u1, u2 = u_nips
     inside = (edges > u1) & (edges < u2)
-    z = np.where(
-        inside, 0.5 * sh.curl_m * (1.0 - np.cos(2 * np.pi * (edges - u1) / (u2 - u1))), 0.0
-    )
+    height = arch_height_m(scenario, u_nips)
+    z = np.where(inside, 0.5 * height * (1.0 - np.cos(2 * np.pi * (edges - u1) / (u2 - u1))), 0.0)
     tilt = np.arcsin(np.diff(z) / w)  # (n,) each strip's angle up from the platen
     return -np.diff(tilt)  # a hinge turn about +y that lifts the next strip is negative
 
 
 def shell_grid(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The shell's vertices and triangles: material (u, v) (n, 2), world positions at t = 0
-    (n, 3) (placed like the strips, with the same curl), and triangles (m, 3).
+    (n, 3) (placed like the strips, in the same initial arch), and triangles (m, 3).
 
     Columns across: n_strips + 1 (vertex spacing = strip width); rows along: shell_rows.
     """
@@ -126,8 +133,9 @@ def shell_grid(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     xy = root_xy + local @ np.array([[c, s], [-s, c]])
     u1, u2 = u_nips
     inside = (uv[:, 0] > u1) & (uv[:, 0] < u2)
+    height = arch_height_m(scenario, u_nips)
     z = sh.thickness_m / 2.0 + np.where(
-        inside, 0.5 * sh.curl_m * (1.0 - np.cos(2 * np.pi * (uv[:, 0] - u1) / (u2 - u1))), 0.0
+        inside, 0.5 * height * (1.0 - np.cos(2 * np.pi * (uv[:, 0] - u1) / (u2 - u1))), 0.0
     )
     points = np.column_stack([xy, z])
     tris = []
@@ -140,8 +148,8 @@ def shell_grid(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _shell_xml(scenario: Scenario) -> str:
     """A flexcomp dim=2 shell: Saint Venant-Kirchhoff membrane plus Kirchhoff bending
-    (elastic2d "both"), the sheet's E, nu and t; its reference shape is its t = 0 shape, so
-    the curl is unstressed as for the strips."""
+    (elastic2d "both"), the sheet's E, nu and t. Its reference shape is its t = 0 shape (flexcomp
+    has no separate rest shape), so unlike the strips its initial arch is unstressed."""
     sh, contact = scenario.sheet, scenario.contact
     _, points, tris = shell_grid(scenario)
     mass = sh.grammage_g_m2 * 1e-3 * sh.width_m * sh.length_m
@@ -168,7 +176,7 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
     spec.option.timestep = sim.timestep_s
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{sim.integrator.upper()}")
     spec.option.cone = getattr(mujoco.mjtCone, f"mjCONE_{sim.cone.upper()}")
-    spec.option.impratio = sim.impratio
+    spec.option.impratio = scenario_impratio(scenario)
     spec.option.solver = getattr(mujoco.mjtSolver, f"mjSOL_{sim.solver.upper()}")
     spec.option.iterations = sim.iterations
     spec.option.tolerance = sim.tolerance
@@ -223,14 +231,15 @@ def _add_sheet(spec: mujoco.MjSpec, scenario: Scenario) -> None:
         quat=[math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)],
     )  # fmt: skip
     body.add_freejoint(name=SHEET_JOINT)
-    angles = curl_angles(scenario, u_nips)
+    angles = arch_angles(scenario, u_nips)
     for i in range(n):
         if i > 0:
             body = body.add_body(name=strip_body(i), pos=[w, 0.0, 0.0])
             body.add_joint(
                 name=strip_hinge(i), type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 1.0, 0.0],
                 pos=[-w / 2.0, 0.0, 0.0], stiffness=k, damping=k * sh.hinge_damping_s,
-                ref=0.0, springref=angles[i - 1],  # the curl is the sheet's unstressed shape
+                # Built arched (qpos0 = the arch), unstressed flat (springref 0): paper is flat.
+                ref=angles[i - 1], springref=0.0,
             )  # fmt: skip
             body.quat = [math.cos(angles[i - 1] / 2.0), 0.0, math.sin(angles[i - 1] / 2.0), 0.0]
         body.add_geom(
@@ -249,6 +258,15 @@ def _add_sheet(spec: mujoco.MjSpec, scenario: Scenario) -> None:
                 name=strip_support(i, j), type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[t / 2.0, 0, 0],
                 pos=[0.0, y, 0.0], mass=0.0, contype=SUPPORT_BITS, conaffinity=0, condim=1, group=3,
             )  # fmt: skip
+
+
+def scenario_impratio(scenario: Scenario) -> float:
+    """The impratio the model is built with: the scenario's, else 100 for MuJoCo's own soft
+    friction and 1 for physical creep (the plant raises it if the creep law needs more,
+    `twin.nips.auto_impratio`)."""
+    if scenario.simulation.impratio is not None:
+        return scenario.simulation.impratio
+    return 1.0 if scenario.contact.creep is CreepMode.PHYSICAL else 100.0
 
 
 def compile_model(scenario: Scenario) -> mujoco.MjModel:

@@ -89,6 +89,21 @@ def g_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
 
 
 @register_jitable
+def sheet_rates(b: float, sg: float, x: Num, y: Num, d: Num, v1x: Num, v1y: Num,
+                v2x: Num, v2y: Num) -> tuple[Num, Num, Num, Num]:  # fmt: skip
+    """(xdot, ydot, phidot, deltadot) of the sheet whose material at nip 1 moves at (v1x, v1y)
+    and at nip 2 at (v2x, v2y): the kinematics behind eqs 9-12 before the no-slip constraints
+    are put in. The sheet turns as a whole, at the difference of the nips' longitudinal
+    velocities over their distance 2b + delta; C (at (x, y) from the midpoint) moves rigidly
+    with the material at nip 1; delta grows by the lateral material flow into the span (sign
+    as `BuckleConvention`). With v_k = r th_k dot (sin phi_k, cos phi_k), the no-slip
+    velocities, it is G(p) eta exactly (tested); with the measured slip added to v_k, it is
+    the twin's reconstruction."""
+    phid = (v2y - v1y) / (2.0 * b + d)
+    return (v1x - y * phid, v1y + (x + b) * phid, phid, -sg * (v1x - v2x))
+
+
+@register_jitable
 def m_entries(b: float, x: Num, y: Num, d: Num,
               xd: Num, yd: Num, phid: Num, dd: Num) -> tuple[Num, Num, Num]:  # fmt: skip
     """(m1, m2, m3) of M(x), eq 19 (m4 = 0); also the steering-rate-free part of c1..c3."""

@@ -16,15 +16,20 @@ Measurement (in SI, per control period), `Measurement`:
   straight-line distance; its rate from the material velocities at the contacts along the
   line joining them (material in at nip 1, out at nip 2); the buckle height is the highest
   point of the sheet between the nips.
-- per nip: contact normal force, slip velocity (sheet material velocity minus wheel surface
-  velocity at the contact) along and across the wheel heading, slip ratio |v_slip| / (r
-  |th_dot|), and whether the contact slides (friction force on the cone, >= 99 % of mu N).
+- per nip (`twin.nips`, from the wheel-sheet contact rows only): normal force, traction along
+  and across the heading, slip (the sheet's velocity minus the wheel's at MuJoCo's contact
+  point) along and across the heading, slip ratio |v_slip| / (r |th_dot|), whether it slides
+  (traction >= 99 % of mu N) and whether it has lost contact (normal force below 10 % of the
+  nip load).
+
+The nip creep law (`contact.creep`) is applied by `twin.nips.NipRows` after every `mj_step1`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -34,14 +39,17 @@ from twin.config import Scenario, SheetKind, check_period
 from twin.errors import SimulationError
 from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y
-from twin.names import ModelIds, NipIds
-from twin.sheets import ShellSheet, StripSheet, cross
+from twin.names import ModelIds
+from twin.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION, NipForces, NipRows, auto_impratio
+from twin.sheets import ShellSheet, StripSheet
 
 FloatArray = NDArray[np.float64]
-#: A contact whose friction force reaches this fraction of mu N is on the cone: sliding.
-SLIDING_FRACTION = 0.99
-#: Time the nips are loaded at rest before t = 0 (contacts settle in ~10 time constants).
-SETTLE_S = 5e-3
+#: Time the nips are loaded at rest before t = 0: the contacts settle in ~10 time constants and
+#: gravity settles the initial arch into a ruck (its slowest mode, ~15 Hz, damped in ~0.1 s).
+SETTLE_S = 0.15
+#: impratio while settling: the soft friction's creep ~1e-4 of impratio 1's, a few nm in all.
+SETTLE_IMPRATIO = 1e4
+SETTLE_FRICTION = 100.0
 
 
 @dataclass(frozen=True)
@@ -53,8 +61,11 @@ class NipContact:
     slip_across_m_s: FloatArray  # (2,) along i_k
     slip_ratio: FloatArray  # (2,)
     sliding: NDArray[np.bool_]  # (2,)
+    lost_contact: NDArray[np.bool_]  # (2,) normal force below LOST_CONTACT_FRACTION of the load
     material_u_m: FloatArray  # (2,) material coordinate of the contact across the sheet
     friction_force_n: FloatArray  # (2,) magnitude of the tangential contact force
+    traction_along_n: FloatArray  # (2,) traction on the sheet along the heading
+    traction_across_n: FloatArray  # (2,) ... across it
 
 
 @dataclass(frozen=True)
@@ -76,6 +87,7 @@ class MujocoPlant:
         self.ids = ModelIds.resolve(self.model)
         sheet_kind = StripSheet if scenario.sheet.kind is SheetKind.STRIPS else ShellSheet
         self.sheet: StripSheet | ShellSheet = sheet_kind(self.model, self.data, scenario)
+        self.nips = NipRows(self.model, scenario, self.ids, self.sheet.touches)
         self.n_substeps = check_period(
             scenario.simulation.control_period_s, scenario.simulation.timestep_s
         )
@@ -100,20 +112,21 @@ class MujocoPlant:
             + [mass[n.steer_dof, n.steer_dof] for n in self.ids.nips]
         )
         self._feedforward = np.zeros(4)
-        self._normal, self._friction = np.zeros(2), np.zeros(2)
+        self._forces = NipForces(np.zeros(2), np.zeros(2), np.zeros(2))
         self._targets = np.zeros(6)  # th1d_ref, th2d_ref, phi1_ref, phi2_ref, phi1d_ref, phi2d_ref
-        self._vel6 = np.zeros(6)
-        self._force6 = np.zeros(6)
         self.reset()
 
     # ---------------------------------------------------------------------------- state
     def reset(self) -> None:
         """t = 0: sheet placed by the scenario, moving at V along y with the wheels rolling at
-        V/r, unsteered, and the nips loaded.
+        V/r, unsteered, and the nips loaded, in static equilibrium.
 
         The nips are loaded first, at rest, for `SETTLE_S`: the wheels come down onto the
-        sheet and the sheet onto the idlers and platen (the curl tilts the strips under the
-        nips by micrometres). Then the velocities are set and the clock restarts at 0.
+        sheet, the sheet onto the idlers and platen, and gravity settles the initial arch
+        (`sheet.initial_buckle_m`) into the ruck it makes on the platen, the nips holding it by
+        MuJoCo's own (static) friction. Then the velocities are set, the clock restarts at 0,
+        and the creep law takes over the nips. For physical creep with no impratio stated, the
+        impratio is then set so that the law reaches the scenario's K (`twin.nips`).
         """
         m, d, ids = self.model, self.data, self.ids
         mujoco.mj_resetData(m, d)
@@ -130,8 +143,19 @@ class MujocoPlant:
         self._targets[:] = 0.0
         self._feedforward[:] = 0.0
         self._write_targets()
+        # At rest a nip below its cone does not creep (creep is a rolling phenomenon), but
+        # MuJoCo's soft friction would (~0.4 mm/s at 1.4 N and impratio 1): held stiff here.
+        # The falling arch's transient would also slide the nips: they are held by a cone
+        # SETTLE_FRICTION wide until the sheet is at rest (its static push is well inside mu N).
+        impratio = m.opt.impratio
+        wheels = [nip.wheel_geom for nip in ids.nips]
+        friction = m.geom_friction[wheels, 0].copy()
+        m.opt.impratio = SETTLE_IMPRATIO
+        m.geom_friction[wheels, 0] = SETTLE_FRICTION
         for _ in range(round(SETTLE_S / m.opt.timestep)):
             mujoco.mj_step(m, d)
+        m.opt.impratio = impratio
+        m.geom_friction[wheels, 0] = friction
         self._check_health()
         speed = self.scenario.initial.speed_m_s
         w0 = speed / self.scenario.mechanism.wheel_radius_m
@@ -143,7 +167,30 @@ class MujocoPlant:
         self._write_targets()
         d.time = 0.0
         mujoco.mj_forward(m, d)
-        self._read_nip_forces()
+        self.nips.update(d)
+        if self.nips.physical and self.scenario.simulation.impratio is None:
+            r_1 = self.nips.friction_r(d) * m.opt.impratio
+            m.opt.impratio = auto_impratio(
+                max(self.nips.k_along, self.nips.k_across), r_1, m.opt.timestep, speed
+            )
+            mujoco.mj_forward(m, d)
+            self.nips.update(d)
+        self.nips.saturated_steps = self.nips.updated_steps = 0
+        # The forces at t = 0: what the contacts carry holding the settled sheet.
+        mujoco.mj_forward(m, d)
+        self.nips.update(d)
+        self._forces = self.nips.forces(d)
+
+    def creep_report(self) -> dict[str, Any]:
+        """The nips' creep law as the run applied it (for the summary)."""
+        along, across = self.nips.k_along, self.nips.k_across
+        return {
+            "mode": self.scenario.contact.creep.value,
+            "coefficient_along_n": along if self.nips.physical else None,
+            "coefficient_across_n": across if self.nips.physical else None,
+            "impratio": float(self.model.opt.impratio),
+            "saturated_fraction": self.nips.saturated_fraction,
+        }
 
     def _write_targets(self) -> None:
         d, tg, ff = self.data, self._targets, self._feedforward
@@ -191,22 +238,10 @@ class MujocoPlant:
             self._apply_drag()
             mujoco.mj_step2(m, d)
             if i == self.n_substeps - 1:
-                self._read_nip_forces()
+                self._forces = self.nips.forces(d)
             mujoco.mj_step1(m, d)
+            self.nips.update(d)
         self._check_health()
-
-    def _read_nip_forces(self) -> None:
-        """Sum the normal and friction force of each wheel's contacts with the sheet."""
-        m, d, ids = self.model, self.data, self.ids
-        self._normal[:] = 0.0
-        self._friction[:] = 0.0
-        pairs = d.contact.geom  # (ncon, 2), one array read instead of a wrapper per contact
-        on_sheet = self.sheet.touches(pairs, d.contact)
-        for k, nip in enumerate(ids.nips):
-            for c in np.flatnonzero(on_sheet & (pairs == nip.wheel_geom).any(axis=1)):
-                mujoco.mj_contactForce(m, d, int(c), self._force6)
-                self._normal[k] += self._force6[0]
-                self._friction[k] += math.hypot(self._force6[1], self._force6[2])
 
     def _apply_drag(self) -> None:
         drag = self.scenario.contact.platen_drag_n
@@ -226,29 +261,28 @@ class MujocoPlant:
     def measure(self) -> Measurement:
         """The paper's coordinates and the nip contacts, measured on the simulated sheet.
 
-        Each nip's measurement point is the wheel's lowest point (its nominal contact); the
-        sheet material there is found by `twin.sheets`. Forces are those of the last
-        physics step, summed over the MuJoCo contacts between the wheel and the sheet, so a
-        wheel that has lifted off reads 0 N.
+        The sheet material under each nip (for delta and its rate) is found by `twin.sheets`
+        under the wheel's lowest point; slip and forces are those of the wheel-sheet contact
+        rows (`twin.nips`): slip at the contact point now, forces of the last physics step, so
+        a wheel that has lifted off reads 0 N.
         """
         d, ids = self.data, self.ids
         sc = self.scenario
         r = sc.mechanism.wheel_radius_m
         mu = sc.contact.wheel_friction
         c_world, phi, v_c, omega_z = self.sheet.pose()
-        normal, friction = self._normal.copy(), self._friction.copy()
-        along, across, ratio = np.zeros(2), np.zeros(2), np.zeros(2)
+        forces = self._forces
+        normal, friction = forces.normal_n.copy(), forces.tangential_n
+        along, across = self.nips.slip(d)
+        ratio = np.zeros(2)
         material = np.zeros((2, 2))  # (u, v) of each nip point on the sheet
         points, v_mat = np.zeros((2, 3)), np.zeros((2, 3))
         for k, nip in enumerate(ids.nips):
             points[k] = d.xpos[nip.wheel_body] - np.array([0.0, 0.0, r])
             material[k], v_mat[k] = self.sheet.material_at(points[k])
-            slip = v_mat[k] - self._wheel_surface_velocity(nip, points[k])
-            steer = d.qpos[nip.steer_qpos]
-            along[k] = slip[0] * math.sin(steer) + slip[1] * math.cos(steer)  # along j_k
-            across[k] = slip[0] * math.cos(steer) - slip[1] * math.sin(steer)  # along i_k
             ratio[k] = math.hypot(along[k], across[k]) / max(r * abs(d.qvel[nip.roll_dof]), 1e-12)
         sliding = (normal > 0.0) & (friction >= SLIDING_FRACTION * mu * normal)
+        lost = normal < LOST_CONTACT_FRACTION * sc.contact.nip_force_n
         chord = points[1] - points[0]
         distance = float(np.linalg.norm(chord))
         # The sheet's material coordinates are those of its flat reference: the material
@@ -270,13 +304,17 @@ class MujocoPlant:
             time_s=self.time_s,
             p=p,
             pdot=pdot,
-            nips=NipContact(normal, along, across, ratio, sliding, material[:, 0], friction),
+            nips=NipContact(
+                normal_force_n=normal,
+                slip_along_m_s=along,
+                slip_across_m_s=across,
+                slip_ratio=ratio,
+                sliding=sliding,
+                lost_contact=lost,
+                material_u_m=material[:, 0],
+                friction_force_n=friction,
+                traction_along_n=forces.along_n.copy(),
+                traction_across_n=forces.across_n.copy(),
+            ),
             buckle_height_m=self.sheet.buckle_height(),
         )
-
-    def _wheel_surface_velocity(self, nip: NipIds, point: FloatArray) -> FloatArray:
-        mujoco.mj_objectVelocity(
-            self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, nip.wheel_body, self._vel6, 0
-        )
-        lever = point - self.data.xpos[nip.wheel_body]
-        return self._vel6[3:] + cross(self._vel6[:3], lever)

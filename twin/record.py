@@ -102,11 +102,12 @@ TOPICS: dict[str, tuple[str, dict[str, tuple[int, ...]]]] = {
         "steer_rate_filtered_rad_s": (2,), "surface_rad_s": (2,)}),
     "/nips": ("nipstwin.NipContacts", {
         "normal_force_n": (2,), "slip_along_m_s": (2,), "slip_across_m_s": (2,),
-        "slip_ratio": (2,), "sliding": (2,)}),
+        "slip_ratio": (2,), "sliding": (2,), "lost_contact": (2,),
+        "traction_along_n": (2,), "traction_across_n": (2,)}),
     "/sheet/buckle": ("nipstwin.Buckle", {"delta_m": (), "height_m": ()}),
     "/analytic": ("nipstwin.AnalyticSideBySide", {
         "x_m": (), "y_m": (), "phi_rad": (), "delta_m": (),
-        "divergence": (4,), "constraint_residual_m_s": (4,)}),
+        "divergence": (4,), "reconstruction_residual": (4,), "constraint_residual_m_s": (4,)}),
 }  # fmt: skip
 TWIN_ONLY = ("/nips", "/sheet/buckle", "/analytic")
 
@@ -274,6 +275,7 @@ class McapRecorder:
             self._put_fields("/analytic", t_ns, {
                 "x_m": analytic[0], "y_m": analytic[1], "phi_rad": analytic[2],
                 "delta_m": analytic[3], "divergence": p[:4] - analytic,
+                "reconstruction_residual": p[:4] - np.asarray(row["reconstruction_p"]),
                 "constraint_residual_m_s": row["constraint_residual"]})  # fmt: skip
         if t_ns >= self._next_scene_ns:  # the 3-D scene at SCENE_PERIOD_S: plenty to watch
             self._put("/tf", t_ns, self._frames(t_ns, p))

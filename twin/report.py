@@ -48,7 +48,11 @@ def run_summary(result: RunResult) -> dict[str, Any]:
         ).value,
         "step_s": float(tr.time_s[1] - tr.time_s[0]) if len(tr) > 1 else None,
         **figures,
-        **(summarise_twin(tr, result.twin) if result.twin is not None else {}),
+        **(
+            summarise_twin(tr, result.twin, result.scenario.contact.cone_n)
+            if result.twin is not None
+            else {}
+        ),
         "valid": bool(figures["valid"] and result.completed),
         "warnings": warnings,
         "wall_time_s": result.wall_time_s,

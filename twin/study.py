@@ -323,7 +323,7 @@ def _closed_loop(scenario: Scenario, mcap: Path) -> dict[str, Any]:
         if result.twin is None:  # run_mujoco always measures the twin
             raise TwinError(f"case {scenario.name!r}: the run has no twin record")
         s = summarise(result.trajectory)
-        twin = summarise_twin(result.trajectory, result.twin)
+        twin = summarise_twin(result.trajectory, result.twin, scenario.contact.cone_n)
         recorder.close({**s, "completed": result.completed})
     tw, tr = result.twin, result.trajectory
     r = {

@@ -140,8 +140,15 @@ def summarise(trajectory: Trajectory) -> dict[str, Any]:
     }
 
 
-def summarise_twin(trajectory: Trajectory, twin: TwinRecord) -> dict[str, Any]:
-    """The MuJoCo twin's extra figures: slip per nip, model divergence, real-time factor."""
+def _xyzd(values: FloatArray) -> dict[str, float]:
+    return {"x_m": float(values[0]), "y_m": float(values[1]),
+            "phi_rad": float(values[2]), "delta_m": float(values[3])}  # fmt: skip
+
+
+def summarise_twin(trajectory: Trajectory, twin: TwinRecord, mu_n: float) -> dict[str, Any]:
+    """The MuJoCo twin's extra figures: slip per nip (at the contact point), traction against
+    the cone mu N, model divergence and its reconstruction from the measured slip, creep law,
+    real-time factor."""
     speed = np.hypot(twin.slip_along_m_s, twin.slip_across_m_s)  # (n, 2)
     slip = {}
     for k in range(2):
@@ -152,22 +159,27 @@ def summarise_twin(trajectory: Trajectory, twin: TwinRecord) -> dict[str, Any]:
             "max_across_m_s": float(np.abs(twin.slip_across_m_s[:, k]).max()),
             "max_ratio": float(twin.slip_ratio[:, k].max()),
             "sliding_fraction": float(twin.sliding[:, k].mean()),
-            "lost_contact_fraction": float((twin.normal_force_n[:, k] <= 0.0).mean()),
+            "lost_contact_fraction": float(twin.lost_contact[:, k].mean()),
             "normal_force_n": {
                 "min": float(twin.normal_force_n[:, k].min()),
                 "max": float(twin.normal_force_n[:, k].max()),
             },
+            "traction_max_n": float(twin.friction_force_n[:, k].max()),
         }
-    div = np.abs(trajectory.p[:, :4] - twin.analytic_p).max(axis=0)
+    start = twin.friction_force_n[0]
     return {
         "slip": slip,
-        "model_divergence": {
-            "x_m": float(div[0]),
-            "y_m": float(div[1]),
-            "phi_rad": float(div[2]),
-            "delta_m": float(div[3]),
+        "traction_at_start": {
+            "force_n": [float(v) for v in start],
+            "mu_n": mu_n,
+            "fraction_of_cone": float(start.max() / mu_n),
         },
+        "model_divergence": _xyzd(np.abs(trajectory.p[:, :4] - twin.analytic_p).max(axis=0)),
+        "slip_reconstruction_residual": _xyzd(
+            np.abs(trajectory.p[:, :4] - twin.reconstruction_p).max(axis=0)
+        ),
         "constraint_residual_max_m_s": [float(v) for v in np.abs(twin.constraint_residual).max(0)],
         "buckle_height_peak_m": float(twin.buckle_height_m.max()),
+        "creep": twin.creep,
         "real_time_factor": twin.real_time_factor,
     }

@@ -6,8 +6,9 @@ reference back into a simulation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -72,13 +73,19 @@ class TwinRecord:
     slip_ratio: FloatArray  # (n, 2) |v_slip| / (r |th_dot|)
     sliding: NDArray[np.bool_]  # (n, 2) friction force on the cone
     friction_force_n: FloatArray  # (n, 2) tangential contact force: the traction supplied
+    traction_along_n: FloatArray  # (n, 2) traction on the sheet along the heading
+    traction_across_n: FloatArray  # (n, 2) ... across it
+    lost_contact: NDArray[np.bool_]  # (n, 2) normal force below 10 % of the nip load
     buckle_height_m: FloatArray  # (n,)
     constraint_residual: FloatArray  # (n, 4) A(p) pdot on the measured state (eq 7), m/s
-    analytic_p: FloatArray  # (n, 4) x, y, phi, delta of eqs 9-12 driven by measured eta
+    analytic_p: FloatArray  # (n, 4) x, y, phi, delta of the no-slip kinematics (eqs 9-12)
+    reconstruction_p: FloatArray  # (n, 4) ... the same plus the measured contact slip
     real_time_factor: float
+    #: The creep law the run used (`MujocoPlant.creep_report`): mode, K, impratio, saturation.
+    creep: dict[str, Any] = field(default_factory=dict)
 
     def save_npz(self, path: Path) -> None:
-        arrays = {f.name: getattr(self, f.name) for f in fields(self)}
+        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "creep"}
         np.savez_compressed(path, **arrays)
 
 
