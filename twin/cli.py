@@ -62,6 +62,22 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument(
         "--ray", metavar="ADDRESS", help="run on a Ray cluster ('auto', an address, or 'local')"
     )
+    traction = sub.add_parser(
+        "traction", help="the traction-curve rig: force against creepage at the scenario's nips"
+    )
+    traction.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    traction.add_argument("--direction", choices=("along", "across"), default="along")
+    traction.add_argument("--out", type=Path, required=True)
+    creep = sub.add_parser(
+        "creep-coefficient", help="K of a rubber roller from rolling-contact theory"
+    )
+    creep.add_argument("--modulus-pa", type=float, default=5e6, help="rubber modulus E")
+    creep.add_argument("--radius-m", type=float, default=0.020, help="roller (crown) radius")
+    creep.add_argument("--load-n", type=float, default=2.0, help="nip force")
+    creep.add_argument("--poisson", type=float, default=0.5, help="rubber Poisson ratio")
+    creep.add_argument(
+        "--width-m", type=float, help="a cylindrical roller's width (Carter); default crowned"
+    )
     study = sub.add_parser("study", help="studies of the twin")
     study_sub = study.add_subparsers(dest="study", required=True)
     noslip = study_sub.add_parser("noslip", help="where the no-slip assumption holds")
@@ -253,6 +269,45 @@ def _info(path: Path) -> int:
     return EXIT_OK
 
 
+def _traction(scenario: Scenario, direction: str, out: Path) -> int:
+    from twin.traction import write_traction
+
+    try:
+        result = write_traction(scenario, direction, out)
+    except ConfigError as exc:
+        print(f"twin: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except TwinError as exc:
+        print(f"twin: traction rig failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    k, mu_n = result["creep_coefficient_n"], result["mu_n"]
+    print(f"  traction {direction}: {result['creep']} creep, K = {k:.4g} N, mu N = {mu_n:.4g} N")
+    print("  force [N]   creepage    F / (K creepage)   sliding")
+    for p in result["points"]:
+        ratio = p["force_n"] / (k * p["creepage"]) if p["creepage"] else math.nan
+        print(f"  {p['force_n']:9.4f}   {p['creepage']:9.3e}   {ratio:16.4f}   {p['sliding']}")
+    print(f"  outputs in {out}/ (traction.json, traction.png)")
+    return EXIT_OK
+
+
+def _creep_coefficient(args: argparse.Namespace) -> int:
+    from twin.contact_theory import Roller
+
+    try:
+        roller = Roller(args.radius_m, args.modulus_pa, args.poisson, args.width_m)
+        along, across = roller.creep_coefficients_n(args.load_n)
+    except ConfigError as exc:
+        print(f"twin: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    kind = "crowned (point contact)" if args.width_m is None else f"{args.width_m} m wide"
+    print(
+        f"  roller r = {args.radius_m} m, E = {args.modulus_pa:g} Pa, {kind}, N = {args.load_n} N"
+    )
+    print(f"  creep_coefficient_along_n = {along:.4g}")
+    print(f"  creep_coefficient_across_n = {across:.4g}")
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "scenarios":
@@ -264,6 +319,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _study(args)
     if args.command == "sweep":
         return _sweep(args)
+    if args.command == "creep-coefficient":
+        return _creep_coefficient(args)
     try:
         scenario = load_scenario(args.scenario)
         if getattr(args, "sheet", None):
@@ -273,6 +330,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     if args.command == "model":
         return _export(scenario, args.file)
+    if args.command == "traction":
+        return _traction(scenario, args.direction, args.out)
     # Imported here so that `twin scenarios` and bad input answer without loading matplotlib.
     from twin.loop import analytic_rows, run_analytic, run_mujoco
     from twin.record import McapRecorder, read_recording, record_signals

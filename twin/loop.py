@@ -155,7 +155,7 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
                 break
             plant.step(cmd.u, period)
             meas = plant.measure()
-            side.advance(meas)
+            side.advance(meas, plant.period_mean)
             z = z_next
     except SimulationError as exc:
         error = exc
@@ -192,17 +192,17 @@ class SideBySide:
         self.model, self.period_s = model, period_s
         self.analytic = meas.p[:4].copy()
         self.reconstruction = meas.p[:4].copy()
-        self._last = NipSample.of(meas)
+        self._steer = meas.p[6:8].copy()
 
-    def advance(self, meas: Any) -> None:
-        """Integrate both over the sample interval that ends at `meas`."""
-        now = NipSample.of(meas)
-        m, dt = self.model, self.period_s
-        self.analytic = kinematics_step(m, self.analytic, self._last, now, dt, with_slip=False)
+    def advance(self, meas: Any, rates: Any) -> None:
+        """Integrate both over the sample interval that ends at `meas`, with the interval's
+        mean rates (`MujocoPlant.period_mean`)."""
+        m, dt, steer = self.model, self.period_s, meas.p[6:8]
+        self.analytic = kinematics_step(m, self.analytic, self._steer, steer, rates, dt, False)
         self.reconstruction = kinematics_step(
-            m, self.reconstruction, self._last, now, dt, with_slip=True
+            m, self.reconstruction, self._steer, steer, rates, dt, True
         )
-        self._last = now
+        self._steer = steer.copy()
 
 
 def twin_row(meas: Any, cmd: Command, side: SideBySide, model: NipModel,
@@ -262,41 +262,28 @@ def flat_section(p: FloatArray, width_m: float) -> FloatArray:
     return out
 
 
-@dataclass(frozen=True)
-class NipSample:
-    """What drives the side-by-side at one sample, per wheel, (2,) each: the measured rolling
-    rates, steering angles, and slip at the contacts (sheet minus wheel, along/across)."""
-
-    roll_rate: FloatArray
-    steer: FloatArray
-    slip_along: FloatArray
-    slip_across: FloatArray
-
-    @classmethod
-    def of(cls, meas: Any) -> NipSample:
-        return cls(meas.pdot[4:6].copy(), meas.p[6:8].copy(),
-                   meas.nips.slip_along_m_s.copy(), meas.nips.slip_across_m_s.copy())  # fmt: skip
-
-
-def kinematics_step(model: NipModel, q: FloatArray, start: NipSample, end: NipSample,
-                    dt: float, with_slip: bool) -> FloatArray:  # fmt: skip
+def kinematics_step(model: NipModel, q: FloatArray, steer_start: FloatArray,
+                    steer_end: FloatArray, rates: Any, dt: float,
+                    with_slip: bool) -> FloatArray:  # fmt: skip
     """One RK4 step of the sheet's (x, y, phi, delta) over a sample interval, driven by the
-    measured wheels held first-order (rolling rates, steering angles and, `with_slip`, the
-    measured contact slip linearly interpolated between the samples): the paper's no-slip
-    kinematics (eqs 9-12) without slip, the twin's reconstruction with it."""
+    measured wheels: steering angles first-order-held between the samples, rolling rates (and,
+    `with_slip`, the contact slip) at their means over the interval's physics steps
+    (`twin.plant_mujoco.PeriodMean`). Without slip: the paper's no-slip kinematics (eqs 9-12);
+    with it: the twin's reconstruction."""
     b, r, sg = model.nip_half_span_m, model.wheel_radius_m, model.sigma
     s = 1.0 if with_slip else 0.0
+    speed = [r * float(rates.roll_rate_rad_s[k]) + s * float(rates.slip_along_m_s[k])
+             for k in range(2)]  # fmt: skip
+    lateral = [s * float(rates.slip_across_m_s[k]) for k in range(2)]
 
     def rate(t: float, p: FloatArray) -> FloatArray:
         f = t / dt
         v = np.empty(4)
         for k in range(2):
-            w = (1.0 - f) * start.roll_rate[k] + f * end.roll_rate[k]
-            a = (1.0 - f) * start.steer[k] + f * end.steer[k]
-            along = r * w + s * ((1.0 - f) * start.slip_along[k] + f * end.slip_along[k])
-            across = s * ((1.0 - f) * start.slip_across[k] + f * end.slip_across[k])
+            a = (1.0 - f) * steer_start[k] + f * steer_end[k]
             sa, ca = math.sin(a), math.cos(a)
-            v[2 * k], v[2 * k + 1] = along * sa + across * ca, along * ca - across * sa
+            v[2 * k] = speed[k] * sa + lateral[k] * ca
+            v[2 * k + 1] = speed[k] * ca - lateral[k] * sa
         x, y, d = float(p[0]), float(p[1]), float(p[3])
         return np.array(sheet_rates(b, sg, x, y, d, v[0], v[1], v[2], v[3]))
 

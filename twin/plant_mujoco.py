@@ -69,6 +69,22 @@ class NipContact:
 
 
 @dataclass(frozen=True)
+class PeriodMean:
+    """Means over a control period's physics steps, (2,) each, of the velocities read after
+    each step: each step moves the state by h times them (semi-implicit integration), so the
+    sheet's displacement over the period is the period times their mean."""
+
+    roll_rate_rad_s: FloatArray
+    slip_along_m_s: FloatArray
+    slip_across_m_s: FloatArray
+
+    @classmethod
+    def of(cls, meas: Measurement) -> PeriodMean:
+        return cls(meas.pdot[4:6].copy(), meas.nips.slip_along_m_s.copy(),
+                   meas.nips.slip_across_m_s.copy())  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Measurement:
     time_s: float
     p: FloatArray  # (8,)
@@ -88,6 +104,7 @@ class MujocoPlant:
         sheet_kind = StripSheet if scenario.sheet.kind is SheetKind.STRIPS else ShellSheet
         self.sheet: StripSheet | ShellSheet = sheet_kind(self.model, self.data, scenario)
         self.nips = NipRows(self.model, scenario, self.ids, self.sheet.touches)
+        self._roll_dofs = [n.roll_dof for n in self.ids.nips]
         self.n_substeps = check_period(
             scenario.simulation.control_period_s, scenario.simulation.timestep_s
         )
@@ -154,6 +171,11 @@ class MujocoPlant:
         m.geom_friction[wheels, 0] = SETTLE_FRICTION
         for _ in range(round(SETTLE_S / m.opt.timestep)):
             mujoco.mj_step(m, d)
+        # The traction at t = 0 is what the sticking nips carry in this equilibrium (read with
+        # the settle's stiff friction: a soft row's first solve would report only part of it).
+        mujoco.mj_forward(m, d)
+        self.nips.update(d)
+        held = self.nips.forces(d)
         m.opt.impratio = impratio
         m.geom_friction[wheels, 0] = friction
         self._check_health()
@@ -176,10 +198,8 @@ class MujocoPlant:
             mujoco.mj_forward(m, d)
             self.nips.update(d)
         self.nips.saturated_steps = self.nips.updated_steps = 0
-        # The forces at t = 0: what the contacts carry holding the settled sheet.
-        mujoco.mj_forward(m, d)
-        self.nips.update(d)
-        self._forces = self.nips.forces(d)
+        self._forces = held
+        self.period_mean = PeriodMean.of(self.measure())
 
     def creep_report(self) -> dict[str, Any]:
         """The nips' creep law as the run applied it (for the summary)."""
@@ -227,6 +247,7 @@ class MujocoPlant:
         m, d, tg = self.model, self.data, self._targets
         h = m.opt.timestep
         self._feedforward[:] = self._inertia * u
+        mean = np.zeros(6)  # rolling rates, slip along, slip across over the period
         for i in range(self.n_substeps):
             tg[0] += u[0] * h
             tg[1] += u[1] * h
@@ -241,6 +262,11 @@ class MujocoPlant:
                 self._forces = self.nips.forces(d)
             mujoco.mj_step1(m, d)
             self.nips.update(d)
+            along, across = self.nips.slip(d)
+            mean[:2] += d.qvel[self._roll_dofs]
+            mean[2:4] += along
+            mean[4:] += across
+        self.period_mean = PeriodMean(*(mean / self.n_substeps).reshape(3, 2))
         self._check_health()
 
     def _apply_drag(self) -> None:

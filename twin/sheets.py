@@ -151,6 +151,11 @@ class StripSheet:
         inside = np.abs(xs) < b
         return float(zs[inside].max()) if inside.any() else 0.0
 
+    def apply_load(self, force_n: FloatArray) -> None:
+        """A steady in-plane force (2,) on the sheet, shared evenly by its strips."""
+        self.data.xfrc_applied[self.bodies, :] = 0.0
+        self.data.xfrc_applied[self.bodies, 0:2] = force_n / self.n
+
     def apply_drag(self, drag_n: float) -> None:
         """A force opposing each strip's motion in the plane, drag_n in all."""
         d = self.data
@@ -260,6 +265,10 @@ class ShellSheet:
         inside = np.abs(xyz[:, 0]) < b
         top = xyz[inside, 2] - self.scenario.sheet.thickness_m / 2.0
         return float(top.max()) if inside.any() else 0.0
+
+    def apply_load(self, force_n: FloatArray) -> None:
+        """A steady in-plane force (2,) on the sheet, shared evenly by its vertices."""
+        self.data.xfrc_applied[self.bodies, 0:2] = force_n / len(self.bodies)
 
     def apply_drag(self, drag_n: float) -> None:
         vel = self._vel()
