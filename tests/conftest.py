@@ -54,3 +54,15 @@ def with_changes(text: str, **replacements: str) -> Scenario:
 
 def controller_for(scenario: Scenario) -> PaperController:
     return build_controller(scenario)
+
+
+def solver_creep(scenario: Scenario, **overrides: object) -> Scenario:
+    """The scenario on MuJoCo's own soft friction (the pre-creep-law contact: stiff, creep
+    ~1e-5 of the speed) with the discrete integrator, for the no-slip kinematic cases."""
+    from twin.config import with_overrides
+
+    text = with_overrides(
+        scenario.source_text,
+        {"contact.creep": "solver", "simulation.integrator": "discrete", **overrides},
+    )
+    return parse_scenario(text)

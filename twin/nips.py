@@ -39,7 +39,9 @@ between the linear law and the cone: the law is linear up to mu N, then Coulomb 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -92,7 +94,7 @@ class NipRows:
     """The efc rows of the wheel-sheet contacts, re-found after every `mj_step1`."""
 
     def __init__(self, model: mujoco.MjModel, scenario: Scenario, ids: ModelIds,
-                 sheet_touches: object) -> None:  # fmt: skip
+                 sheet_touches: Callable[[Any, Any], NDArray[np.bool_]]) -> None:  # fmt: skip
         self.model = model
         self.physical = scenario.contact.creep is CreepMode.PHYSICAL
         self.k_along, self.k_across = scenario.contact.creep_coefficients_n()

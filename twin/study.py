@@ -58,7 +58,13 @@ class Case:
 
 def scenario_for(case: Case) -> Scenario:
     """The paper scenario with the case's overrides (square and centred for open loop)."""
-    overrides: dict[str, Any] = {"name": "noslip-" + case.name}
+    # Not yet redone on the physical creep law (twin/nips.py): the study still measures
+    # MuJoCo's own soft friction, the contact it was written for.
+    overrides: dict[str, Any] = {
+        "name": "noslip-" + case.name,
+        "contact.creep": "solver",
+        "simulation.integrator": "discrete",
+    }
     if case.manoeuvre != "closed-loop":
         overrides.update({"initial.x_m": 0.0, "initial.phi_deg": 0.0, "duration_s": OPEN_LOOP_S})
     text = with_overrides(load_scenario("paper").source_text, {**overrides, **case.overrides})
@@ -182,7 +188,7 @@ def _open_loop(scenario: Scenario, case: Case, mcap: Path) -> dict[str, np.ndarr
     """Hold a manoeuvre's wheel targets (u = 0) for the scenario's duration, recording it
     like any twin run (controller fields zero: there is none)."""
     from controllers.paper import Command
-    from twin.loop import kinematics_step, twin_row
+    from twin.loop import SideBySide, twin_row
     from twin.plant_mujoco import MujocoPlant
     from twin.record import McapRecorder
 
@@ -196,13 +202,13 @@ def _open_loop(scenario: Scenario, case: Case, mcap: Path) -> dict[str, np.ndarr
     rows: list[dict[str, Any]] = []
     with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
         meas = plant.measure()
-        analytic = meas.p.copy()
+        side = SideBySide(model, meas, period)
         for _ in range(round(scenario.duration_s / period)):
             plant.hold(np.array([w, w]), np.array(_steer_targets(case, meas.time_s)))
             plant.step(np.zeros(4), period)
-            analytic = kinematics_step(model, analytic, meas.pdot[4:], period)
             meas = plant.measure()
-            row = twin_row(meas, idle, analytic, model, z4, plant.sheet.section())
+            side.advance(meas, plant.period_mean)
+            row = twin_row(meas, idle, side, model, z4, plant.sheet.section())
             recorder.write(row)
             rows.append(row)
         recorder.close({"completed": True, "manoeuvre": case.manoeuvre})

@@ -50,8 +50,9 @@ def rig_scenario(scenario: Scenario) -> Scenario:
     return parse_scenario(text, origin=f"traction rig of {scenario.name!r}")
 
 
-def traction_curve(scenario: Scenario, direction: str,
-                   fractions: tuple[float, ...] = LOAD_FRACTIONS) -> list[TractionPoint]:  # fmt: skip
+def traction_curve(
+    scenario: Scenario, direction: str, fractions: tuple[float, ...] = LOAD_FRACTIONS
+) -> list[TractionPoint]:
     """Run the rig; one point per load fraction of mu N."""
     from twin.plant_mujoco import MujocoPlant
 
@@ -130,7 +131,7 @@ def write_traction(scenario: Scenario, direction: str, out_dir: Path) -> dict[st
                 "normal_n": p.normal_n,
             }
             for p in points
-        ],  # fmt: skip
+        ],
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "traction.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
