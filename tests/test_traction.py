@@ -22,41 +22,35 @@ def _scenario(paper: Scenario, k_n: float, speed: float, h: float) -> Scenario:
     return parse_scenario(text)
 
 
-def _check_law(points: list, k_n: float, mu_n: float, upto: float = 0.75) -> None:
-    linear = [p for p in points if 0.1 * mu_n - 1e-9 <= p.load_n <= upto * mu_n + 1e-9]
-    assert len(linear) >= 4
+def _check_law(points: list, k_n: float, mu_n: float) -> None:
+    linear = [p for p in points if 0.1 * mu_n - 1e-9 <= p.load_n <= 0.75 * mu_n + 1e-9]
+    assert len(linear) == 6
     for p in linear:
         assert not p.sliding
         assert p.creepage == pytest.approx(p.force_n / k_n, rel=0.05), (p, k_n)
         assert p.force_n == pytest.approx(p.load_n, rel=0.01)  # the nips carry the load
-    assert points[-1].sliding  # and near or past the cone it slides
-    assert all(not p.sliding for p in points if p.load_n <= upto * mu_n)
+    assert points[-1].sliding and points[-1].load_n >= mu_n  # past the cone it slides
+    assert all(not p.sliding for p in points if p.load_n < mu_n)
 
 
-@pytest.mark.parametrize(("k_n", "speed"), [(50.0, 1.0), (1000.0, 0.25)])
-def test_creepage_follows_the_stated_law_along(paper: Scenario, k_n: float, speed: float) -> None:
-    points = traction_curve(_scenario(paper, k_n, speed, 1e-4), "along")
-    _check_law(points, k_n, 2.0)
+CASES = [(k, v, h) for k in (50.0, 1000.0) for v in (0.25, 1.0) for h in (5e-5, 1e-4)]
+FAST = {(50.0, 1.0, 1e-4), (1000.0, 0.25, 1e-4)}
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize(("k_n", "speed"), [(50.0, 0.25), (1000.0, 1.0), (300.0, 0.5)])
-def test_creepage_follows_the_stated_law_along_slow(
-    paper: Scenario, k_n: float, speed: float
+@pytest.mark.parametrize("direction", ["along", "across"])
+@pytest.mark.parametrize(
+    ("k_n", "speed", "h"),
+    [c if c in FAST else pytest.param(*c, marks=pytest.mark.slow) for c in CASES],
+)
+def test_creepage_follows_the_stated_law(
+    paper: Scenario, k_n: float, speed: float, h: float, direction: str
 ) -> None:
-    _check_law(traction_curve(_scenario(paper, k_n, speed, 1e-4), "along"), k_n, 2.0)
+    """The issue's acceptance: K 50-1000 N, V 0.25-1 m/s, h 5e-5 and 1e-4 s, both directions
+    (the two extreme corners in the default suite, all eight with the slow tests)."""
+    _check_law(traction_curve(_scenario(paper, k_n, speed, h), direction), k_n, 2.0)
 
 
-@pytest.mark.parametrize(("k_n", "speed"), [(300.0, 0.5)])
-def test_creepage_follows_the_stated_law_across(paper: Scenario, k_n: float, speed: float) -> None:
-    """Across the heading the law holds to 0.6 mu N at K = 300 N; past about 0.7 mu N the
-    lateral creep runs away before the cone is reached, and at K = 50 N, V = 1 m/s it is 25 %
-    stiffer than stated at 0.45 mu N (open, models/README.md)."""
-    points = traction_curve(_scenario(paper, k_n, speed, 1e-4), "across")
-    _check_law(points, k_n, 2.0, upto=0.6)
-
-
-@pytest.mark.parametrize("direction", ["along"])
+@pytest.mark.parametrize("direction", ["along", "across"])
 def test_the_same_point_at_two_timesteps(paper: Scenario, direction: str) -> None:
     """The law is the contact's, not the solver's: halving the timestep moves no point by
     more than 5 % (MuJoCo's own creep is proportional to the timestep)."""
@@ -65,6 +59,21 @@ def test_the_same_point_at_two_timesteps(paper: Scenario, direction: str) -> Non
     for a, b in zip(fine, coarse, strict=True):
         assert a.creepage == pytest.approx(b.creepage, rel=0.05)
         assert a.creepage == pytest.approx(a.force_n / 300.0, rel=0.05)
+
+
+def test_solver_creep_is_the_timestep_artefact(paper: Scenario) -> None:
+    """The comparison: MuJoCo's own friction creeps as kappa F with kappa = R / b proportional
+    to the timestep (b = 1 / (d_max t_c), t_c = 2 h): its creepage halves with the step, and is
+    ~1e3 times below a rubber roller's."""
+
+    def creepage(h: float) -> float:
+        text = with_overrides(_scenario(paper, 300.0, 0.5, h).source_text, {
+            "contact.creep": "solver", "simulation.impratio": 1.0})  # fmt: skip
+        return traction_curve(parse_scenario(text), "along", fractions=(0.3,))[0].creepage
+
+    fine, coarse = creepage(5e-5), creepage(1e-4)
+    assert fine / coarse == pytest.approx(0.5, rel=0.05)
+    assert coarse < 0.1 * 0.6 / 47.0  # a tenth of the typical roller's at 0.6 N
 
 
 def test_traction_command_writes_its_curve(tmp_path: Path) -> None:

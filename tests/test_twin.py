@@ -143,9 +143,7 @@ def test_identical_runs_give_identical_records(paper: Scenario) -> None:
     short = with_changes(paper.source_text, d="duration_s = 0.4 => duration_s = 0.01")
     a, b = run_mujoco(short), run_mujoco(short)
     np.testing.assert_array_equal(a.trajectory.p, b.trajectory.p)
-    # The contact-point slip differs between runs in the last bit (1e-16 relative, once in
-    # 100 samples) since the creep law edits the constraint rows: source not yet found.
-    np.testing.assert_allclose(a.twin.slip_along_m_s, b.twin.slip_along_m_s, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(a.twin.slip_along_m_s, b.twin.slip_along_m_s)
 
 
 @pytest.fixture(scope="module")

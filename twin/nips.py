@@ -107,6 +107,7 @@ class NipRows:
         #: (nip index, first efc row, the 2 x 2 map from the contact's friction rows to
         #: (along, across), identity once the rows are rotated) of each wheel-sheet contact.
         self.rows: list[tuple[int, int, FloatArray]] = []
+        self._depth: list[float] = []  # each contact's penetration, m: its weight in `slip`
         self.saturated_steps = 0
         self.updated_steps = 0
         # Rotating the rows needs the dense Jacobian (MuJoCo keeps a transposed copy of a
@@ -121,17 +122,20 @@ class NipRows:
                 f"{model.nv} dofs): use contact.creep = 'solver'"
             )
 
-    def update(self, data: mujoco.MjData) -> None:
+    def update(self, data: mujoco.MjData, rotate: bool = True) -> None:
         """After `mj_step1` (or `mj_forward`): rotate the wheel-sheet friction rows onto the
         headings and, for physical creep, set their damping from the creep law; then recompute
-        the rows' velocities and reference accelerations (`mj_referenceConstraint`)."""
+        the rows' velocities and reference accelerations (`mj_referenceConstraint`). With
+        `rotate` false only find the rows (to read what `mj_forward` solved)."""
+        rotate = rotate and self.rotate
         d = data
         self.rows = []
+        self._depth = []
         if d.ncon == 0:
             return
         pairs = d.contact.geom  # (ncon, 2)
         on_sheet = self._touches(pairs, d.contact)
-        jac = d.efc_J.reshape(-1, self._nv) if d.nefc and self.rotate else None
+        jac = d.efc_J.reshape(-1, self._nv) if d.nefc and rotate else None
         h = self.model.opt.timestep
         b_max = 1.0 / h
         for c in np.flatnonzero(on_sheet & np.isin(pairs, self._wheel_geoms).any(axis=1)):
@@ -155,7 +159,8 @@ class NipRows:
             if ia * (co * frame[3] - s * frame[4]) + ib * (co * frame[6] - s * frame[7]) < 0.0:
                 ia, ib = jb, -ja
             rotation = sign * np.array([[ja, jb], [ia, ib]])
-            if not self.rotate:
+            self._depth.append(max(-float(contact.dist), 1e-12))
+            if not rotate:
                 self.rows.append((k, a, rotation))
                 continue
             assert jac is not None
@@ -172,7 +177,7 @@ class NipRows:
                         self.saturated_steps += 1
                     d.efc_KBIP[row, 1] = b
                 self.updated_steps += 2
-        if self.rotate:
+        if rotate:
             mujoco.mj_referenceConstraint(self.model, d)
 
     def forces(self, data: mujoco.MjData) -> NipForces:
@@ -187,12 +192,12 @@ class NipRows:
 
     def slip(self, data: mujoco.MjData) -> tuple[FloatArray, FloatArray]:
         """(along, across), (2,) each: the sheet's velocity minus the wheel's at each nip's
-        contact point, m/s, the normal-force-weighted mean over its contacts (the rows'
-        `efc_vel` at the current state; 0 for a nip with no contact)."""
+        contact point, m/s, the penetration-weighted mean over its contacts (the rows'
+        `efc_vel` at the current state; 0 for a nip with no contact). Not weighted by force:
+        after `mj_step1` the rows' forces are not yet computed (`efc_force` is stale memory)."""
         along, across, weight = np.zeros(2), np.zeros(2), np.zeros(2)
         v = data.efc_vel
-        for k, a, rotation in self.rows:
-            w = max(float(data.efc_force[a]), 1e-12)
+        for (k, a, rotation), w in zip(self.rows, self._depth, strict=True):
             along[k] += w * (rotation[0, 0] * v[a + 1] + rotation[0, 1] * v[a + 2])
             across[k] += w * (rotation[1, 0] * v[a + 1] + rotation[1, 1] * v[a + 2])
             weight[k] += w
@@ -200,6 +205,13 @@ class NipRows:
         along[held] /= weight[held]
         across[held] /= weight[held]
         return along, across
+
+    def contact_counts(self) -> NDArray[np.int_]:
+        """(2,) how many contacts each wheel has with the sheet now (2 on a strip hinge)."""
+        counts = np.zeros(2, dtype=int)
+        for k, _, _ in self.rows:
+            counts[k] += 1
+        return counts
 
     def friction_r(self, data: mujoco.MjData) -> float:
         """The smallest friction-row R of the nips now (what limits the mapping's reach)."""

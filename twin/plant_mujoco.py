@@ -174,7 +174,7 @@ class MujocoPlant:
         # The traction at t = 0 is what the sticking nips carry in this equilibrium (read with
         # the settle's stiff friction: a soft row's first solve would report only part of it).
         mujoco.mj_forward(m, d)
-        self.nips.update(d)
+        self.nips.update(d, rotate=False)
         held = self.nips.forces(d)
         m.opt.impratio = impratio
         m.geom_friction[wheels, 0] = friction

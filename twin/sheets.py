@@ -152,9 +152,16 @@ class StripSheet:
         return float(zs[inside].max()) if inside.any() else 0.0
 
     def apply_load(self, force_n: FloatArray) -> None:
-        """A steady in-plane force (2,) on the sheet, shared evenly by its strips."""
-        self.data.xfrc_applied[self.bodies, :] = 0.0
-        self.data.xfrc_applied[self.bodies, 0:2] = force_n / self.n
+        """A steady in-plane force (2,) on the sheet whose resultant acts at the middle of the
+        nip line (world origin), so that it turns nothing: shared evenly by the strips, each
+        with the torque that moves its share from its centre of mass to the nip line."""
+        d = self.data
+        share = force_n / self.n
+        com = d.xipos[self.bodies]  # (n, 3)
+        d.xfrc_applied[self.bodies, :] = 0.0
+        d.xfrc_applied[self.bodies, 0:2] = share
+        # r x F of the share at the strip's COM, cancelled: the resultant passes the origin.
+        d.xfrc_applied[self.bodies, 5] = -(com[:, 0] * share[1] - com[:, 1] * share[0])
 
     def apply_drag(self, drag_n: float) -> None:
         """A force opposing each strip's motion in the plane, drag_n in all."""
@@ -267,8 +274,12 @@ class ShellSheet:
         return float(top.max()) if inside.any() else 0.0
 
     def apply_load(self, force_n: FloatArray) -> None:
-        """A steady in-plane force (2,) on the sheet, shared evenly by its vertices."""
-        self.data.xfrc_applied[self.bodies, 0:2] = force_n / len(self.bodies)
+        """A steady in-plane force (2,) on the sheet's row of vertices nearest the nip line
+        (so that it turns nothing: a vertex carries no torque), shared evenly."""
+        y = self._xyz()[:, 1]
+        row = np.abs(y - y[np.argmin(np.abs(y))]) < 1e-9 + 0.5 * np.diff(np.sort(y)).max()
+        self.data.xfrc_applied[self.bodies, :] = 0.0
+        self.data.xfrc_applied[self.bodies[row], 0:2] = force_n / int(row.sum())
 
     def apply_drag(self, drag_n: float) -> None:
         vel = self._vel()

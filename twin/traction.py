@@ -7,7 +7,12 @@ past the Coulomb cone (the rig stops at the first step that slides: past the con
 runs away from the nips). Each nip then carries half the load. Per step, once steady: each nip's
 tangential force and creepage (slip speed at the contact point over the rolling speed
 r |th_dot|, along or across the heading, signed so that force = K x creepage) and whether it
-slides. The points lie on the stated law K x creepage up to mu N (`twin.nips`), or, with
+slides. Samples in which a wheel crosses a strip hinge (it then touches two strips, and the
+sheet's discretisation, not the contact, sets its creep for a few ms) are left out and counted.
+The load's resultant acts at the middle of the nip line, so that it turns nothing (a side load
+at the sheet's centre of mass, 0.16 m behind the nips here, would also load the nips along
+the heading, against each other). The points lie on the stated law K x creepage up to mu N
+(`twin.nips`), or, with
 `contact.creep = "solver"`, on MuJoCo's own.
 """
 
@@ -29,6 +34,10 @@ LOAD_FRACTIONS = (0.1, 0.2, 0.3, 0.45, 0.6, 0.75, 0.9, 1.05, 1.2)
 #: Each load step lasts this long; its second half is averaged (the creep's build-up time is
 #: V / (K R) <= 3 ms here, the sheet's response faster still).
 STEP_S = 0.02
+#: After a wheel has crossed a strip hinge its creep takes ~3 build-up times to settle again.
+HINGE_RELAX_S = 0.02
+#: A step interrupted by hinge crossings runs at most this many times its length.
+MAX_STEP_FACTOR = 4
 
 
 @dataclass(frozen=True)
@@ -38,6 +47,7 @@ class TractionPoint:
     sliding: bool  # the nips were on the cone for most of the step's second half
     load_n: float  # the load per nip applied
     normal_n: float  # mean normal force per nip
+    hinge_samples: int  # samples left out: a wheel on a strip hinge (two contacts)
 
 
 def rig_scenario(scenario: Scenario) -> Scenario:
@@ -71,7 +81,9 @@ def traction_curve(
         # Both nips resist: the sheet carries 2 x load, against the heading or across it.
         force = (0.0, -2.0 * load) if direction == "along" else (-2.0 * load, 0.0)
         forces, creep, sliding, normal = [], [], [], []
-        for i in range(steps):
+        skipped = 0
+        hinge_at = -np.inf  # when a wheel last touched two strips
+        for i in range(MAX_STEP_FACTOR * steps):
             plant.sheet.apply_load(np.array(force))
             try:
                 plant.step(np.zeros(4), period)
@@ -79,7 +91,19 @@ def traction_curve(
             except SimulationError:  # sliding past the cone, the sheet has left the nips
                 sliding.append(np.array([True, True]))
                 break
-            if i < steps // 2:
+            # A wheel crossing a strip hinge touches two strips: its creep is the hinge's, not
+            # the contact's, until it has relaxed again; those samples are left out (counted)
+            # and the step runs on until it has its samples.
+            counts = plant.nips.contact_counts()
+            if (counts > 1).any():
+                hinge_at = m.time_s
+            if i < steps // 2 or m.time_s - hinge_at < HINGE_RELAX_S:
+                skipped += i >= steps // 2
+                continue
+            if (counts == 0).any():  # a sliding nip hops off the sheet: it holds nothing
+                sliding.append(np.array([True, True]))
+                if len(sliding) >= steps - steps // 2:
+                    break
                 continue
             speed = r * np.abs(m.pdot[4:6])
             if direction == "along":
@@ -90,8 +114,10 @@ def traction_curve(
                 creep.append(-m.nips.slip_across_m_s / speed)
             sliding.append(m.nips.sliding)
             normal.append(m.nips.normal_force_n)
-        if not forces:  # left the nips before the step's second half
-            break
+            if len(sliding) >= steps - steps // 2:
+                break
+        if not forces:  # the nips let go (or the sheet left them) before any steady sample
+            forces, creep, normal = [np.full(2, np.nan)], [np.full(2, np.inf)], [np.zeros(2)]
         k = rig.contact.creep_coefficients_n()[DIRECTIONS.index(direction)]
         force_mean, creep_mean = float(np.mean(forces)), float(np.mean(creep))
         points.append(
@@ -99,9 +125,12 @@ def traction_curve(
                 force_n=force_mean,
                 creepage=creep_mean,
                 # On the cone for most of the step, or creeping far past the law: sliding.
-                sliding=bool(np.mean(sliding) > 0.5 or abs(creep_mean) > 2.0 * abs(force_mean) / k),
+                sliding=bool(
+                    np.mean(sliding) > 0.5 or not abs(creep_mean) <= 2.0 * abs(force_mean) / k
+                ),
                 load_n=load,
                 normal_n=float(np.mean(normal)),
+                hinge_samples=skipped,
             )
         )
         if points[-1].sliding:  # past the cone the sheet runs away: one point shows it
@@ -139,6 +168,11 @@ def write_traction(scenario: Scenario, direction: str, out_dir: Path) -> dict[st
     return result
 
 
+def _finite(value: float) -> float | None:
+    """JSON has no NaN or infinity: a nip that let go has no force or creepage (null)."""
+    return value if np.isfinite(value) else None
+
+
 def _figure(result: dict[str, Any], path: Path) -> None:
     import matplotlib
 
@@ -146,11 +180,11 @@ def _figure(result: dict[str, Any], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     k, mu_n = result["creep_coefficient_n"], result["mu_n"]
-    pts = result["points"]
+    pts = [p for p in result["points"] if p["creepage"] is not None and p["force_n"] is not None]
     xi = np.array([p["creepage"] for p in pts])
     f = np.array([p["force_n"] for p in pts])
-    slid = np.array([p["sliding"] for p in pts])
-    law_x = np.linspace(0.0, max(1.3 * mu_n / k, float(np.nanmax(np.abs(xi)))), 200)
+    slid = np.array([p["sliding"] for p in pts], dtype=bool)
+    law_x = np.linspace(0.0, max(1.3 * mu_n / k, float(np.max(np.abs(xi), initial=0.0))), 200)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.plot(law_x * 100, np.minimum(k * law_x, mu_n), "k-", lw=1,
             label=f"law: K x creepage, K = {k:.4g} N, up to mu N = {mu_n:.3g} N")  # fmt: skip
