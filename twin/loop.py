@@ -265,26 +265,34 @@ def flat_section(p: FloatArray, width_m: float) -> FloatArray:
 def kinematics_step(model: NipModel, q: FloatArray, steer_start: FloatArray,
                     steer_end: FloatArray, rates: Any, dt: float,
                     with_slip: bool) -> FloatArray:  # fmt: skip
-    """One RK4 step of the sheet's (x, y, phi, delta) over a sample interval, driven by the
-    measured wheels: steering angles first-order-held between the samples, rolling rates (and,
-    `with_slip`, the contact slip) at their means over the interval's physics steps
-    (`twin.plant_mujoco.PeriodMean`). Without slip: the paper's no-slip kinematics (eqs 9-12);
-    with it: the twin's reconstruction."""
-    b, r, sg = model.nip_half_span_m, model.wheel_radius_m, model.sigma
-    s = 1.0 if with_slip else 0.0
-    speed = [r * float(rates.roll_rate_rad_s[k]) + s * float(rates.slip_along_m_s[k])
-             for k in range(2)]  # fmt: skip
-    lateral = [s * float(rates.slip_across_m_s[k]) for k in range(2)]
+    """One RK4 step of the sheet's (x, y, phi, delta) over a sample interval.
 
-    def rate(t: float, p: FloatArray) -> FloatArray:
+    Without slip, the paper's no-slip kinematics (eqs 9-12): the nips at (-b, 0) and (b, 0)
+    carry the sheet at r th_k dot along their headings, with the steering angles first-order
+    held between the samples and the rolling rates at their means over the interval's physics
+    steps. With slip, the twin's reconstruction: the nips at their measured contact points
+    carry it at the wheel-side velocity there plus the measured slip, at their interval means
+    (`twin.plant_mujoco.PeriodMean`)."""
+    b, r, sg = model.nip_half_span_m, model.wheel_radius_m, model.sigma
+    if with_slip:
+        (x1, y1), (x2, _) = rates.contact_xy_m
+        v = rates.material_velocity_m_s.ravel()
+
+        def moving(t: float, p: FloatArray) -> FloatArray:
+            x, y, d = float(p[0]), float(p[1]), float(p[3])
+            return np.array(sheet_rates(sg, x, y, d, x1, y1, x2, v[0], v[1], v[2], v[3]))
+
+        return rk4_step(moving, 0.0, q, dt)
+
+    speed = [r * float(w) for w in rates.roll_rate_rad_s]
+
+    def rolling(t: float, p: FloatArray) -> FloatArray:
         f = t / dt
         v = np.empty(4)
         for k in range(2):
             a = (1.0 - f) * steer_start[k] + f * steer_end[k]
-            sa, ca = math.sin(a), math.cos(a)
-            v[2 * k] = speed[k] * sa + lateral[k] * ca
-            v[2 * k + 1] = speed[k] * ca - lateral[k] * sa
+            v[2 * k], v[2 * k + 1] = speed[k] * math.sin(a), speed[k] * math.cos(a)
         x, y, d = float(p[0]), float(p[1]), float(p[3])
-        return np.array(sheet_rates(b, sg, x, y, d, v[0], v[1], v[2], v[3]))
+        return np.array(sheet_rates(sg, x, y, d, -b, 0.0, b, v[0], v[1], v[2], v[3]))
 
-    return rk4_step(rate, 0.0, q, dt)
+    return rk4_step(rolling, 0.0, q, dt)

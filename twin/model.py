@@ -89,18 +89,19 @@ def g_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
 
 
 @register_jitable
-def sheet_rates(b: float, sg: float, x: Num, y: Num, d: Num, v1x: Num, v1y: Num,
-                v2x: Num, v2y: Num) -> tuple[Num, Num, Num, Num]:  # fmt: skip
-    """(xdot, ydot, phidot, deltadot) of the sheet whose material at nip 1 moves at (v1x, v1y)
-    and at nip 2 at (v2x, v2y): the kinematics behind eqs 9-12 before the no-slip constraints
-    are put in. The sheet turns as a whole, at the difference of the nips' longitudinal
-    velocities over their distance 2b + delta; C (at (x, y) from the midpoint) moves rigidly
-    with the material at nip 1; delta grows by the lateral material flow into the span (sign
-    as `BuckleConvention`). With v_k = r th_k dot (sin phi_k, cos phi_k), the no-slip
-    velocities, it is G(p) eta exactly (tested); with the measured slip added to v_k, it is
-    the twin's reconstruction."""
-    phid = (v2y - v1y) / (2.0 * b + d)
-    return (v1x - y * phid, v1y + (x + b) * phid, phid, -sg * (v1x - v2x))
+def sheet_rates(sg: float, x: Num, y: Num, d: Num, x1: Num, y1: Num, x2: Num,
+                v1x: Num, v1y: Num, v2x: Num, v2y: Num) -> tuple[Num, Num, Num, Num]:  # fmt: skip
+    """(xdot, ydot, phidot, deltadot) of the sheet whose material at nip 1, at (x1, y1), moves
+    at (v1x, v1y) and at nip 2, at x2 on the nip line, at (v2x, v2y): the kinematics behind eqs 9-12
+    before the no-slip constraints are put in. The sheet turns as a whole, at the difference
+    of the nips' longitudinal velocities over their distance (x2 - x1 + delta, the paper's
+    2b + delta); C at (x, y) moves rigidly with the material at nip 1; delta grows by the
+    lateral material flow into the span (sign as `BuckleConvention`). At the nominal nips
+    (-b, 0), (b, 0) with v_k = r th_k dot (sin phi_k, cos phi_k), the no-slip velocities, it
+    is G(p) eta exactly (tested); with the wheel-side velocities at the measured contact
+    points plus the measured slip, it is the twin's reconstruction."""
+    phid = (v2y - v1y) / (x2 - x1 + d)
+    return (v1x - (y - y1) * phid, v1y + (x - x1) * phid, phid, -sg * (v1x - v2x))
 
 
 @register_jitable

@@ -108,6 +108,7 @@ class NipRows:
         #: (along, across), identity once the rows are rotated) of each wheel-sheet contact.
         self.rows: list[tuple[int, int, FloatArray]] = []
         self._depth: list[float] = []  # each contact's penetration, m: its weight in `slip`
+        self._pos: list[FloatArray] = []  # each contact's point (MuJoCo's: mid-penetration)
         self.saturated_steps = 0
         self.updated_steps = 0
         # Rotating the rows needs the dense Jacobian (MuJoCo keeps a transposed copy of a
@@ -131,6 +132,7 @@ class NipRows:
         d = data
         self.rows = []
         self._depth = []
+        self._pos = []
         if d.ncon == 0:
             return
         pairs = d.contact.geom  # (ncon, 2)
@@ -160,6 +162,7 @@ class NipRows:
                 ia, ib = jb, -ja
             rotation = sign * np.array([[ja, jb], [ia, ib]])
             self._depth.append(max(-float(contact.dist), 1e-12))
+            self._pos.append(contact.pos.copy())
             if not rotate:
                 self.rows.append((k, a, rotation))
                 continue
@@ -205,6 +208,18 @@ class NipRows:
         along[held] /= weight[held]
         across[held] /= weight[held]
         return along, across
+
+    def contact_points(self, fallback: FloatArray) -> FloatArray:
+        """(2, 3) each nip's contact point, the penetration-weighted mean over its contacts;
+        `fallback` (2, 3) for a nip with none."""
+        points, weight = np.zeros((2, 3)), np.zeros(2)
+        for (k, _, _), w, pos in zip(self.rows, self._depth, self._pos, strict=True):
+            points[k] += w * pos
+            weight[k] += w
+        held = weight > 0.0
+        points[held] /= weight[held, None]
+        points[~held] = fallback[~held]
+        return points
 
     def contact_counts(self) -> NDArray[np.int_]:
         """(2,) how many contacts each wheel has with the sheet now (2 on a strip hinge)."""

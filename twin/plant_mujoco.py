@@ -70,18 +70,17 @@ class NipContact:
 
 @dataclass(frozen=True)
 class PeriodMean:
-    """Means over a control period's physics steps, (2,) each, of the velocities read after
-    each step: each step moves the state by h times them (semi-implicit integration), so the
-    sheet's displacement over the period is the period times their mean."""
+    """Means over a control period's physics steps of what was read after each step: each
+    step moves the state by h times the velocities read after it (semi-implicit
+    integration), so the period's displacement is the period times their mean.
 
-    roll_rate_rad_s: FloatArray
-    slip_along_m_s: FloatArray
-    slip_across_m_s: FloatArray
+    `material_velocity_m_s` is the sheet's velocity at each nip's contact point as the wheel
+    side sees it: the wheel's own material velocity there (its rolling at the contact's
+    effective radius, its steering turning the contact's offset) plus the measured slip."""
 
-    @classmethod
-    def of(cls, meas: Measurement) -> PeriodMean:
-        return cls(meas.pdot[4:6].copy(), meas.nips.slip_along_m_s.copy(),
-                   meas.nips.slip_across_m_s.copy())  # fmt: skip
+    roll_rate_rad_s: FloatArray  # (2,)
+    material_velocity_m_s: FloatArray  # (2, 2) world x, y per nip
+    contact_xy_m: FloatArray  # (2, 2) world x, y of each nip's contact point
 
 
 @dataclass(frozen=True)
@@ -105,6 +104,7 @@ class MujocoPlant:
         self.sheet: StripSheet | ShellSheet = sheet_kind(self.model, self.data, scenario)
         self.nips = NipRows(self.model, scenario, self.ids, self.sheet.touches)
         self._roll_dofs = [n.roll_dof for n in self.ids.nips]
+        self._vel6 = np.zeros(6)
         self.n_substeps = check_period(
             scenario.simulation.control_period_s, scenario.simulation.timestep_s
         )
@@ -199,7 +199,8 @@ class MujocoPlant:
             self.nips.update(d)
         self.nips.saturated_steps = self.nips.updated_steps = 0
         self._forces = held
-        self.period_mean = PeriodMean.of(self.measure())
+        points, velocity = self._contact_velocities()
+        self.period_mean = PeriodMean(d.qvel[self._roll_dofs].copy(), velocity, points[:, :2])
 
     def creep_report(self) -> dict[str, Any]:
         """The nips' creep law as the run applied it (for the summary)."""
@@ -247,7 +248,7 @@ class MujocoPlant:
         m, d, tg = self.model, self.data, self._targets
         h = m.opt.timestep
         self._feedforward[:] = self._inertia * u
-        mean = np.zeros(6)  # rolling rates, slip along, slip across over the period
+        roll, velocity, where = np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2))
         for i in range(self.n_substeps):
             tg[0] += u[0] * h
             tg[1] += u[1] * h
@@ -262,12 +263,41 @@ class MujocoPlant:
                 self._forces = self.nips.forces(d)
             mujoco.mj_step1(m, d)
             self.nips.update(d)
-            along, across = self.nips.slip(d)
-            mean[:2] += d.qvel[self._roll_dofs]
-            mean[2:4] += along
-            mean[4:] += across
-        self.period_mean = PeriodMean(*(mean / self.n_substeps).reshape(3, 2))
+            roll += d.qvel[self._roll_dofs]
+            points, v = self._contact_velocities()
+            velocity += v
+            where += points[:, :2]
+        n = self.n_substeps
+        self.period_mean = PeriodMean(roll / n, velocity / n, where / n)
         self._check_health()
+
+    def _contact_velocities(self) -> tuple[FloatArray, FloatArray]:
+        """Each nip's contact point (2, 3) and the sheet's velocity there as the wheel side
+        sees it (2, 2): the wheel's material velocity at the point plus the slip. A wheel that
+        has lifted off the sheet says nothing about it: there the sheet's own material
+        velocity under the wheel is used (the summary counts how often: lost_contact)."""
+        d = self.data
+        r = self.scenario.mechanism.wheel_radius_m
+        lowest = np.array([d.xpos[n.wheel_body] - (0.0, 0.0, r) for n in self.ids.nips])
+        points = self.nips.contact_points(lowest)
+        along, across = self.nips.slip(d)
+        out = np.zeros((2, 2))
+        touching = self.nips.contact_counts() > 0
+        for k, nip in enumerate(self.ids.nips):
+            if not touching[k]:
+                out[k] = self.sheet.material_at(lowest[k])[1][:2]
+                continue
+            mujoco.mj_objectVelocity(
+                self.model, d, mujoco.mjtObj.mjOBJ_BODY, nip.wheel_body, self._vel6, 0
+            )
+            w, lever = self._vel6[:3], points[k] - d.xpos[nip.wheel_body]
+            wheel = self._vel6[3:5] + np.array(
+                [w[1] * lever[2] - w[2] * lever[1], w[2] * lever[0] - w[0] * lever[2]]
+            )  # in-plane part of v + w x lever
+            psi = d.qpos[nip.steer_qpos]
+            s, c = math.sin(psi), math.cos(psi)
+            out[k] = wheel + along[k] * np.array([s, c]) + across[k] * np.array([c, -s])
+        return points, out
 
     def _apply_drag(self) -> None:
         drag = self.scenario.contact.platen_drag_n
