@@ -6,7 +6,9 @@ the same run, on one core.
   and the nips, the analytic side-by-side and the recording, every control period.
 - raw: the same model from the same initial state, the same number of physics steps, its
   controls held at their t = 0 values (no controller), stepped by `mujoco.rollout`.
-- shell: `run_mujoco` with the flexcomp shell sheet, once (it is ~25x slower).
+- solver: the twin on MuJoCo's own soft friction (no creep-law update per physics step).
+- shell: `run_mujoco` with the flexcomp shell sheet (solver creep, discrete integrator: the
+  only contact it runs with), once (it is ~25x slower).
 
 Loop overhead = twin wall time / raw wall time. Prints a table; `--json FILE` writes it.
 """
@@ -14,7 +16,6 @@ Loop overhead = twin wall time / raw wall time. Prints a table; `--json FILE` wr
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import statistics
 import time
@@ -25,7 +26,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from twin.config import SheetKind, load_scenario
+from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.loop import run_mujoco
 from twin.plant_mujoco import MujocoPlant
 
@@ -47,14 +48,21 @@ def _raw_stepping(repeats: int) -> tuple[float, int]:
     return statistics.median(times), n_steps
 
 
+def _variant(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
+    return parse_scenario(with_overrides(scenario.source_text, overrides))
+
+
 def bench(repeats: int = 3) -> dict[str, Any]:
     scenario = load_scenario("paper")
     runs = [run_mujoco(scenario) for _ in range(repeats)]
     twin_wall = statistics.median(r.wall_time_s for r in runs)
     raw_wall, n_steps = _raw_stepping(repeats)
     simulated = scenario.duration_s
-    shell = dataclasses.replace(
-        scenario, sheet=dataclasses.replace(scenario.sheet, kind=SheetKind.SHELL)
+    solver = _variant(scenario, {"contact.creep": "solver"})
+    solver_wall = statistics.median(run_mujoco(solver).wall_time_s for _ in range(repeats))
+    shell = _variant(
+        scenario,
+        {"sheet.kind": "shell", "contact.creep": "solver", "simulation.integrator": "discrete"},
     )
     shell_wall = run_mujoco(shell).wall_time_s
     return {
@@ -69,6 +77,8 @@ def bench(repeats: int = 3) -> dict[str, Any]:
         "raw_real_time_factor": simulated / raw_wall,
         "raw_us_per_step": raw_wall / n_steps * 1e6,
         "loop_overhead": twin_wall / raw_wall,
+        "solver_creep_wall_s": solver_wall,
+        "creep_law_cost": twin_wall / solver_wall,
         "shell_wall_s": shell_wall,
         "shell_real_time_factor": simulated / shell_wall,
     }
@@ -93,6 +103,7 @@ def main() -> None:
         f"real-time factor {res['raw_real_time_factor']:.2f}, {res['raw_us_per_step']:.1f} us/step"
     )
     print(f"  loop overhead: {res['loop_overhead']:.2f}x raw stepping (target <= 2x)")
+    print(f"  the creep law's per-step update: {res['creep_law_cost']:.2f}x the solver-creep twin")
     print(f"  shell sheet (controller + measurement): {res['shell_wall_s']:.1f} s wall, "
           f"real-time factor {res['shell_real_time_factor']:.3f}")  # fmt: skip
     if args.json:

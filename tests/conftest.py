@@ -56,6 +56,13 @@ def controller_for(scenario: Scenario) -> PaperController:
     return build_controller(scenario)
 
 
+def variant(scenario: Scenario, **overrides: object) -> Scenario:
+    """The scenario with {"section.key": value} overrides, validated."""
+    from twin.config import with_overrides
+
+    return parse_scenario(with_overrides(scenario.source_text, overrides))
+
+
 def solver_creep(scenario: Scenario, **overrides: object) -> Scenario:
     """The scenario on MuJoCo's own soft friction (the pre-creep-law contact: stiff, creep
     ~1e-5 of the speed) with the discrete integrator, for the no-slip kinematic cases."""

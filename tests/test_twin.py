@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tests.conftest import solver_creep, with_changes
+from tests.conftest import solver_creep, variant, with_changes
 from twin.config import Scenario
 from twin.errors import ConfigError, ModelError
 from twin.loop import run_mujoco
@@ -185,6 +185,27 @@ def test_paper_controller_loses_the_buckle_on_physical_creep(paper: Scenario) ->
     assert abs(s["final_error"]["x_m"]) > 100e-6
     assert abs(s["final_error"]["delta_m"]) > 4e-6
     assert min(twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")) > 0.3
+    # Every micrometre the twin departs from the no-slip kinematics (here millimetres) is
+    # accounted for by the measured slip, to the step's first-order error in x (5.4 um at
+    # h = 1e-4 s, 2.7 um at 5e-5 s: tested slow) and within 1 um / 0.02 mrad otherwise.
+    div, res = twin["model_divergence"], twin["slip_reconstruction_residual"]
+    assert div["x_m"] > 1e-3 and div["delta_m"] > 1e-3
+    assert res["x_m"] < 10e-6 and res["y_m"] < 1e-6 and res["delta_m"] < 1e-6
+    assert res["phi_rad"] < 2e-5
+
+
+@pytest.mark.slow
+def test_the_reconstruction_residual_is_the_steps_first_order_error(paper: Scenario) -> None:
+    """Halving the physics step halves the x residual (within 10 %): it is the semi-implicit
+    integration's O(h) error, not slip the measurement misses."""
+    residual = []
+    for h in (1e-4, 5e-5):
+        fine = variant(paper, **{"simulation.timestep_s": h, "simulation.control_period_s": 2 * h,
+                                 "contact.contact_timeconst_s": 2 * h})  # fmt: skip
+        result = run_mujoco(fine)
+        twin = summarise_twin(result.trajectory, result.twin, paper.contact.cone_n)
+        residual.append(twin["slip_reconstruction_residual"]["x_m"])
+    assert residual[1] / residual[0] == pytest.approx(0.5, rel=0.1)
 
 
 def test_paper_controller_as_printed_on_the_twin(paper: Scenario) -> None:

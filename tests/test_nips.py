@@ -1,0 +1,116 @@
+"""The nips' contact: the sheet kinematics kernel, slip measured at the contact point, the
+settled initial state against ruck theory, lost contact, and a creep law that no solver
+setting moves (impratio, timestep)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.conftest import random_states, variant
+from twin.config import Scenario
+from twin.contact_theory import bending_rigidity_n_m, ruck
+from twin.model import DELTA, NipModel, sheet_rates
+from twin.nips import auto_impratio, reach_n
+from twin.plant_mujoco import MujocoPlant
+
+
+def test_sheet_rates_at_the_nominal_nips_are_the_papers_kinematics(model: NipModel) -> None:
+    """With the no-slip material velocities v_k = r th_k dot (sin phi_k, cos phi_k) at
+    (-b, 0), (b, 0), the kernel is G(p) eta (eqs 9-12) for either buckle convention."""
+    p, eta = random_states(200)
+    b, r = model.nip_half_span_m, model.wheel_radius_m
+    v = [(r * eta[:, k] * np.sin(p[:, 6 + k]), r * eta[:, k] * np.cos(p[:, 6 + k])) for k in (0, 1)]
+    got = np.stack(
+        sheet_rates(model.sigma, p[:, 0], p[:, 1], p[:, 3], -b, 0.0, b, *v[0], *v[1]), axis=1
+    )
+    expected = model.velocities(p, eta)[:, :4]
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15)
+
+
+@pytest.fixture(scope="module")
+def straight(paper: Scenario) -> Scenario:
+    return variant(paper, **{"initial.x_m": 0.0, "initial.phi_deg": 0.0,
+                              "sheet.initial_buckle_m": 0.0})  # fmt: skip
+
+
+def test_a_freely_rolling_nip_reads_no_slip_at_its_contact(straight: Scenario) -> None:
+    """Unloaded, unsteered, flat: slip at the contact point is below 1e-7 m/s. Read at the
+    wheel's lowest point it carried omega x penetration / 2 (~10 um/s here)."""
+    plant = MujocoPlant(straight)
+    w = straight.initial.speed_m_s / straight.mechanism.wheel_radius_m
+    plant.hold(np.array([w, w]), np.zeros(2))
+    for _ in range(100):
+        plant.step(np.zeros(4), straight.simulation.control_period_s)
+    m = plant.measure()
+    assert np.abs(m.nips.slip_along_m_s).max() < 1e-7
+    assert np.abs(m.nips.slip_across_m_s).max() < 1e-7
+    assert m.nips.normal_force_n == pytest.approx([2.0, 2.0], rel=1e-3)
+
+
+def test_the_run_starts_in_a_settled_ruck_with_the_nips_sticking(paper: Scenario) -> None:
+    """t = 0: the initial arch has settled into the heavy-elastica ruck (Vella et al. 2009) of
+    the stated excess length: delta within 5 %, height within 5 % of the theory's, the push
+    on the nips within 10 % of it (twin 1.31 N, theory 1.39 N), under 0.8 mu N."""
+    plant = MujocoPlant(paper)
+    m = plant.measure()
+    sh = paper.sheet
+    d = bending_rigidity_n_m(sh.youngs_modulus_pa, sh.thickness_m, sh.poisson_ratio)
+    theory = ruck(m.p[DELTA], d, sh.grammage_g_m2 * 1e-3 * 9.81, sh.length_m)
+    assert m.p[DELTA] == pytest.approx(sh.initial_buckle_m, rel=0.05)
+    assert m.buckle_height_m == pytest.approx(theory.height_m, rel=0.05)
+    push = m.nips.traction_across_n * np.array([1.0, -1.0])  # outwards at both nips
+    assert push == pytest.approx([theory.push_n] * 2, rel=0.10)
+    assert m.nips.friction_force_n.max() <= 0.8 * paper.contact.cone_n
+    assert not m.nips.sliding.any()
+
+
+def test_a_lifted_wheel_has_lost_contact(straight: Scenario) -> None:
+    plant = MujocoPlant(straight)
+    plant.data.ctrl[plant.ids.nips[0].nip_force] = 5.0  # lift nip 1
+    for _ in range(50):
+        plant.step(np.zeros(4), straight.simulation.control_period_s)
+    m = plant.measure()
+    assert m.nips.lost_contact.tolist() == [True, False]
+    assert m.nips.normal_force_n[0] == 0.0
+
+
+def _steady_creepage(scenario: Scenario, load_n: float) -> float:
+    """Creepage of nip 1 after 0.12 s under a drag of 2 x load_n, feeding straight."""
+    plant = MujocoPlant(scenario)
+    plant.hold(np.array([25.0, 25.0]), np.zeros(2))
+    for _ in range(600):
+        plant.sheet.apply_load(np.array([0.0, -2.0 * load_n]))
+        plant.step(np.zeros(4), 2e-4)
+    m = plant.measure()
+    return float(-m.nips.slip_along_m_s[0] / (0.02 * m.pdot[4]))
+
+
+def test_the_creep_law_does_not_move_with_impratio(straight: Scenario) -> None:
+    """impratio scales the friction rows' R and the law's damping follows it: the steady
+    creepage is F / K at impratio 1 and 5 alike (MuJoCo's own creep goes as 1 / impratio).
+    Only the build-up time moves (0.6 ms at 1, 1.2 ms at 5, measured)."""
+    k = straight.contact.creep_coefficients_n()[0]
+    for impratio in (1.0, 5.0):
+        xi = _steady_creepage(variant(straight, **{"simulation.impratio": impratio}), 0.6)
+        assert xi == pytest.approx(0.6 / k, rel=1e-4), impratio
+
+
+def test_a_coefficient_beyond_reach_is_clamped_and_counted(paper: Scenario) -> None:
+    """K above V / (R h) cannot be reached: b is held at 1/h, the creep is softer than
+    stated (kappa = R h: creepage = F R h / V), and the steps are counted."""
+    stiff = variant(paper, **{"contact.creep_coefficient_along_n": 1e5,
+                               "simulation.impratio": 1.0, "initial.x_m": 0.0,
+                               "initial.phi_deg": 0.0})  # fmt: skip
+    plant = MujocoPlant(stiff)
+    r = plant.nips.friction_r(plant.data)
+    assert reach_n(r, 1e-4, 0.5) == pytest.approx(0.5 / (r * 1e-4))
+    w = 25.0
+    plant.hold(np.array([w, w]), np.zeros(2))
+    for _ in range(20):
+        plant.step(np.zeros(4), 2e-4)
+    assert plant.nips.saturated_fraction > 0.4  # the along rows of both nips: half the rows
+    assert auto_impratio(1e5, r, 1e-4, 0.5) == pytest.approx(1e5 * r * 1e-4 / 0.2)
+    assert math.isclose(auto_impratio(10.0, r, 1e-4, 0.5), 1.0)
