@@ -12,67 +12,47 @@ from twin.cli import main
 from twin.study import Case, run_case
 
 
-def _case(manoeuvre: str, name: str, **overrides: object) -> Case:
-    return Case(name, "test", manoeuvre, "test", 0.0, dict(overrides))
+def test_a_driven_roller_creeps_by_the_law(tmp_path: Path) -> None:
+    """Straight feed against 0.5 N of drag: each nip carries 0.25 N, so the sheet lags the
+    no-slip kinematics by F V t / K (0.25 / 47 x 0.5 m/s x 80 ms = 213 um for the typical
+    roller), and 42 times less at K = 2000 N; x, phi, delta are untouched."""
+    drag = {"contact.platen_drag_n": 0.5, "sheet.initial_buckle_m": 0.0}
+    rows = {k: run_case(Case(f"K{k}", "open loop", "straight", "physical", k, drag), tmp_path)
+            for k in (47.0, 2000.0)}  # fmt: skip
+    for k, row in rows.items():
+        assert row["error"] is None and row["converged"]
+        lag = 0.25 / k * 0.5 * 0.08
+        assert row["divergence_h0"]["y_m"] == pytest.approx(lag, rel=0.1), k
+        assert row["divergence_h0"]["x_m"] < 1e-6 and row["divergence_h0"]["delta_m"] < 1e-6
+    assert not rows[47.0]["holds"] and rows[2000.0]["holds"]
 
 
-def test_generous_friction_holds_the_no_slip_assumption(tmp_path: Path) -> None:
-    row = run_case(_case("straight", "generous", **{"contact.nip_force_n": 5.0}), tmp_path)
-    assert row["error"] is None
-    assert row["slip_ratio_max"] < 1e-4
-    assert row["holds"], row["divergence"]
+def test_mujocos_own_friction_is_no_roller(tmp_path: Path) -> None:
+    """The comparison: MuJoCo's soft friction creeps as if K were ~8e4 N, over 1000 times a
+    rubber roller's, so a twin on it cannot answer the no-slip question."""
+    row = run_case(Case("solver", "traction", "traction-along", "solver", None), tmp_path)
+    assert row["error"] is None and row["equivalent_k_n"] > 1e4
 
 
-def test_a_cone_below_the_demand_slides(tmp_path: Path) -> None:
-    """The buckled sheet pushes each nip with ~1.2 N (measured where it sticks); with
-    mu N = 0.25 N the nips cannot supply it: they slide and the controller loses x."""
-    sticks = run_case(_case("closed-loop", "N5", **{"contact.nip_force_n": 5.0}), tmp_path)
-    slides = run_case(_case("closed-loop", "N025", **{"contact.nip_force_n": 0.25}), tmp_path)
-    demand = sticks["traction_steady_n"]
-    assert 0.8 < demand < 2.0  # the buckle's push, supplied without sliding at 5 N
-    assert slides["mu_n"] < demand
-    assert slides["sliding_fraction"] > 5 * sticks["sliding_fraction"]
-    assert abs(slides["tracking_error"]["x_m"]) > 20e-6 > abs(sticks["tracking_error"]["x_m"])
-    assert Path(sticks["recording"]).stat().st_size > 100_000
-
-
-def test_slip_grows_as_the_cone_shrinks(tmp_path: Path) -> None:
-    """Toe-in (which asks the nips to push the sheet into a buckle): less nip force, more
-    slip, monotonically."""
-    ratios = [
-        run_case(_case("toe-in", f"N{n}", **{"contact.nip_force_n": n}), tmp_path)["slip_ratio_max"]
-        for n in (5.0, 2.0, 0.5)
-    ]
-    assert ratios[0] < ratios[1] < ratios[2], ratios
-
-
-def test_the_creep_floor_falls_as_the_contact_tightens(tmp_path: Path) -> None:
-    """Straight feed with generous friction: the creep is the soft contact's penetration
-    (r_eff < r), so it falls with a smaller timestep (and contact time constant)."""
-    creep = [
-        run_case(
-            _case(
-                "straight",
-                f"h{h}",
-                **{
-                    "contact.nip_force_n": 5.0,
-                    "simulation.timestep_s": h,
-                    "contact.contact_timeconst_s": 2 * h,
-                },
-            ),
-            tmp_path,
-        )["creep_um_s"]
-        for h in (1e-4, 5e-5)
-    ]
-    assert creep[1] < 0.7 * creep[0], creep  # about proportional to the step
+@pytest.mark.slow
+def test_the_papers_controller_needs_a_creep_coefficient_no_roller_has(tmp_path: Path) -> None:
+    """The headline, at both timesteps: at K = 1500 N the paper's controller loses the buckle
+    and misses its targets; at 3000 N it meets them (rubber rollers: 20-200 N)."""
+    rows = [run_case(Case(f"K{k}", "closed loop", "closed-loop", "physical", k), tmp_path)
+            for k in (1500.0, 3000.0)]  # fmt: skip
+    assert all(r["error"] is None and r["converged"] for r in rows)
+    assert not rows[0]["meets_targets"] and rows[1]["meets_targets"]
+    assert abs(rows[0]["final_error"]["delta_m"]) > 4e-6
 
 
 def test_quick_study_writes_its_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["study", "noslip", "--quick", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "results.json").read_text())
-    assert len(rows) >= 20 and all(r["error"] is None for r in rows)
+    assert len(rows) >= 12 and all(r["error"] is None for r in rows)
     report = (tmp_path / "report.md").read_text()
-    assert "## The paper's scenario against the friction cone" in report
-    assert (tmp_path / "slip_vs_cone.png").stat().st_size > 10_000
-    assert len(list((tmp_path / "cases").glob("*.mcap"))) >= 2
+    assert "## The verdict" in report and "meets its targets only from K = 3e+03 N" in report
+    for figure in ("traction_curves.png", "divergence_vs_k.png", "hold_map.png"):
+        assert (tmp_path / figure).stat().st_size > 10_000
+        assert f"({figure})" in report
+    assert len(list((tmp_path / "cases").glob("*.mcap"))) == 4
     assert "holds in" in capsys.readouterr().out

@@ -1,21 +1,27 @@
-"""The no-slip study: where the paper's four nonholonomic constraints hold in the twin, by how
-much the sheet departs from them, and how much of that is physics and how much the simulator.
+"""The no-slip study: where the paper's no-slip assumption holds for a real rubber roller,
+measured on the twin's physical creep law (`twin.nips`), and how far MuJoCo's own soft
+friction is from one.
 
-Three families of cases, each a variation of the shipped `paper` scenario:
+Families of cases, each a variation of the shipped `paper` scenario:
 
-- **physics, open loop** (`MujocoPlant.hold`, 80 ms, sheet entering square and centred):
-  straight feed, constant steer, toe-in, and a steering ramp at the paper's peak steering rate,
-  against nip force, wheel-paper friction, sheet speed, platen drag and paper grammage;
-- **physics, closed loop** (the paper's controller, 0.4 s): nip force x friction;
-- **numerics** (straight feed and constant steer with generous friction): timestep,
-  impratio, friction cone and solver, the simulator's own creep floor.
+- **traction**: the traction-curve rig (`twin.traction`) of the typical roller along and
+  across the heading, of a stiff roller, and of MuJoCo's own friction;
+- **closed loop**: the paper's controller on the paper scenario, over the nips' creep
+  coefficient K (20-10000 N, a rubber roller is 20-200 N) and the cone mu N;
+- **open loop** (`MujocoPlant.hold`, 80 ms, sheet square and centred): straight feed against
+  a platen drag at three speeds, constant steer and a steering ramp at the paper's peak rate,
+  over K;
+- **comparison**: the same on MuJoCo's own friction (`contact.creep = "solver"`).
 
-Per case: slip ratio along and across the wheel heading, creep (um/s, steady state), the
-fraction of time sliding, the Pfaffian residual |A(p) pdot| on the measured state, the
-divergence of x, y, phi, delta from the analytic kinematics driven by the measured wheels, and
-for closed-loop cases the tracking errors. Beside it, the traction each nip supplies (the
-measured tangential contact force) and the cone mu N: slip appears where the demand reaches
-the cone. Every closed-loop case leaves its MCAP recording.
+Every run case runs at the scenario's timestep h and at h / 2 (control period and contact time
+constant halved with it). The twin's integrator is first order, so its divergence from the
+continuous kinematics carries an O(h) part of its own (the reconstruction residual halves with
+the step): the verdict uses the divergence extrapolated to h -> 0, 2 D(h/2) - D(h), and the
+case is *converged* when the h / 2 run already gives that verdict. The no-slip assumption
+*holds* in a case when x, y and delta stay within 10 um and phi within 0.1 mrad of the paper's
+no-slip kinematics driven by the twin's own wheels over the whole pass; for closed loop the
+paper's targets are reported too.
+Every closed-loop case leaves its MCAP recording.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ import math
 import multiprocessing
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,323 +41,308 @@ import numpy as np
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.errors import SimulationError, TwinError
 
-#: Tolerances of "the no-slip assumption holds" over a pass (the issue's suggestion).
+#: Tolerances of "the no-slip assumption holds" over a pass.
 DIVERGENCE_TOL_M = 10e-6
 DIVERGENCE_TOL_RAD = 1e-4
+#: The paper's targets at the end of the closed loop (registration, buckle).
+TARGET_X_M, TARGET_PHI_RAD, TARGET_DELTA_M = 20e-6, 1e-4, 1e-6
 OPEN_LOOP_S = 0.08
-STEADY_AFTER_S = 0.04
 #: The paper scenario's peak steering rate (analytic run: wheel 2, about 10 rad/s).
 PEAK_STEER_RATE_RAD_S = 10.0
+K_FULL = (20.0, 50.0, 100.0, 300.0, 1000.0, 1500.0, 3000.0, 10000.0)
+K_QUICK = (50.0, 1500.0, 3000.0)
 
 
 @dataclass(frozen=True)
 class Case:
     name: str
-    family: str  # "open loop", "closed loop", "numerics"
-    manoeuvre: str  # "straight", "steer", "toe-in", "steer-rate", "closed-loop"
-    varied: str  # the parameter varied ("base" for none)
-    value: float | str
+    family: str  # "traction", "closed loop", "open loop"
+    manoeuvre: str  # "traction-along", ..., "closed-loop", "straight", "steer", "steer-rate"
+    creep: str  # "physical" or "solver"
+    k_n: float | None  # the creep coefficient (both directions), None for solver creep
     overrides: dict[str, Any] = field(default_factory=dict)  # "section.key" -> value
-    steer_rad: float = 0.05  # "steer": both wheels at this angle; "steer-rate": ramp to 0.2
-    steer_rate_rad_s: float = PEAK_STEER_RATE_RAD_S  # "steer-rate": the ramp's rate
+    steer_rad: float = 0.0  # "steer": both wheels at this angle; "steer-rate": ramp to it
+    steer_rate_rad_s: float = PEAK_STEER_RATE_RAD_S
+
+    @property
+    def mu_n(self) -> float:
+        return float(self.overrides.get("contact.nip_force_n", 2.0)) * float(
+            self.overrides.get("contact.wheel_friction", 1.0)
+        )
 
 
-def scenario_for(case: Case) -> Scenario:
-    """The paper scenario with the case's overrides (square and centred for open loop)."""
-    # Not yet redone on the physical creep law (twin/nips.py): the study still measures
-    # MuJoCo's own soft friction, the contact it was written for.
+def scenario_for(case: Case, timestep_s: float = 1e-4) -> Scenario:
+    """The paper scenario with the case's creep law and overrides at the given timestep."""
     overrides: dict[str, Any] = {
         "name": "noslip-" + case.name,
-        "contact.creep": "solver",
-        "simulation.integrator": "discrete",
+        "contact.creep": case.creep,
+        "simulation.timestep_s": timestep_s,
+        "simulation.control_period_s": 2 * timestep_s,
+        "contact.contact_timeconst_s": 2 * timestep_s,
     }
-    if case.manoeuvre != "closed-loop":
+    if case.creep == "solver":  # MuJoCo's own friction as it was tuned: discrete, impratio 100
+        overrides["simulation.integrator"] = "discrete"
+    elif case.k_n is not None:  # else the typical roller's at the nip force
+        overrides["contact.creep_coefficient_along_n"] = case.k_n
+        overrides["contact.creep_coefficient_across_n"] = case.k_n
+    if case.family == "open loop":
         overrides.update({"initial.x_m": 0.0, "initial.phi_deg": 0.0, "duration_s": OPEN_LOOP_S})
     text = with_overrides(load_scenario("paper").source_text, {**overrides, **case.overrides})
     return parse_scenario(text, origin=f"study case {case.name!r}")
 
 
 def cases(quick: bool) -> list[Case]:
-    """The study's cases; `quick` keeps the ends of every sweep (under 2 minutes on 2 cores)."""
-    out: list[Case] = []
-
-    def sweep(
-        family: str,
-        manoeuvre: str,
-        varied: str,
-        key: str,
-        values: Sequence[Any],
-        extra: dict[str, Any] | None = None,
-    ) -> None:
-        for v in values:
-            name = f"{manoeuvre}-{varied}-{v}"
-            out.append(Case(name, family, manoeuvre, varied, v, {key: v, **(extra or {})}))
-
-    pick = (lambda xs: [xs[0], xs[-1]]) if quick else (lambda xs: list(xs))
-    forces = [0.25, 0.5, 1.0, 2.0, 5.0]
-    frictions = [0.1, 0.3, 1.0]
-    for manoeuvre in ("straight", "steer", "toe-in", "steer-rate"):
-        out.append(Case(f"{manoeuvre}-base", "open loop", manoeuvre, "base", "-"))
-    for angle in pick([0.01, 0.05, 0.1, 0.2]):
+    """The study's cases; `quick` keeps the ends of every sweep (CI runs it)."""
+    ks = K_QUICK if quick else K_FULL
+    out = [
+        Case("traction-along-typical", "traction", "traction-along", "physical", None),
+        Case("traction-across-typical", "traction", "traction-across", "physical", None),
+        Case("traction-along-solver", "traction", "traction-along", "solver", None),
+    ]
+    if not quick:
+        out.append(Case("traction-along-K300", "traction", "traction-along", "physical", 300.0))
+    for n in (2.0,) if quick else (1.0, 2.0, 5.0):
+        for k in ks:
+            out.append(
+                Case(
+                    f"closed-loop-K{k:g}-muN{n:g}",
+                    "closed loop",
+                    "closed-loop",
+                    "physical",
+                    k,
+                    {"contact.nip_force_n": n},
+                )
+            )
         out.append(
             Case(
-                f"steer-steer_rad-{angle}",
+                f"closed-loop-solver-muN{n:g}",
+                "closed loop",
+                "closed-loop",
+                "solver",
+                None,
+                {"contact.nip_force_n": n},
+            )
+        )
+    open_ks = (47.0, 1000.0) if quick else (20.0, 47.0, 300.0, 1000.0)
+    drag = {"contact.platen_drag_n": 0.5, "sheet.initial_buckle_m": 0.0}
+    for speed in (0.5,) if quick else (0.25, 0.5, 1.0):
+        v = {"initial.speed_m_s": speed, "reference.speed_m_s": speed, **drag}
+        for k in open_ks:
+            out.append(
+                Case(f"straight-V{speed:g}-K{k:g}", "open loop", "straight", "physical", k, v)
+            )
+        out.append(Case(f"straight-V{speed:g}-solver", "open loop", "straight", "solver", None, v))
+    for angle in (0.05,) if quick else (0.01, 0.05, 0.2):
+        for k in open_ks:
+            out.append(
+                Case(
+                    f"steer-{angle:g}rad-K{k:g}",
+                    "open loop",
+                    "steer",
+                    "physical",
+                    k,
+                    dict(drag),
+                    steer_rad=angle,
+                )
+            )
+        out.append(
+            Case(
+                f"steer-{angle:g}rad-solver",
                 "open loop",
                 "steer",
-                "steer_rad",
-                angle,
+                "solver",
+                None,
+                dict(drag),
                 steer_rad=angle,
             )
         )
-    for rate in pick([2.0, 5.0, 10.0, 20.0]):
+    for k in open_ks:
         out.append(
             Case(
-                f"steer-rate-steer_rate_rad_s-{rate}",
+                f"steer-rate-K{k:g}",
                 "open loop",
                 "steer-rate",
-                "steer_rate_rad_s",
-                rate,
-                steer_rate_rad_s=rate,
+                "physical",
+                k,
+                dict(drag),
+                steer_rad=0.2,
             )
         )
-    sweep("open loop", "toe-in", "nip_force_n", "contact.nip_force_n", pick(forces))
-    sweep("open loop", "steer-rate", "wheel_friction", "contact.wheel_friction", pick(frictions))
-    sweep("open loop", "straight", "speed_m_s", "initial.speed_m_s", pick([0.25, 0.5, 1.0]))
-    sweep(
-        "open loop",
-        "straight",
-        "platen_drag_n",
-        "contact.platen_drag_n",
-        pick([0.0, 0.5, 2.0, 4.0]),
-    )
-    sweep("open loop", "steer", "grammage_g_m2", "sheet.grammage_g_m2", pick([60.0, 80.0, 160.0]))
-    sweep(
-        "open loop", "toe-in", "youngs_modulus_pa", "sheet.youngs_modulus_pa", pick([2e9, 4e9, 8e9])
-    )
-    for n in pick(forces) if quick else forces:
-        for mu in [1.0] if quick else frictions:
-            out.append(
-                Case(
-                    f"closed-loop-N{n}-mu{mu}",
-                    "closed loop",
-                    "closed-loop",
-                    "nip force",
-                    n,
-                    {"contact.nip_force_n": n, "contact.wheel_friction": mu},
-                )
-            )
-    generous = {"contact.nip_force_n": 5.0}
-    for manoeuvre in ("straight", "steer"):
-        sweep(
-            "numerics",
-            manoeuvre,
-            "impratio",
-            "simulation.impratio",
-            pick([1.0, 10.0, 100.0]),
-            generous,
-        )
-        for h in (5e-5, 1e-4):  # the contacts' time constant follows the step (2 h)
-            name = f"{manoeuvre}-timestep_s-{h}"
-            overrides = {
-                **generous,
-                "simulation.timestep_s": h,
-                "contact.contact_timeconst_s": 2 * h,
-            }
-            out.append(Case(name, "numerics", manoeuvre, "timestep_s", h, overrides))
-        if not quick:
-            sweep(
-                "numerics",
-                manoeuvre,
-                "cone",
-                "simulation.cone",
-                ["pyramidal", "elliptic"],
-                generous,
-            )
-            sweep("numerics", manoeuvre, "solver", "simulation.solver", ["CG", "Newton"], generous)
     return out
 
 
 # ---------------------------------------------------------------------------- one case
 def _steer_targets(case: Case, t: float) -> tuple[float, float]:
-    manoeuvre = case.manoeuvre
-    if manoeuvre == "steer":
+    if case.manoeuvre == "steer":
         return case.steer_rad, case.steer_rad
-    if manoeuvre == "toe-in":
-        return 0.01, -0.01
-    if manoeuvre == "steer-rate":  # both wheels ramped at the paper's peak rate to 0.2 rad
-        angle = min(case.steer_rate_rad_s * t, 0.2)
+    if case.manoeuvre == "steer-rate":  # both wheels ramped at the paper's peak rate
+        angle = min(case.steer_rate_rad_s * t, case.steer_rad)
         return angle, angle
     return 0.0, 0.0
 
 
-def _open_loop(scenario: Scenario, case: Case, mcap: Path) -> dict[str, np.ndarray]:
-    """Hold a manoeuvre's wheel targets (u = 0) for the scenario's duration, recording it
-    like any twin run (controller fields zero: there is none)."""
-    from controllers.paper import Command
-    from twin.loop import SideBySide, twin_row
+def _open_loop(scenario: Scenario, case: Case) -> dict[str, Any]:
+    """Hold a manoeuvre's wheel targets (u = 0) for the scenario's duration; the twin against
+    the no-slip kinematics driven by its own wheels (`twin.loop.SideBySide`)."""
+    from twin.loop import SideBySide
     from twin.plant_mujoco import MujocoPlant
-    from twin.record import McapRecorder
 
     plant = MujocoPlant(scenario)
     model = scenario.model(scenario.simulation.controller_convention)
     w = scenario.initial.speed_m_s / scenario.mechanism.wheel_radius_m
     period = scenario.simulation.control_period_s
-    z4, z2 = np.zeros(4), np.zeros(2)
-    idle = Command(u=z4, v=z4, steer_rate_unfiltered=z2, steer_rate_filtered=z2,
-                   filter_rate=z2, surface=z2, reference=z4)  # fmt: skip
-    rows: list[dict[str, Any]] = []
-    with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
+    meas = plant.measure()
+    side = SideBySide(model, meas, period)
+    div = np.zeros(4)
+    slip, sliding, traction = [], [], []
+    for _ in range(round(scenario.duration_s / period)):
+        plant.hold(np.array([w, w]), np.array(_steer_targets(case, meas.time_s)))
+        plant.step(np.zeros(4), period)
         meas = plant.measure()
-        side = SideBySide(model, meas, period)
-        for _ in range(round(scenario.duration_s / period)):
-            plant.hold(np.array([w, w]), np.array(_steer_targets(case, meas.time_s)))
-            plant.step(np.zeros(4), period)
-            meas = plant.measure()
-            side.advance(meas, plant.period_mean)
-            row = twin_row(meas, idle, side, model, z4, plant.sheet.section())
-            recorder.write(row)
-            rows.append(row)
-        recorder.close({"completed": True, "manoeuvre": case.manoeuvre})
+        side.advance(meas, plant.period_mean)
+        div = np.maximum(div, np.abs(meas.p[:4] - side.analytic))
+        slip.append(
+            np.hypot(meas.nips.slip_along_m_s, meas.nips.slip_across_m_s)
+            / (scenario.mechanism.wheel_radius_m * np.abs(meas.pdot[4:6]))
+        )
+        sliding.append(meas.nips.sliding)
+        traction.append(meas.nips.friction_force_n)
     return {
-        "t": np.array([r["time_s"] for r in rows]), "p": np.array([r["p"] for r in rows]),
-        "pdot": np.array([r["pdot"] for r in rows]),
-        "along": np.array([r["slip_along_m_s"] for r in rows]),
-        "across": np.array([r["slip_across_m_s"] for r in rows]),
-        "ratio": np.array([r["slip_ratio"] for r in rows]),
-        "sliding": np.array([r["sliding"] for r in rows]),
-        "friction": np.array([r["friction_force_n"] for r in rows]),
-        "normal": np.array([r["normal_force_n"] for r in rows]),
-        "height": np.array([r["buckle_height_m"] for r in rows]),
-        "analytic": np.array([r["analytic_p"] for r in rows]),
-    }  # fmt: skip
+        "divergence": _xyzd(div),
+        "creepage_max": float(np.max(slip)),
+        "sliding_fraction": float(np.mean(sliding)),
+        "traction_max_n": float(np.max(traction)),
+        "holds": _holds(div),
+    }
 
 
-def buckle_push_n(scenario: Scenario, delta_m: np.ndarray, height_m: np.ndarray) -> np.ndarray:
-    """The compression a buckle of height h and excess length delta puts on the nips.
+def _closed_loop(scenario: Scenario, mcap: Path | None) -> dict[str, Any]:
+    from twin.loop import run_mujoco
+    from twin.record import McapRecorder
+    from twin.summary import summarise, summarise_twin
 
-    A raised-cosine bump z = h/2 (1 - cos(2 pi s / l)) has excess length delta = (pi h)^2 /
-    (4 l), so its length is l = (pi h)^2 / (4 delta); a plate strip of bending stiffness D L
-    clamped over l carries the Euler load P = 4 pi^2 D L / l^2. (At the paper scenario's
-    delta = 5 um, h = 0.39 mm: l = 75 mm, P = 1.09 N against 1.24 N measured.)
-    """
-    from twin.mjcf import bending_rigidity
+    if mcap is None:
+        result = run_mujoco(scenario)
+    else:
+        with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
+            result = run_mujoco(scenario, sinks=[recorder])
+            recorder.close({**summarise(result.trajectory), "completed": result.completed})
+    if result.twin is None:  # run_mujoco always measures the twin
+        raise TwinError(f"case {scenario.name!r}: the run has no twin record")
+    s = summarise(result.trajectory)
+    twin = summarise_twin(result.trajectory, result.twin, scenario.contact.cone_n)
+    e = s["final_error"]
+    div = twin["model_divergence"]
+    return {
+        "final_error": e,
+        "divergence": div,
+        "reconstruction_residual": twin["slip_reconstruction_residual"],
+        "sliding_fraction": float(
+            np.mean([twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")])
+        ),
+        "traction_at_start": twin["traction_at_start"]["fraction_of_cone"],
+        "creep_law": twin["creep"],
+        "meets_targets": bool(
+            abs(e["x_m"]) <= TARGET_X_M
+            and abs(e["phi_rad"]) <= TARGET_PHI_RAD
+            and abs(e["delta_m"]) <= TARGET_DELTA_M
+            and s["buckle"]["min_m"] > -1e-6
+            and result.completed
+        ),
+        "holds": _holds(np.array([div["x_m"], div["y_m"], div["phi_rad"], div["delta_m"]])),
+        "completed": result.completed,
+    }
 
-    d = bending_rigidity(scenario) * scenario.sheet.length_m
-    delta = np.maximum(delta_m, 1e-12)
-    length = (np.pi * np.maximum(height_m, 0.0)) ** 2 / (4.0 * delta)
-    with np.errstate(divide="ignore"):
-        push = np.where(length > 1e-4, 4.0 * np.pi**2 * d / np.maximum(length, 1e-4) ** 2, 0.0)
-    return np.asarray(np.where(delta_m > 1e-9, push, 0.0))
+
+def _traction(scenario: Scenario, case: Case) -> dict[str, Any]:
+    from twin.traction import traction_curve
+
+    direction = case.manoeuvre.removeprefix("traction-")
+    points = traction_curve(scenario, direction)
+    along, across = scenario.contact.creep_coefficients_n()
+    k = along if direction == "along" else across
+    linear = [p for p in points if not p.sliding]
+    law = [abs(p.creepage * k / p.force_n - 1.0) for p in linear if p.force_n > 0]
+    equivalent = [p.force_n * 1.0 / p.creepage for p in linear if p.creepage > 0]
+    return {
+        "points": [
+            {"force_n": p.force_n, "creepage": p.creepage, "sliding": p.sliding, "load_n": p.load_n}
+            for p in points
+        ],
+        "creep_coefficient_n": k if case.creep == "physical" else None,
+        "law_error_max": max(law) if case.creep == "physical" and law else None,
+        "equivalent_k_n": float(np.median(equivalent)) if equivalent else None,
+        "mu_n": scenario.contact.cone_n,
+    }
 
 
-def traction_demand_n(scenario: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
-    """(n,) the traction each nip must supply by the model: half the sheet's inertia force
-    (its measured acceleration), half the platen drag, and the buckle's push."""
-    sh = scenario.sheet
-    mass = sh.grammage_g_m2 * 1e-3 * sh.width_m * sh.length_m
-    vel = r["pdot"][:, :2]
-    acc = np.gradient(vel, r["t"], axis=0) if len(r["t"]) > 2 else np.zeros_like(vel)
-    inertia = 0.5 * mass * np.hypot(acc[:, 0], acc[:, 1])
-    drag = 0.5 * scenario.contact.platen_drag_n
-    return inertia + drag + buckle_push_n(scenario, r["p"][:, 3], r["height"])
+def _xyzd(v: np.ndarray) -> dict[str, float]:
+    return {"x_m": float(v[0]), "y_m": float(v[1]), "phi_rad": float(v[2]), "delta_m": float(v[3])}
+
+
+def _holds(div: np.ndarray) -> bool:
+    return bool(
+        div[0] < DIVERGENCE_TOL_M
+        and div[1] < DIVERGENCE_TOL_M
+        and div[2] < DIVERGENCE_TOL_RAD
+        and div[3] < DIVERGENCE_TOL_M
+    )
+
+
+def _extrapolated(coarse: dict[str, float], fine: dict[str, float]) -> dict[str, float]:
+    """Divergence at h -> 0 from h and h / 2: the twin's integrator is first order (its
+    reconstruction residual halves with the step, tested), so D_0 = 2 D_(h/2) - D_h."""
+    return {q: max(0.0, 2.0 * fine[q] - coarse[q]) for q in coarse}
+
+
+def _verdict(runs: list[dict[str, Any]], family: str) -> dict[str, Any]:
+    """holds: on the divergence extrapolated to h -> 0; converged: the h / 2 run gives the
+    same verdicts (and, closed loop, the targets met or missed alike)."""
+    coarse, fine = runs
+    zero = _extrapolated(coarse["divergence"], fine["divergence"])
+    holds = _holds(np.array([zero["x_m"], zero["y_m"], zero["phi_rad"], zero["delta_m"]]))
+    converged = fine["holds"] == holds and coarse.get("meets_targets") == fine.get("meets_targets")
+    return {"divergence_h0": zero, "holds": holds, "converged": converged}
 
 
 def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
-    """Run one case; a case that fails becomes a row with its error, never a gap."""
+    """Run one case at h and h / 2; a case that fails becomes a row with its error."""
     start = time.perf_counter()
     row: dict[str, Any] = {
         "name": case.name,
         "family": case.family,
         "manoeuvre": case.manoeuvre,
-        "varied": case.varied,
-        "value": case.value,
+        "creep": case.creep,
+        "k_n": case.k_n,
+        "mu_n": case.mu_n,
+        "steer_rad": case.steer_rad,
     }
     try:
-        scenario = scenario_for(case)
-        row["mu_n"] = scenario.contact.wheel_friction * scenario.contact.nip_force_n
-        row["nip_force_n"] = scenario.contact.nip_force_n
-        row["wheel_friction"] = scenario.contact.wheel_friction
-        if case.manoeuvre == "closed-loop":
-            row.update(_closed_loop(scenario, out_dir / "cases" / f"{case.name}.mcap"))
+        if case.family == "traction":
+            scenario = scenario_for(case)
+            row["k_n"] = (
+                scenario.contact.creep_coefficients_n()[0] if case.creep == "physical" else None
+            )
+            row.update(_traction(scenario, case))
         else:
-            mcap = out_dir / "cases" / f"{case.name}.mcap"
-            row.update(_metrics(scenario, _open_loop(scenario, case, mcap)))
-            row["recording"] = str(mcap)
+            runs = []
+            for h in (1e-4, 5e-5):
+                scenario = scenario_for(case, h)
+                if case.family == "closed loop":
+                    mcap = out_dir / "cases" / f"{case.name}.mcap" if h == 1e-4 else None
+                    runs.append(_closed_loop(scenario, mcap))
+                else:
+                    runs.append(_open_loop(scenario, case))
+            row.update(runs[0])
+            row["half_step"] = runs[1]
+            row.update(_verdict(runs, case.family))
+            if case.family == "closed loop":
+                row["recording"] = str(out_dir / "cases" / f"{case.name}.mcap")
         row["error"] = None
     except (TwinError, SimulationError) as exc:
         row["error"] = str(exc)
     row["wall_s"] = time.perf_counter() - start
     return row
-
-
-def _metrics(scenario: Scenario, r: dict[str, np.ndarray]) -> dict[str, Any]:
-    model = scenario.model(scenario.simulation.controller_convention)
-    steady = r["t"] > STEADY_AFTER_S
-    speed = np.hypot(r["along"], r["across"])
-    demand = traction_demand_n(scenario, r)
-    residual = np.abs(np.einsum("nij,nj->ni", model.constraints(r["p"]), r["pdot"]))
-    div = np.abs(r["p"][:, :4] - r["analytic"]).max(axis=0)
-    return {
-        "slip_ratio_along_max": float(np.abs(r["along"]).max() / (scenario.initial.speed_m_s)),
-        "slip_ratio_across_max": float(np.abs(r["across"]).max() / (scenario.initial.speed_m_s)),
-        "slip_ratio_max": float(r["ratio"].max()),
-        "creep_um_s": float(speed[steady].mean() * 1e6),
-        "sliding_fraction": float(r["sliding"].mean()),
-        "pfaffian_residual_max_m_s": float(residual.max()),
-        "divergence": {
-            "x_m": float(div[0]),
-            "y_m": float(div[1]),
-            "phi_rad": float(div[2]),
-            "delta_m": float(div[3]),
-        },
-        # The traction a nip supplies: 99th percentile over the pass (contact spikes aside)
-        # and the median once steady; the larger nip of the two.
-        "traction_peak_n": float(np.percentile(r["friction"], 99, axis=0).max()),
-        "traction_steady_n": float(np.median(r["friction"][steady], axis=0).max()),
-        "demand_steady_n": float(np.median(demand[steady])),
-        "demand_peak_n": float(np.percentile(demand, 99)),
-        "holds": bool(
-            div[0] < DIVERGENCE_TOL_M
-            and div[1] < DIVERGENCE_TOL_M
-            and div[2] < DIVERGENCE_TOL_RAD
-            and div[3] < DIVERGENCE_TOL_M
-        ),
-    }
-
-
-def _closed_loop(scenario: Scenario, mcap: Path) -> dict[str, Any]:
-    from twin.loop import run_mujoco
-    from twin.record import McapRecorder
-    from twin.summary import summarise, summarise_twin
-
-    with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
-        result = run_mujoco(scenario, sinks=[recorder])
-        if result.twin is None:  # run_mujoco always measures the twin
-            raise TwinError(f"case {scenario.name!r}: the run has no twin record")
-        s = summarise(result.trajectory)
-        twin = summarise_twin(result.trajectory, result.twin, scenario.contact.cone_n)
-        recorder.close({**s, "completed": result.completed})
-    tw, tr = result.twin, result.trajectory
-    r = {
-        "t": tr.time_s,
-        "p": tr.p,
-        "pdot": tr.pdot,
-        "along": tw.slip_along_m_s,
-        "across": tw.slip_across_m_s,
-        "ratio": tw.slip_ratio,
-        "sliding": tw.sliding,
-        "friction": tw.friction_force_n,
-        "analytic": tw.analytic_p,
-        "height": tw.buckle_height_m,
-    }
-    out = _metrics(scenario, r)
-    out["tracking_error"] = s["final_error"]
-    out["completed"] = result.completed
-    out["recording"] = str(mcap)
-    out["sliding_fraction_per_nip"] = [
-        twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")
-    ]
-    return out
 
 
 # -------------------------------------------------------------------------- the study
@@ -375,9 +366,19 @@ def noslip_study(
             rows.append(row)
             if progress is not None:
                 progress(i, len(todo), row["name"])
-    (out_dir / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (out_dir / "results.json").write_text(json.dumps(_json_safe(rows), indent=2) + "\n")
     write_report(rows, out_dir, quick)
     return rows
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def print_progress(done: int, total: int, name: str) -> None:
@@ -396,6 +397,22 @@ def _fmt(v: Any, scale: float = 1.0, digits: int = 3) -> str:
     return f"{v * scale:.{digits}g}"
 
 
+def _yes(flag: Any) -> str:
+    return "yes" if flag else "no"
+
+
+def _threshold(closed: list[dict[str, Any]], mu_n: float) -> tuple[float | None, float | None]:
+    """(largest K that fails, smallest K that meets the targets) for one mu N."""
+    pts = sorted(
+        (r["k_n"], r["meets_targets"])
+        for r in closed
+        if r["creep"] == "physical" and r["mu_n"] == mu_n
+    )
+    fails = [k for k, ok in pts if not ok]
+    meets = [k for k, ok in pts if ok and (not fails or k > max(fails))]
+    return (max(fails) if fails else None, min(meets) if meets else None)
+
+
 def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path:
     import matplotlib
 
@@ -403,103 +420,162 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
     import matplotlib.pyplot as plt
 
     ok = [r for r in rows if r.get("error") is None]
+    traction = [r for r in ok if r["family"] == "traction"]
+    closed = [r for r in ok if r["family"] == "closed loop"]
+    opened = [r for r in ok if r["family"] == "open loop"]
     lines = [
         "# The no-slip study",
         "",
-        f"{len(rows)} cases{' (quick)' if quick else ''}, {len(rows) - len(ok)} failed. The "
-        f"no-slip assumption *holds* in a case when the twin's x, y, delta stay within "
-        f"{DIVERGENCE_TOL_M * 1e6:g} um and phi within {DIVERGENCE_TOL_RAD * 1e3:g} mrad of "
-        "the analytic kinematics driven by the twin's own wheel states, over the whole pass.",
+        f"{len(rows)} cases{' (quick)' if quick else ''}, {len(rows) - len(ok)} failed. Each "
+        "nip follows the stated creep law F = K x creepage up to mu N (`contact.creep = "
+        '"physical"`); a rubber-covered roller of these sizes has K = 20-200 N (the typical '
+        "roller: 47 N along, 36 N across at 2 N). Every run case ran at h = 1e-4 s and "
+        "5e-5 s; *converged* says they agree. The no-slip assumption *holds* when x, y, "
+        f"delta stay within {DIVERGENCE_TOL_M * 1e6:g} um and phi within "
+        f"{DIVERGENCE_TOL_RAD * 1e3:g} mrad of the paper's no-slip kinematics driven by the "
+        "twin's own wheels over the whole pass.",
         "",
-        "## Every case",
-        "",
-        "| case | mu N [N] | max slip ratio along / across | creep [um/s] | sliding "
-        "| traction (p99) [N] | max A(p) pdot [mm/s] | div x / y [um] | div phi [mrad] "
-        "| div delta [um] | holds |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
-        if r.get("error"):
-            lines.append(f"| {r['name']} | {_fmt(r.get('mu_n'))} | failed: {r['error']} ||||||||")
-            continue
-        d = r["divergence"]
-        lines.append(
-            f"| {r['name']} | {_fmt(r['mu_n'])} | {_fmt(r['slip_ratio_along_max'])} / "
-            f"{_fmt(r['slip_ratio_across_max'])} | "
-            f"{_fmt(r['creep_um_s'])} | {r['sliding_fraction']:.1%} | "
-            f"{_fmt(r['traction_peak_n'])} | {_fmt(r['pfaffian_residual_max_m_s'], 1e3)} | "
-            f"{_fmt(d['x_m'], 1e6)} / {_fmt(d['y_m'], 1e6)} | {_fmt(d['phi_rad'], 1e3)} | "
-            f"{_fmt(d['delta_m'], 1e6)} | "
-            f"{'yes' if r['holds'] else 'no'} |"
-        )
-    closed = [r for r in ok if r["manoeuvre"] == "closed-loop"]
-    if closed:
-        reference = max(closed, key=lambda r: r["mu_n"])
-        lines += [
-            "",
-            "## The paper's scenario against the friction cone",
-            "",
-            "The traction each nip must supply by the model (`traction_demand_n`: half the "
-            "sheet's inertia force, half the drag, and the Euler load of the buckle measured on "
-            "the sheet) beside what it supplied and the cone mu N. The prediction: the no-slip "
-            f"trajectory (the most generous case, mu N = {_fmt(reference['mu_n'])} N) needs "
-            f"{_fmt(reference['demand_peak_n'])} N at its peak (99th percentile) and "
-            f"{_fmt(reference['demand_steady_n'])} N steady, so a case is *predicted to slide* "
-            "when its mu N is below that peak.",
-            "",
-            "| nip force [N] | mu | mu N [N] | demand, steady [N] | traction p99 / steady [N] "
-            "| predicted to slide | sliding | x - x_d at 0.4 s [um] | delta - delta_d [um] |",
-            "|---|---|---|---|---|---|---|---|---|",
-        ]
-        for r in sorted(closed, key=lambda r: r["mu_n"]):
-            e = r["tracking_error"]
-            lines.append(
-                f"| {r['nip_force_n']:g} | {r['wheel_friction']:g} | {_fmt(r['mu_n'])} | "
-                f"{_fmt(r['demand_steady_n'])} | {_fmt(r['traction_peak_n'])} / "
-                f"{_fmt(r['traction_steady_n'])} | "
-                f"{'yes' if r['mu_n'] < reference['demand_peak_n'] else 'no'} | "
-                f"{r['sliding_fraction']:.1%} | {_fmt(e['x_m'], 1e6)} | "
-                f"{_fmt(e['delta_m'], 1e6)} |"
+    failed = [r for r in rows if r.get("error")]
+    for r in failed:
+        lines.append(f"- {r['name']}: failed: {r['error']}")
+    verdict = []
+    for n in sorted({r["mu_n"] for r in closed}):
+        worst, best = _threshold(closed, n)
+        verdict.append(
+            f"- **mu N = {n:g} N**: the paper's controller meets its targets only from "
+            f"K = {_fmt(best)} N (fails up to {_fmt(worst)} N); on MuJoCo's own friction: "
+            + _yes(
+                next(
+                    (
+                        r["meets_targets"]
+                        for r in closed
+                        if r["creep"] == "solver" and r["mu_n"] == n
+                    ),
+                    None,
+                )
             )
-    numerics = [r for r in ok if r["family"] == "numerics"]
-    if numerics:
+        )
+    lines += ["## The verdict", "", *verdict, ""]
+    if traction:
         lines += [
+            "## Traction curves (the rig)",
             "",
-            "## The simulator's creep floor (generous friction, 5 N)",
-            "",
-            "| manoeuvre | setting | value | creep [um/s] | max slip ratio |",
+            "| case | K [N] | max deviation from the law (sticking) | K equivalent "
+            "[N] | slides at a load of [N] |",
             "|---|---|---|---|---|",
         ]
-        for r in numerics:
+        for r in traction:
+            slide = next((p["load_n"] for p in r["points"] if p["sliding"]), None)
             lines.append(
-                f"| {r['manoeuvre']} | {r['varied']} | {r['value']} | "
-                f"{_fmt(r['creep_um_s'])} | {_fmt(r['slip_ratio_max'])} |"
+                f"| {r['name']} | {_fmt(r['creep_coefficient_n'])} | "
+                f"{_fmt(r['law_error_max'], 100)} % | {_fmt(r['equivalent_k_n'])} | "
+                f"{_fmt(slide)} |"
             )
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    lim = [0.02, 6.0]
-    axes[1].plot(lim, lim, "k:", lw=0.8, label="the cone: traction = mu N")
-    for manoeuvre, marker in (("closed-loop", "o"), ("toe-in", "s"), ("steer-rate", "^")):
-        pts = sorted(
-            (r["mu_n"], r["slip_ratio_max"], r["traction_steady_n"])
-            for r in ok
-            if r["manoeuvre"] == manoeuvre and r["family"] != "numerics"
-        )
-        if pts:
-            mu_n, ratio, traction = zip(*pts, strict=True)
-            axes[0].loglog(mu_n, np.maximum(ratio, 1e-9), marker + "-", label=manoeuvre)
-            axes[1].loglog(mu_n, np.maximum(traction, 1e-3), marker + "-", label=manoeuvre)
-    for ax in axes:
-        ax.set_xlabel("friction cone mu N [N]")
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
-    axes[0].set_ylabel("max slip ratio over the pass")
-    axes[1].set_ylabel("traction supplied once steady (median) [N]")
-    fig.suptitle("Where the no-slip assumption breaks: slip against the friction cone")
-    fig.tight_layout()
-    fig.savefig(out_dir / "slip_vs_cone.png", dpi=110)
-    plt.close(fig)
-    lines += ["", "![slip against the friction cone](slip_vs_cone.png)", ""]
+        lines += ["", "![traction curves](traction_curves.png)", ""]
+    if closed:
+        lines += [
+            "## The paper's scenario, closed loop",
+            "",
+            "| case | K [N] | mu N [N] | x - x_d [um] | delta - delta_d [um] | sliding "
+            "| traction at t=0 / mu N | max divergence (h -> 0) x / delta [um] | targets | holds "
+            "| converged |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in sorted(closed, key=lambda r: (r["mu_n"], r["k_n"] or math.inf)):
+            e, d = r["final_error"], r["divergence_h0"]
+            lines.append(
+                f"| {r['name']} | {_fmt(r['k_n'])} | {r['mu_n']:g} | {_fmt(e['x_m'], 1e6)} | "
+                f"{_fmt(e['delta_m'], 1e6)} | {r['sliding_fraction']:.1%} | "
+                f"{_fmt(r['traction_at_start'])} | {_fmt(d['x_m'], 1e6)} / "
+                f"{_fmt(d['delta_m'], 1e6)} | {_yes(r['meets_targets'])} | {_yes(r['holds'])} "
+                f"| {_yes(r['converged'])} |"
+            )
+        lines += [
+            "",
+            "![divergence against K](divergence_vs_k.png)",
+            "",
+            "![hold/fail map](hold_map.png)",
+            "",
+        ]
+    if opened:
+        lines += [
+            "## Open loop (80 ms, square and centred, 0.5 N platen drag)",
+            "",
+            "| case | K [N] | max creepage | sliding | max divergence (h -> 0) x / y / delta [um]"
+            " | phi [mrad] | holds | converged |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for r in opened:
+            d = r["divergence_h0"]
+            lines.append(
+                f"| {r['name']} | {_fmt(r['k_n'])} | {_fmt(r['creepage_max'])} | "
+                f"{r['sliding_fraction']:.1%} | {_fmt(d['x_m'], 1e6)} / {_fmt(d['y_m'], 1e6)} / "
+                f"{_fmt(d['delta_m'], 1e6)} | {_fmt(d['phi_rad'], 1e3)} | {_yes(r['holds'])} | "
+                f"{_yes(r['converged'])} |"
+            )
+    _figures(traction, closed, out_dir, plt)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _figures(
+    traction: list[dict[str, Any]], closed: list[dict[str, Any]], out_dir: Path, plt: Any
+) -> None:
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for r in traction:
+        pts = [p for p in r["points"] if p["creepage"] is not None and p["force_n"] is not None]
+        xi = np.array([p["creepage"] for p in pts])
+        f = np.array([p["force_n"] for p in pts])
+        ax.semilogx(np.maximum(xi, 1e-7) * 100, f, "o-", ms=4, label=r["name"])
+    if traction:
+        mu_n = traction[0]["mu_n"]
+        ax.axhline(mu_n, color="k", ls=":", lw=0.8, label="the cone mu N")
+    ax.set_xlabel("creepage [%]")
+    ax.set_ylabel("tangential force per nip [N]")
+    ax.set_title("Traction curves: the creep law against MuJoCo's own friction", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "traction_curves.png", dpi=110)
+    plt.close(fig)
+
+    physical = [r for r in closed if r["creep"] == "physical"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for n in sorted({r["mu_n"] for r in physical}):
+        pts = sorted(
+            (r["k_n"], abs(r["final_error"]["x_m"]), abs(r["final_error"]["delta_m"]))
+            for r in physical
+            if r["mu_n"] == n
+        )
+        k, ex, ed = (np.array(v) for v in zip(*pts, strict=True))
+        axes[0].loglog(k, np.maximum(ex, 1e-8) * 1e6, "o-", label=f"mu N = {n:g} N")
+        axes[1].semilogx(k, ed * 1e6, "o-", label=f"mu N = {n:g} N")
+    axes[0].axhline(TARGET_X_M * 1e6, color="k", ls=":", lw=0.8, label="target 20 um")
+    axes[1].axhline(TARGET_DELTA_M * 1e6, color="k", ls=":", lw=0.8, label="target 1 um")
+    for ax in axes:
+        ax.axvspan(20, 200, color="C2", alpha=0.12, label="rubber rollers")
+        ax.set_xlabel("creep coefficient K per nip [N]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("|x - x_d| at 0.4 s [um]")
+    axes[1].set_ylabel("|delta - delta_d| at 0.4 s [um]")
+    fig.suptitle("The paper's controller on creeping nips: its errors at 0.4 s against K")
+    fig.tight_layout()
+    fig.savefig(out_dir / "divergence_vs_k.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for r in physical:
+        colour = "C2" if r["meets_targets"] else "C3"
+        marker = "o" if r["converged"] else "x"
+        ax.semilogx(r["k_n"], r["mu_n"], marker, color=colour, ms=9)
+    ax.axvspan(20, 200, color="C2", alpha=0.12)
+    ax.set_xlabel("creep coefficient K per nip [N] (shaded: rubber rollers)")
+    ax.set_ylabel("cone mu N [N]")
+    ax.set_title("Paper's targets met (green) or missed (red); x: timesteps disagree", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(out_dir / "hold_map.png", dpi=110)
+    plt.close(fig)
