@@ -29,7 +29,12 @@ def _json_safe(value: Any) -> Any:
 
 def run_summary(result: RunResult) -> dict[str, Any]:
     figures = summarise(result.trajectory)
-    warnings = list(figures.pop("warnings"))
+    twin = (
+        summarise_twin(result.trajectory, result.twin, result.scenario.contact.cone_n)
+        if result.twin is not None
+        else {}
+    )
+    warnings = list(figures.pop("warnings")) + list(twin.pop("twin_warnings", []))
     if result.error is not None:
         warnings.insert(0, f"run failed: {result.error}")
     tr = result.trajectory
@@ -48,11 +53,7 @@ def run_summary(result: RunResult) -> dict[str, Any]:
         ).value,
         "step_s": float(tr.time_s[1] - tr.time_s[0]) if len(tr) > 1 else None,
         **figures,
-        **(
-            summarise_twin(tr, result.twin, result.scenario.contact.cone_n)
-            if result.twin is not None
-            else {}
-        ),
+        **twin,
         "valid": bool(figures["valid"] and result.completed),
         "warnings": warnings,
         "wall_time_s": result.wall_time_s,

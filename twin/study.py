@@ -524,14 +524,18 @@ def _figures(
     traction: list[dict[str, Any]], closed: list[dict[str, Any]], out_dir: Path, plt: Any
 ) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for r in traction:
-        pts = [p for p in r["points"] if p["creepage"] is not None and p["force_n"] is not None]
-        xi = np.array([p["creepage"] for p in pts])
-        f = np.array([p["force_n"] for p in pts])
-        ax.semilogx(np.maximum(xi, 1e-7) * 100, f, "o-", ms=4, label=r["name"])
+    for i, r in enumerate(traction):
+        stick = [p for p in r["points"] if not p["sliding"] and p["creepage"] is not None]
+        slid = [p for p in r["points"] if p["sliding"] and p["creepage"] is not None]
+        xi = np.array([p["creepage"] for p in stick])
+        f = np.array([p["force_n"] for p in stick])
+        ax.semilogx(np.maximum(xi, 1e-7) * 100, f, "o-", ms=4, color=f"C{i}", label=r["name"])
+        # Past the cone a sliding nip hops (MuJoCo's soft cone): drawn at the cone, not its force.
+        for p in slid:
+            ax.semilogx(max(p["creepage"], 1e-7) * 100, r["mu_n"], "x", ms=8, color=f"C{i}")
     if traction:
         mu_n = traction[0]["mu_n"]
-        ax.axhline(mu_n, color="k", ls=":", lw=0.8, label="the cone mu N")
+        ax.axhline(mu_n, color="k", ls=":", lw=0.8, label="the cone mu N (x: sliding)")
     ax.set_xlabel("creepage [%]")
     ax.set_ylabel("tangential force per nip [N]")
     ax.set_title("Traction curves: the creep law against MuJoCo's own friction", fontsize=9)

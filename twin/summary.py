@@ -167,7 +167,15 @@ def summarise_twin(trajectory: Trajectory, twin: TwinRecord, mu_n: float) -> dic
             "traction_max_n": float(twin.friction_force_n[:, k].max()),
         }
     start = twin.friction_force_n[0]
+    warnings = []
+    if start.max() > 0.8 * mu_n:
+        warnings.append(
+            f"the initial buckle pushes the nips with {start.max():.3g} N, "
+            f"{start.max() / mu_n:.0%} of the cone mu N = {mu_n:.3g} N: the run does not start "
+            "sticking (raise the nip force or the initial buckle, models/README.md)"
+        )
     return {
+        "twin_warnings": warnings,
         "slip": slip,
         "traction_at_start": {
             "force_n": [float(v) for v in start],
