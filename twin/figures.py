@@ -118,26 +118,39 @@ def fig_slip(tr: Trajectory, twin: TwinRecord, path: Path, title: str) -> Path:
 
 
 def fig_buckle(tr: Trajectory, twin: TwinRecord, path: Path, title: str) -> Path:
-    """delta from the simulated sheet beside the analytic side-by-side, and buckle height."""
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
-    axes[0].plot(tr.time_s, tr.p[:, DELTA] * 1e6, label="twin (from the sheet)")
-    axes[0].plot(tr.time_s, twin.analytic_p[:, DELTA] * 1e6, ":", label="analytic, measured wheels")
-    axes[0].plot(tr.time_s, tr.reference[:, DELTA] * 1e6, "--", lw=0.8, label="reference")
+    """delta from the simulated sheet beside the no-slip kinematics and the slip
+    reconstruction, the buckle height, and what the twin departs from each."""
+    fig, axes = plt.subplots(4, 1, figsize=(7, 9.5), sharex=True)
+    t = tr.time_s
+    delta = tr.p[:, DELTA] * 1e6
+    axes[0].plot(t, delta, label="twin (from the sheet)")
+    axes[0].plot(t, twin.reconstruction_p[:, DELTA] * 1e6, "-.", lw=0.9,
+                 label="no-slip kinematics + measured slip")  # fmt: skip
+    axes[0].plot(t, twin.analytic_p[:, DELTA] * 1e6, ":", label="no-slip kinematics")
+    axes[0].plot(t, tr.reference[:, DELTA] * 1e6, "--", lw=0.8, label="reference")
     axes[0].axhline(0.0, color="r", lw=0.8)
+    # Scaled to the twin and its reference: the no-slip curve may run off it by millimetres.
+    low = min(float(delta.min()), float(tr.reference[:, DELTA].min() * 1e6), 0.0)
+    high = max(float(delta.max()), float(tr.reference[:, DELTA].max() * 1e6))
+    pad = 0.15 * (high - low) + 0.1
+    axes[0].set_ylim(low - pad, high + pad)
     axes[0].set_ylabel("buckle delta [um]")
-    axes[1].plot(tr.time_s, twin.buckle_height_m * 1e6)
+    axes[1].plot(t, twin.buckle_height_m * 1e6)
     axes[1].set_ylabel("buckle height [um]")
-    div = tr.p[:, :4] - twin.analytic_p
-    axes[2].plot(tr.time_s, div[:, 0] * 1e6, label="x [um]")
-    axes[2].plot(tr.time_s, div[:, 1] * 1e6, label="y [um]")
-    axes[2].plot(tr.time_s, div[:, 2] * 1e6, label="phi [urad]")
-    axes[2].set_ylabel("twin - analytic")
-    axes[2].set_xlabel("time [s]")
+    for ax, other, name in ((axes[2], twin.analytic_p, "no-slip kinematics"),
+                            (axes[3], twin.reconstruction_p, "reconstruction")):  # fmt: skip
+        div = tr.p[:, :4] - other
+        ax.plot(t, div[:, 0] * 1e6, label="x [um]")
+        ax.plot(t, div[:, 1] * 1e6, label="y [um]")
+        ax.plot(t, div[:, 2] * 1e6, label="phi [urad]")
+        ax.plot(t, div[:, 3] * 1e6, label="delta [um]")
+        ax.set_ylabel(f"twin - {name}", fontsize=8)
+        ax.legend(fontsize=7, ncol=4)
+    axes[3].set_xlabel("time [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    axes[2].legend(fontsize=8)
-    fig.suptitle(f"Buckle and model divergence ({title})")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"Buckle and the twin against the no-slip kinematics ({title})")
     return _finish(fig, path)
 
 
