@@ -12,6 +12,7 @@ import pytest
 from tests.conftest import random_states, variant
 from twin.config import Scenario
 from twin.contact_theory import bending_rigidity_n_m, ruck
+from twin.errors import ConfigError
 from twin.model import DELTA, NipModel, sheet_rates
 from twin.nips import auto_impratio, reach_n
 from twin.plant_mujoco import MujocoPlant
@@ -98,19 +99,30 @@ def test_the_creep_law_does_not_move_with_impratio(straight: Scenario) -> None:
         assert xi == pytest.approx(0.6 / k, rel=1e-4), impratio
 
 
-def test_a_coefficient_beyond_reach_is_clamped_and_counted(paper: Scenario) -> None:
-    """K above V / (R h) cannot be reached: b is held at 1/h, the creep is softer than
-    stated (kappa = R h: creepage = F R h / V), and the steps are counted."""
+def test_a_coefficient_beyond_reach_is_refused_naming_the_limit(paper: Scenario) -> None:
+    """K above V / (R h) at the initial speed cannot be mapped: refused at reset, naming
+    K_max and the impratio that reaches it; that impratio then runs unsaturated."""
     stiff = variant(paper, **{"contact.creep_coefficient_along_n": 1e5,
-                               "simulation.impratio": 1.0, "initial.x_m": 0.0,
-                               "initial.phi_deg": 0.0})  # fmt: skip
-    plant = MujocoPlant(stiff)
+                               "simulation.impratio": 1.0})  # fmt: skip
+    with pytest.raises(ConfigError, match=r"K_max = V / \(R h\) = [0-9.e+]+ N") as info:
+        MujocoPlant(stiff)
+    needed = float(str(info.value).split("impratio >= ")[1].split(" ")[0])
+    plant = MujocoPlant(variant(stiff, **{"simulation.impratio": math.ceil(needed * 2.5)}))
+    assert plant.nips.saturated_fraction == 0.0
+
+
+def test_a_wheel_too_slow_for_its_coefficient_is_clamped_and_counted(paper: Scenario) -> None:
+    """Reachable at the initial speed, not when a wheel slows to a fifth of it: b is held at
+    1/h (the creep softer than stated) and the steps are counted."""
+    square = {"simulation.impratio": 1.0, "initial.x_m": 0.0, "initial.phi_deg": 0.0}
+    plant = MujocoPlant(variant(paper, **square))
     r = plant.nips.friction_r(plant.data)
-    assert reach_n(r, 1e-4, 0.5) == pytest.approx(0.5 / (r * 1e-4))
-    w = 25.0
-    plant.hold(np.array([w, w]), np.zeros(2))
-    for _ in range(20):
+    limit = reach_n(r, 1e-4, 0.5)
+    k = {"contact.creep_coefficient_along_n": 0.9 * limit}
+    plant = MujocoPlant(variant(paper, **square, **k))
+    plant.hold(np.array([5.0, 5.0]), np.zeros(2))  # a fifth of the initial 25 rad/s
+    for _ in range(50):
         plant.step(np.zeros(4), 2e-4)
-    assert plant.nips.saturated_fraction > 0.4  # the along rows of both nips: half the rows
+    assert plant.nips.saturated_fraction > 0.3  # the along rows of both nips
     assert auto_impratio(1e5, r, 1e-4, 0.5) == pytest.approx(1e5 * r * 1e-4 / 0.2)
     assert math.isclose(auto_impratio(10.0, r, 1e-4, 0.5), 1.0)

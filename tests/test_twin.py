@@ -242,6 +242,7 @@ def centred_shell(centred: Scenario) -> Scenario:
     return solver_creep(centred, **{"sheet.kind": "shell"})
 
 
+@pytest.mark.slow
 def test_shell_confirms_the_buckle_sign_and_kinematics(centred_shell: Scenario) -> None:
     """The flexcomp shell (membrane + bending, no strips) gives the same answers as the
     strips: toe-in buckles at the material rate (within 10 %: 9.37 against 10.00 mm/s, its

@@ -36,11 +36,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.config import Scenario, SheetKind, check_period
-from twin.errors import SimulationError
+from twin.errors import ConfigError, SimulationError
 from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y
 from twin.names import ModelIds
-from twin.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION, NipForces, NipRows, auto_impratio
+from twin.nips import (
+    LOST_CONTACT_FRACTION,
+    SLIDING_FRACTION,
+    NipForces,
+    NipRows,
+    auto_impratio,
+    reach_n,
+)
 from twin.sheets import ShellSheet, StripSheet
 
 FloatArray = NDArray[np.float64]
@@ -197,10 +204,29 @@ class MujocoPlant:
             )
             mujoco.mj_forward(m, d)
             self.nips.update(d)
+        if self.nips.physical:
+            self._check_reach(speed)
         self.nips.saturated_steps = self.nips.updated_steps = 0
         self._forces = held
         points, velocity = self._contact_velocities()
         self.period_mean = PeriodMean(d.qvel[self._roll_dofs].copy(), velocity, points[:, :2])
+
+    def _check_reach(self, speed: float) -> None:
+        """Refuse a creep coefficient the mapping cannot give at the initial rolling speed
+        (K > V / (R h)), naming the limit and the impratio that would reach it."""
+        m, nips = self.model, self.nips
+        r = nips.friction_r(self.data)
+        limit = reach_n(r, m.opt.timestep, speed)
+        k = max(nips.k_along, nips.k_across)
+        if k > limit:
+            needed = m.opt.impratio * k / limit
+            raise ConfigError(
+                f"contact.creep_coefficient = {k:.4g} N is stiffer than the creep law can be "
+                f"mapped onto MuJoCo at the initial speed {speed:g} m/s: K_max = V / (R h) = "
+                f"{limit:.4g} N with simulation.impratio = {m.opt.impratio:g}; set "
+                f"simulation.impratio >= {needed:.3g} (or leave it unset: it is then chosen), or "
+                f"use contact.creep = 'solver'"
+            )
 
     def creep_report(self) -> dict[str, Any]:
         """The nips' creep law as the run applied it (for the summary)."""
