@@ -284,8 +284,12 @@ def _traction(scenario: Scenario, direction: str, out: Path) -> int:
     print(f"  traction {direction}: {result['creep']} creep, K = {k:.4g} N, mu N = {mu_n:.4g} N")
     print("  force [N]   creepage    F / (K creepage)   sliding")
     for p in result["points"]:
-        ratio = p["force_n"] / (k * p["creepage"]) if p["creepage"] else math.nan
-        print(f"  {p['force_n']:9.4f}   {p['creepage']:9.3e}   {ratio:16.4f}   {p['sliding']}")
+        force, xi = p["force_n"], p["creepage"]
+        if force is None or xi is None:  # the nips let go: nothing steady to show
+            print(f"  {'n/a':>9}   {'n/a':>9}   {'n/a':>16}   {p['sliding']}")
+            continue
+        ratio = force / (k * xi) if xi else math.nan
+        print(f"  {force:9.4f}   {xi:9.3e}   {ratio:16.4f}   {p['sliding']}")
     print(f"  outputs in {out}/ (traction.json, traction.png)")
     return EXIT_OK
 

@@ -16,14 +16,14 @@ from twin.summary import summarise, summarise_twin
 from twin.trajectory import RunResult
 
 
-def _json_safe(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """JSON has no NaN: an undefined figure (e.g. never settled) is written as null."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     return value
 
 
@@ -64,7 +64,7 @@ def write_outputs(result: RunResult, out_dir: Path) -> dict[str, Any]:
     """Write summary.json, trajectory.npz (twin.npz for the MuJoCo plant), fig5-8.png (and
     slip.png, buckle.png for the MuJoCo plant); returns the summary."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    summary = _json_safe(run_summary(result))
+    summary = json_safe(run_summary(result))
     result.trajectory.save_npz(out_dir / "trajectory.npz")
     if result.twin is not None:
         result.twin.save_npz(out_dir / "twin.npz")

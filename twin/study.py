@@ -357,6 +357,8 @@ def noslip_study(
     progress: Callable[[int, int, str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every case (in `workers` processes), write results.json, report.md, figures."""
+    from twin.report import json_safe
+
     out_dir.mkdir(parents=True, exist_ok=True)
     todo = cases(quick)
     rows: list[dict[str, Any]] = []
@@ -366,19 +368,9 @@ def noslip_study(
             rows.append(row)
             if progress is not None:
                 progress(i, len(todo), row["name"])
-    (out_dir / "results.json").write_text(json.dumps(_json_safe(rows), indent=2) + "\n")
+    (out_dir / "results.json").write_text(json.dumps(json_safe(rows), indent=2) + "\n")
     write_report(rows, out_dir, quick)
     return rows
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def print_progress(done: int, total: int, name: str) -> None:

@@ -162,15 +162,13 @@ def write_traction(scenario: Scenario, direction: str, out_dir: Path) -> dict[st
             for p in points
         ],
     }
+    from twin.report import json_safe
+
+    result = json_safe(result)  # a nip that let go has no force or creepage: null
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "traction.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     _figure(result, out_dir / "traction.png")
     return result
-
-
-def _finite(value: float) -> float | None:
-    """JSON has no NaN or infinity: a nip that let go has no force or creepage (null)."""
-    return value if np.isfinite(value) else None
 
 
 def _figure(result: dict[str, Any], path: Path) -> None:
