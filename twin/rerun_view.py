@@ -5,7 +5,8 @@ One timeline, `sim_time` (simulation seconds). Static geometry (platen, nip axes
 once; every time series goes in bulk with `send_columns`; a blueprint opens the recording laid
 out: the 3-D view (platen, steered wheels, the sheet's section at the nip line deforming,
 slip arrows scaled to be seen, the buckle height) beside the paper's Fig. 5-8 signals, slip
-per nip and twin-vs-analytic divergence.
+per nip, traction against the normal force, the twin against the no-slip kinematics and against
+the slip reconstruction.
 """
 
 from __future__ import annotations
@@ -40,7 +41,9 @@ def blueprint(twin: bool) -> rrb.Blueprint:
     if twin:
         series += [
             rrb.TimeSeriesView(origin="/slip", name="slip at the nips [mm/s]"),
-            rrb.TimeSeriesView(origin="/divergence", name="twin - analytic"),
+            rrb.TimeSeriesView(origin="/traction", name="traction at the nips [N]"),
+            rrb.TimeSeriesView(origin="/divergence", name="twin - no-slip kinematics"),
+            rrb.TimeSeriesView(origin="/residual", name="twin - slip reconstruction"),
         ]
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -171,5 +174,18 @@ def write_rrd(recording: Recording, path: Path | None, sink: str = "save") -> st
         _scalars(rec, "divergence/y_um", t, div[:, 1] * 1e6)
         _scalars(rec, "divergence/phi_urad", t, div[:, 2] * 1e6)
         _scalars(rec, "divergence/delta_um", t, div[:, 3] * 1e6)
+        nip = recording.messages.get("/nips", [{}])[0]
+        if "traction_along_n" in nip:  # recordings from before the creep law lack these
+            for k in range(2):
+                for q in ("along", "across"):
+                    force = recording.column("/nips", f"traction_{q}_n")[:, k]
+                    _scalars(rec, f"traction/nip{k + 1}_{q}", t, force)
+            normal = recording.column("/nips", "normal_force_n")
+            for k in range(2):
+                _scalars(rec, f"traction/nip{k + 1}_normal", t, normal[:, k])
+        if "reconstruction_residual" in recording.messages.get("/analytic", [{}])[0]:
+            res = recording.column("/analytic", "reconstruction_residual")
+            for i, name in enumerate(("x_um", "y_um", "phi_urad", "delta_um")):
+                _scalars(rec, f"residual/{name}", t, res[:, i] * 1e6)
     rec.flush()
     return url
