@@ -144,13 +144,21 @@ def _twin_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
     if "slip" not in summary:
         return []
     s1, s2 = summary["slip"]["nip1"], summary["slip"]["nip2"]
-    div = summary["model_divergence"]
+    div, res = summary["model_divergence"], summary["slip_reconstruction_residual"]
+    creep, start = summary["creep"], summary["traction_at_start"]
+    law = (f"physical, K {_fmt(creep['coefficient_along_n'])} / "
+           f"{_fmt(creep['coefficient_across_n'])} N" if creep["mode"] == "physical"
+           else "solver (MuJoCo's own friction)")  # fmt: skip
     return [
+        ("nip creep", law),
+        ("traction at t = 0", f"{_fmt(start['fraction_of_cone'], 100, '%')} of mu N"),
         ("max slip ratio 1, 2", f"{_fmt(s1['max_ratio'])}, {_fmt(s2['max_ratio'])}"),
         ("sliding 1, 2", f"{s1['sliding_fraction']:.1%}, {s2['sliding_fraction']:.1%}"),
-        ("twin - analytic x, phi",
+        ("twin - no-slip x, phi",
          f"{_fmt(div['x_m'], 1e6, 'um')}, {_fmt(div['phi_rad'], 1e3, 'mrad')}"),
-        ("twin - analytic delta", _fmt(div["delta_m"], 1e6, "um")),
+        ("twin - no-slip delta", _fmt(div["delta_m"], 1e6, "um")),
+        ("unexplained by slip x, delta",
+         f"{_fmt(res['x_m'], 1e6, 'um')}, {_fmt(res['delta_m'], 1e6, 'um')}"),
         ("real-time factor", _fmt(summary["real_time_factor"], digits=3)),
     ]  # fmt: skip
 
