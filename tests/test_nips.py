@@ -126,3 +126,25 @@ def test_a_wheel_too_slow_for_its_coefficient_is_clamped_and_counted(paper: Scen
     assert plant.nips.saturated_fraction > 0.3  # the along rows of both nips
     assert auto_impratio(1e5, r, 1e-4, 0.5) == pytest.approx(1e5 * r * 1e-4 / 0.2)
     assert math.isclose(auto_impratio(10.0, r, 1e-4, 0.5), 1.0)
+
+
+def test_a_rolling_equilibrium_start_holds_the_ruck_against_creep(paper: Scenario) -> None:
+    """Unsteered, the ruck's push makes both nips creep outwards at F V / K (18 mm/s each at
+    the default roller): the 5 um buckle is gone in 20 ms. Toed in by asin(F / K_across)
+    (35.5 mrad here) the wheels carry the sheet inwards as fast: delta holds to 0.1 um."""
+    square = {"initial.x_m": 0.0, "initial.phi_deg": 0.0}
+    delta = {}
+    for start in ("unsteered", "rolling-equilibrium"):
+        plant = MujocoPlant(variant(paper, **square, **{"contact.start": start}))
+        m0 = plant.measure()
+        plant.hold(np.array([25.0, 25.0]), m0.p[6:8].copy())
+        for _ in range(100):
+            plant.step(np.zeros(4), 2e-4)
+        delta[start] = (m0.p[DELTA], plant.measure().p[DELTA], m0)
+    start, end, m0 = delta["rolling-equilibrium"]
+    k_across = paper.contact.creep_coefficients_n()[1]
+    assert np.sin(m0.p[6]) == pytest.approx(m0.nips.traction_across_n[0] / k_across, rel=1e-9)
+    assert m0.p[6] > 0.0 > m0.p[7]  # toe-in
+    assert abs(end - start) < 0.1e-6
+    start, end, _ = delta["unsteered"]
+    assert end < start - 4e-6

@@ -208,6 +208,23 @@ def test_the_reconstruction_residual_is_the_steps_first_order_error(paper: Scena
     assert residual[1] / residual[0] == pytest.approx(0.5, rel=0.1)
 
 
+def test_the_papers_controller_holds_a_stiff_nip_from_rolling_equilibrium(paper: Scenario) -> None:
+    """At K = 1000 N the paper's controller loses the buckle from the paper's unsteered start
+    (the creep drains it before the steering acts) but meets its targets from the rolling
+    equilibrium (`contact.start`), toed in by F / K = 1.3 mrad."""
+    stiff = {
+        "contact.creep_coefficient_along_n": 1000.0,
+        "contact.creep_coefficient_across_n": 1000.0,
+    }
+    errors = {}
+    for start in ("unsteered", "rolling-equilibrium"):
+        result = run_mujoco(variant(paper, **stiff, **{"contact.start": start}))
+        errors[start] = summarise(result.trajectory)["final_error"]
+    assert abs(errors["unsteered"]["delta_m"]) > 4e-6
+    e = errors["rolling-equilibrium"]
+    assert abs(e["x_m"]) <= 20e-6 and abs(e["phi_rad"]) <= 1e-4 and abs(e["delta_m"]) <= 1e-6
+
+
 def test_paper_controller_as_printed_on_the_twin(paper: Scenario) -> None:
     """The paper's controller exactly as printed (paper sign in its model) on the twin, whose
     sheet buckles with the material sign: the buckle loop has the wrong sign, delta never

@@ -109,6 +109,11 @@ class ContactConfig:
     #: rubber roller (twin.contact_theory.TYPICAL_ROLLER) at this scenario's nip_force_n.
     creep_coefficient_along_n: float | None = None
     creep_coefficient_across_n: float | None = None
+    #: The twin's wheels at t = 0: "unsteered" (the paper's start), or "rolling-equilibrium":
+    #: toed in by asin(F / K_across) so that the rolling nips hold the settled ruck against
+    #: their creep (unsteered, a creeping nip drains it within a fraction of a millisecond at
+    #: a rubber roller's K; models/README.md, "The initial buckle").
+    start: str = "unsteered"
 
     @property
     def cone_n(self) -> float:
@@ -364,6 +369,7 @@ _CONTACT: Spec = {
     "creep": (_enum(CreepMode), ContactConfig.creep),
     "creep_coefficient_along_n": (_positive, None),
     "creep_coefficient_across_n": (_positive, None),
+    "start": (_choice(("unsteered", "rolling-equilibrium")), ContactConfig.start),
 }
 _SIMULATION: Spec = {
     "timestep_s": (_positive, SimulationConfig.timestep_s),

@@ -192,7 +192,10 @@ class MujocoPlant:
         self.sheet.set_velocity(0.0, speed)
         for nip in ids.nips:
             d.qvel[nip.roll_dof] = w0
-        self._targets[:] = [w0, w0, 0.0, 0.0, 0.0, 0.0]
+        toe = self._equilibrium_toe_in(held)
+        for k, nip in enumerate(ids.nips):
+            d.qpos[nip.steer_qpos] = toe[k]
+        self._targets[:] = [w0, w0, toe[0], toe[1], 0.0, 0.0]
         self._write_targets()
         d.time = 0.0
         mujoco.mj_forward(m, d)
@@ -210,6 +213,23 @@ class MujocoPlant:
         self._forces = held
         points, velocity = self._contact_velocities()
         self.period_mean = PeriodMean(d.qvel[self._roll_dofs].copy(), velocity, points[:, :2])
+
+    def _equilibrium_toe_in(self, held: NipForces) -> FloatArray:
+        """(2,) steering angles at t = 0: unsteered (the paper's start), or with `[contact]
+        start = "rolling-equilibrium"` toed in so that each wheel's lateral rolling speed
+        V sin(phi_k) carries the sheet inwards exactly as fast as the ruck's push F_k makes it
+        creep outwards (F_k V / K_across): sin(phi_k) = F_k / K_across. MuJoCo's own friction
+        (no stated K) starts unsteered."""
+        if self.scenario.contact.start != "rolling-equilibrium" or not self.nips.physical:
+            return np.zeros(2)
+        ratio = held.across_n / self.nips.k_across  # nip 1 is pushed to -x: its traction is +x
+        if (np.abs(ratio) >= 1.0).any():
+            raise ConfigError(
+                f"contact.start = 'rolling-equilibrium': the initial buckle pushes the nips "
+                f"with {np.abs(held.across_n).max():.3g} N, more than creep_coefficient_across_n "
+                f"= {self.nips.k_across:.4g} N can balance by steering"
+            )
+        return np.arcsin(ratio)
 
     def _check_reach(self, speed: float) -> None:
         """Refuse a creep coefficient the mapping cannot give at the initial rolling speed
