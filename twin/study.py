@@ -63,6 +63,7 @@ class Case:
     overrides: dict[str, Any] = field(default_factory=dict)  # "section.key" -> value
     steer_rad: float = 0.0  # "steer": both wheels at this angle; "steer-rate": ramp to it
     steer_rate_rad_s: float = PEAK_STEER_RATE_RAD_S
+    start: str = "unsteered"  # the twin's wheels at t = 0 (`contact.start`)
 
     @property
     def mu_n(self) -> float:
@@ -76,6 +77,7 @@ def scenario_for(case: Case, timestep_s: float = 1e-4) -> Scenario:
     overrides: dict[str, Any] = {
         "name": "noslip-" + case.name,
         "contact.creep": case.creep,
+        "contact.start": case.start,
         "simulation.timestep_s": timestep_s,
         "simulation.control_period_s": 2 * timestep_s,
         "contact.contact_timeconst_s": 2 * timestep_s,
@@ -113,6 +115,11 @@ def cases(quick: bool) -> list[Case]:
                     {"contact.nip_force_n": n},
                 )
             )
+        if not quick and n == 2.0:  # the same from the rolling equilibrium (toed in)
+            for k in ks:
+                out.append(Case(f"closed-loop-K{k:g}-muN2-toed-in", "closed loop",
+                                "closed-loop", "physical", k, {"contact.nip_force_n": n},
+                                start="rolling-equilibrium"))  # fmt: skip
         out.append(
             Case(
                 f"closed-loop-solver-muN{n:g}",
@@ -393,12 +400,13 @@ def _yes(flag: Any) -> str:
     return "yes" if flag else "no"
 
 
-def _threshold(closed: list[dict[str, Any]], mu_n: float) -> tuple[float | None, float | None]:
-    """(largest K that fails, smallest K that meets the targets) for one mu N."""
+def _threshold(closed: list[dict[str, Any]], mu_n: float,
+               start: str = "unsteered") -> tuple[float | None, float | None]:  # fmt: skip
+    """(largest K that fails, smallest K that meets the targets) for one mu N and start."""
     pts = sorted(
         (r["k_n"], r["meets_targets"])
         for r in closed
-        if r["creep"] == "physical" and r["mu_n"] == mu_n
+        if r["creep"] == "physical" and r["mu_n"] == mu_n and r.get("start", "unsteered") == start
     )
     fails = [k for k, ok in pts if not ok]
     meets = [k for k, ok in pts if ok and (not fails or k > max(fails))]
@@ -422,7 +430,9 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
         "nip follows the stated creep law F = K x creepage up to mu N (`contact.creep = "
         '"physical"`); a rubber-covered roller of these sizes has K = 20-200 N (the typical '
         "roller: 47 N along, 36 N across at 2 N). Every run case ran at h = 1e-4 s and "
-        "5e-5 s; *converged* says they agree. The no-slip assumption *holds* when x, y, "
+        "5e-5 s; the twin's integrator is first order, so divergences are extrapolated to "
+        "h -> 0 (2 D(h/2) - D(h)) and a case is *converged* when the h/2 run already gives "
+        "the same verdict. The no-slip assumption *holds* when x, y, "
         f"delta stay within {DIVERGENCE_TOL_M * 1e6:g} um and phi within "
         f"{DIVERGENCE_TOL_RAD * 1e3:g} mrad of the paper's no-slip kinematics driven by the "
         "twin's own wheels over the whole pass.",
@@ -447,6 +457,14 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
                     None,
                 )
             )
+        )
+    toed = sorted({r["mu_n"] for r in closed if r.get("start") == "rolling-equilibrium"})
+    for n in toed:
+        worst, best = _threshold(closed, n, "rolling-equilibrium")
+        verdict.append(
+            f"- **mu N = {n:g} N, wheels toed in at t = 0** (`contact.start = "
+            f'"rolling-equilibrium"`): meets its targets from K = {_fmt(best)} N (fails up '
+            f"to {_fmt(worst)} N)"
         )
     lines += ["## The verdict", "", *verdict, ""]
     if traction:
@@ -538,16 +556,19 @@ def _figures(
     plt.close(fig)
 
     physical = [r for r in closed if r["creep"] == "physical"]
+    groups = sorted({(r["mu_n"], r.get("start", "unsteered")) for r in physical})
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for n in sorted({r["mu_n"] for r in physical}):
+    for n, start in groups:
+        members = [r for r in physical if (r["mu_n"], r.get("start", "unsteered")) == (n, start)]
         pts = sorted(
             (r["k_n"], abs(r["final_error"]["x_m"]), abs(r["final_error"]["delta_m"]))
-            for r in physical
-            if r["mu_n"] == n
+            for r in members
         )
         k, ex, ed = (np.array(v) for v in zip(*pts, strict=True))
-        axes[0].loglog(k, np.maximum(ex, 1e-8) * 1e6, "o-", label=f"mu N = {n:g} N")
-        axes[1].semilogx(k, ed * 1e6, "o-", label=f"mu N = {n:g} N")
+        label = f"mu N = {n:g} N" + (", toed in" if start != "unsteered" else "")
+        style = "s--" if start != "unsteered" else "o-"
+        axes[0].loglog(k, np.maximum(ex, 1e-8) * 1e6, style, label=label)
+        axes[1].semilogx(k, ed * 1e6, style, label=label)
     axes[0].axhline(TARGET_X_M * 1e6, color="k", ls=":", lw=0.8, label="target 20 um")
     axes[1].axhline(TARGET_DELTA_M * 1e6, color="k", ls=":", lw=0.8, label="target 1 um")
     for ax in axes:
@@ -563,13 +584,17 @@ def _figures(
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    rows = list(groups)
     for r in physical:
         colour = "C2" if r["meets_targets"] else "C3"
         marker = "o" if r["converged"] else "x"
-        ax.semilogx(r["k_n"], r["mu_n"], marker, color=colour, ms=9)
+        ax.semilogx(r["k_n"], rows.index((r["mu_n"], r.get("start", "unsteered"))), marker,
+                    color=colour, ms=9)  # fmt: skip
+    ax.set_yticks(range(len(rows)))
+    ax.set_yticklabels([f"mu N {n:g} N" + (", toed in" if st != "unsteered" else "")
+                        for n, st in rows], fontsize=8)  # fmt: skip
     ax.axvspan(20, 200, color="C2", alpha=0.12)
     ax.set_xlabel("creep coefficient K per nip [N] (shaded: rubber rollers)")
-    ax.set_ylabel("cone mu N [N]")
     ax.set_title("Paper's targets met (green) or missed (red); x: timesteps disagree", fontsize=9)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
