@@ -323,6 +323,7 @@ def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
         "k_n": case.k_n,
         "mu_n": case.mu_n,
         "steer_rad": case.steer_rad,
+        "start": case.start,
     }
     try:
         if case.family == "traction":
