@@ -108,7 +108,10 @@ def test_a_coefficient_beyond_reach_is_refused_naming_the_limit(paper: Scenario)
         MujocoPlant(stiff)
     needed = float(str(info.value).split("impratio >= ")[1].split(" ")[0])
     plant = MujocoPlant(variant(stiff, **{"simulation.impratio": math.ceil(needed * 2.5)}))
-    assert plant.nips.saturated_fraction == 0.0
+    plant.hold(np.array([25.0, 25.0]), np.zeros(2))
+    for _ in range(20):  # rolling at the initial speed: no step needs b clamped
+        plant.step(np.zeros(4), 2e-4)
+    assert plant.nips.updated_steps > 0 and plant.nips.saturated_fraction == 0.0
 
 
 def test_a_wheel_too_slow_for_its_coefficient_is_clamped_and_counted(paper: Scenario) -> None:

@@ -125,17 +125,22 @@ def with_sheet_kind(scenario: Scenario, kind: str) -> Scenario:
     return parse_scenario(text, origin=f"scenario {scenario.name!r} with --sheet {kind}")
 
 
+def _failed(exc: TwinError, what: str) -> int:
+    """The message and exit code of a command that raised: 2 for bad input, else 1."""
+    if isinstance(exc, ConfigError):
+        print(f"twin: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"twin: {what} failed: {exc}", file=sys.stderr)
+    return EXIT_FAILED
+
+
 def _export(scenario: Scenario, path: Path) -> int:
     from twin.mjcf import export_xml
 
     try:
         export_xml(scenario, path)
-    except ConfigError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
     except TwinError as exc:
-        print(f"twin: export failed: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+        return _failed(exc, "export")
     print(f"wrote {path} (the composed model of scenario {scenario.name!r})")
     return EXIT_OK
 
@@ -282,12 +287,8 @@ def _traction(scenario: Scenario, direction: str, out: Path) -> int:
 
     try:
         result = write_traction(scenario, direction, out)
-    except ConfigError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
     except TwinError as exc:
-        print(f"twin: traction rig failed: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+        return _failed(exc, "traction rig")
     k, mu_n = result["creep_coefficient_n"], result["mu_n"]
     print(f"  traction {direction}: {result['creep']} creep, K = {k:.4g} N, mu N = {mu_n:.4g} N")
     print("  force [N]   creepage    F / (K creepage)   sliding")

@@ -103,33 +103,19 @@ def cases(quick: bool) -> list[Case]:
     ]
     if not quick:
         out.append(Case("traction-along-K300", "traction", "traction-along", "physical", 300.0))
+
+    def closed(name: str, creep: str, k: float | None, n: float, start: str) -> Case:
+        return Case(name, "closed loop", "closed-loop", creep, k, {"contact.nip_force_n": n},
+                    start=start)  # fmt: skip
+
     for n in (2.0,) if quick else (1.0, 2.0, 5.0):
         for k in ks:
-            out.append(
-                Case(
-                    f"closed-loop-K{k:g}-muN{n:g}",
-                    "closed loop",
-                    "closed-loop",
-                    "physical",
-                    k,
-                    {"contact.nip_force_n": n},
-                )
-            )
+            out.append(closed(f"closed-loop-K{k:g}-muN{n:g}", "physical", k, n, "unsteered"))
         if not quick and n == 2.0:  # the same from the rolling equilibrium (toed in)
             for k in ks:
-                out.append(Case(f"closed-loop-K{k:g}-muN2-toed-in", "closed loop",
-                                "closed-loop", "physical", k, {"contact.nip_force_n": n},
-                                start="rolling-equilibrium"))  # fmt: skip
-        out.append(
-            Case(
-                f"closed-loop-solver-muN{n:g}",
-                "closed loop",
-                "closed-loop",
-                "solver",
-                None,
-                {"contact.nip_force_n": n},
-            )
-        )
+                name = f"closed-loop-K{k:g}-muN2-toed-in"
+                out.append(closed(name, "physical", k, n, "rolling-equilibrium"))
+        out.append(closed(f"closed-loop-solver-muN{n:g}", "solver", None, n, "unsteered"))
     open_ks = (47.0, 1000.0) if quick else (20.0, 47.0, 300.0, 1000.0)
     drag = {"contact.platen_drag_n": 0.5, "sheet.initial_buckle_m": 0.0}
     for speed in (0.5,) if quick else (0.25, 0.5, 1.0):
