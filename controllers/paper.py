@@ -4,11 +4,17 @@
 A pure object: it maps an observation (time, p, pdot; eta = pdot[4:8]) and the DSC filter
 state to commands. It never touches a simulator. Two ways to use it:
 
+- sampled, through the controller interface (`controllers.interface`): ``reset(obs)`` starts
+  the filter (ERRATA item 16), ``step(obs, period_s)`` returns the command to hold and
+  advances the filter exactly over the period, as a controller running at a fixed rate would.
+  Its signals: v (eq 21), steer_rate_unfiltered (phibar_dot, eq 20), steer_rate_filtered
+  (z, eq 24), filter_rate (dz/dt over the period) and surface (S, eq 22).
 - continuous time (`PaperController.evaluate`): the filter state z = (phi1d_dot, phi2d_dot) is
-  part of the closed-loop ODE; `Command.filter_rate` is its derivative (eq 24). This is the
-  paper's own simulation.
-- sampled (`PaperController.step`): the filter is advanced exactly over one control period
-  with the unfiltered command held, as a controller running at a fixed rate would.
+  part of the closed-loop ODE; `LawOutput.filter_rate` is its derivative (eq 24). This is the
+  paper's own simulation (`[analytic] loop = "continuous"`).
+
+Parameters (the `[controller]` table): k, q (4 each: damping and stiffness of x, y, phi,
+delta), tau_s (2: DSC filter time constants, s) and c (2: surface gains, 1/s); defaults Sec. IV.
 
 The loop law, with ~ = reference - actual (Sec. III):
     v_i = ydd_d,i + k_i ytilde_dot_i + q_i ytilde_i                                   (eq 21)
@@ -24,11 +30,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
+from controllers.interface import Command, Observation
+from controllers.registry import reject_unknown
 from twin.errors import ConfigError, SimulationError, SingularControlError
 from twin.model import (
     DELTA,
@@ -39,6 +48,7 @@ from twin.model import (
     TH2,
     NipModel,
     Num,
+    Reference,
     X,
     Y,
     apply_n_inverse,
@@ -55,6 +65,8 @@ MIN_ROLLING_SPEED_M_S = 1e-9
 
 
 def _positive_tuple(name: str, values: Sequence[float], length: int) -> tuple[float, ...]:
+    if not isinstance(values, list | tuple | np.ndarray):
+        raise ConfigError(f"{name} must be a list of {length} numbers, got {values!r}")
     values = tuple(values)
     if len(values) != length:
         raise ConfigError(f"{name} must have {length} entries, got {len(values)}: {values!r}")
@@ -84,33 +96,9 @@ class PaperGains:
 
 
 @dataclass(frozen=True)
-class Reference:
-    """ERRATA item 15: x_d, phi_d, delta_d constant (a step at t = 0), y_d(t) = y0 + V t."""
-
-    x_m: float = 0.0
-    y0_m: float = 0.0
-    speed_m_s: float = 0.5
-    phi_rad: float = 0.0
-    delta_m: float = 5e-6
-
-    def __post_init__(self) -> None:
-        for name in ("x_m", "y0_m", "speed_m_s", "phi_rad", "delta_m"):
-            if not math.isfinite(getattr(self, name)):
-                raise ConfigError(f"reference.{name} must be finite, got {getattr(self, name)!r}")
-        if self.speed_m_s <= 0.0:
-            raise ConfigError(f"reference.speed_m_s must be > 0, got {self.speed_m_s!r}")
-
-    def rates(self) -> tuple[float, float, float, float]:
-        """Desired output rates: constant (the accelerations are zero)."""
-        return 0.0, self.speed_m_s, 0.0, 0.0
-
-
-@dataclass(frozen=True)
-class Command:
-    """What the controller asks for, and the internals a user wants to inspect.
-
-    Shapes carry the observation's leading (batch) axes.
-    """
+class LawOutput:
+    """The continuous-time law's outputs (`PaperController.evaluate`), with the observation's
+    leading (batch) axes."""
 
     u: FloatArray  # (..., 4) wheel accelerations [th1dd, th2dd, phi1dd, phi2dd], rad/s^2
     v: FloatArray  # (..., 4) outer-loop accelerations of (x, y, phi, delta), eq 21
@@ -120,18 +108,15 @@ class Command:
     surface: FloatArray  # (..., 2) S_k = z_k - phi_k_dot, eq 22, rad/s
     reference: FloatArray  # (..., 4) (x_d, y_d, phi_d, delta_d)
 
-
-@dataclass(frozen=True)
-class Observation:
-    """What the controller sees: time, p (..., 8) and pdot (..., 8); eta = pdot[..., 4:8]."""
-
-    time_s: float
-    p: FloatArray
-    pdot: FloatArray
-
-    @property
-    def eta(self) -> FloatArray:
-        return self.pdot[..., TH1:]
+    def signals(self) -> dict[str, FloatArray]:
+        """The diagnostics a sampled step reports, under the same names."""
+        return {
+            "v": self.v,
+            "steer_rate_unfiltered": self.steer_rate_unfiltered,
+            "steer_rate_filtered": self.steer_rate_filtered,
+            "filter_rate": self.filter_rate,
+            "surface": self.surface,
+        }
 
 
 def singular_error(wheel: int, what: str, time_s: float) -> SingularControlError:
@@ -144,14 +129,18 @@ def singular_error(wheel: int, what: str, time_s: float) -> SingularControlError
 
 
 @register_jitable
-def paper_law(params: Sequence[float], t: Num, p: Sequence[Num], pdot: Sequence[Num],
-              z1: Num, z2: Num, c1: Num, s1: Num, c2: Num, s2: Num) -> tuple[Num, ...]:  # fmt: skip
+def paper_law(params: Sequence[float], t: Num, p: Any, pdot: Any,
+              z1: Num, z2: Num, c1: Num, s1: Num, c2: Num, s2: Num,
+              a1: Num = 0.0, a2: Num = 0.0, a3: Num = 0.0,
+              a4: Num = 0.0) -> tuple[Num, ...]:  # fmt: skip
     """The control law as a kernel on floats or arrays (see `twin.model`); no checks.
 
     params: `PaperController.params`; p, pdot: the 8 coordinates and rates; z1, z2: the DSC
-    filter state; c_k, s_k: cos and sin of the steering angles. Returns (u1, u2, u3, u4,
-    v1, v2, v3, v4, phibar1_dot, phibar2_dot, z1_dot, z2_dot, S1, S2, x_d, y_d, phi_d,
-    delta_d). The caller must make sure both wheels roll (N is singular otherwise).
+    filter state; c_k, s_k: cos and sin of the steering angles; a1..a4: accelerations added
+    to eq 21's v (zero for the paper's law; `controllers.creep_robust` puts its integral and
+    disturbance terms there). Returns (u1, u2, u3, u4, v1, v2, v3, v4, phibar1_dot,
+    phibar2_dot, z1_dot, z2_dot, S1, S2, x_d, y_d, phi_d, delta_d). The caller must make sure
+    both wheels roll (N is singular otherwise).
     """
     # Indexed one by one (not unpacked) so that params may be a tuple or a numpy array.
     b, r, sg = params[0], params[1], params[2]
@@ -161,10 +150,10 @@ def paper_law(params: Sequence[float], t: Num, p: Sequence[Num], pdot: Sequence[
     x_d, y0, speed, phi_d, delta_d = params[15], params[16], params[17], params[18], params[19]
     y_d = y0 + speed * t  # ERRATA item 15: y_d(t) = y0 + V t; x_d, phi_d, delta_d constant
     # eq 21; the reference's accelerations are zero and only y_d moves (at V)
-    v1 = k1 * (0.0 - pdot[X]) + q1 * (x_d - p[X])
-    v2 = k2 * (speed - pdot[Y]) + q2 * (y_d - p[Y])
-    v3 = k3 * (0.0 - pdot[PHI]) + q3 * (phi_d - p[PHI])
-    v4 = k4 * (0.0 - pdot[DELTA]) + q4 * (delta_d - p[DELTA])
+    v1 = k1 * (0.0 - pdot[X]) + q1 * (x_d - p[X]) + a1
+    v2 = k2 * (speed - pdot[Y]) + q2 * (y_d - p[Y]) + a2
+    v3 = k3 * (0.0 - pdot[PHI]) + q3 * (phi_d - p[PHI]) + a3
+    v4 = k4 * (0.0 - pdot[DELTA]) + q4 * (delta_d - p[DELTA]) + a4
     x, y, d = p[X], p[Y], p[DELTA]
     m1, m2, m3 = m_entries(b, x, y, d, pdot[X], pdot[Y], pdot[PHI], pdot[DELTA])
     ni = n_inverse_entries(b, r, sg, x, y, d, c1, s1, c2, s2, pdot[TH1], pdot[TH2])
@@ -179,13 +168,68 @@ def paper_law(params: Sequence[float], t: Num, p: Sequence[Num], pdot: Sequence[
             x_d, y_d, phi_d, delta_d)  # fmt: skip
 
 
-class PaperController:
-    """Feedback linearisation + DSC on the outputs (x, y, phi, delta)."""
+@register_jitable
+def sampled_law(params: Sequence[float], t: float, p: Any, pdot: Any,
+                z1: float, z2: float, period: float,
+                a1: float, a2: float, a3: float, a4: float) -> tuple[float, ...]:  # fmt: skip
+    """One sampled update of the law (floats; the same arithmetic in Python and compiled).
 
-    def __init__(self, model: NipModel, gains: PaperGains, reference: Reference) -> None:
+    The DSC filter is a first-order lag driven by phibar held over the period, so it is
+    advanced exactly: z+ = phibar + (z - phibar) exp(-T / tau). The steering inputs use the
+    filter's *average* rate over the period, (z+ - z) / T, in place of the instantaneous
+    (phibar - z) / tau of eq 25: held for a period longer than tau, the instantaneous rate
+    would drive phi_k_dot past z by (T / tau - 1 + exp(-T / tau)) times the filter's gap every
+    period (a 14 % overshoot at T = 2 tau), which the surface loop then has to undo. With the
+    average, phi_k_dot lands on z at each sample.
+
+    Returns (u1, u2, u3, u4, z1+, z2+, v1..v4, phibar1_dot, phibar2_dot, rate1, rate2, S1, S2).
+    """
+    c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
+    c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
+    law = paper_law(params, t, p, pdot, z1, z2, c1, s1, c2, s2, a1, a2, a3, a4)
+    pb1, pb2 = law[8], law[9]
+    z1n = pb1 + (z1 - pb1) * math.exp(-period / params[11])
+    z2n = pb2 + (z2 - pb2) * math.exp(-period / params[12])
+    rate1, rate2 = (z1n - z1) / period, (z2n - z2) / period
+    u3 = rate1 + params[13] * law[12]
+    u4 = rate2 + params[14] * law[13]
+    return (law[0], law[1], u3, u4, z1n, z2n, law[4], law[5], law[6], law[7], pb1, pb2,
+            rate1, rate2, law[12], law[13])  # fmt: skip
+
+
+def check_period(period_s: float) -> None:
+    if not (isinstance(period_s, float | int) and math.isfinite(period_s) and period_s > 0.0):
+        raise ConfigError(f"control period must be a finite number > 0, got {period_s!r}")
+
+
+class PaperController:
+    """Feedback linearisation + DSC on the outputs (x, y, phi, delta), Sec. III."""
+
+    kind = "paper"
+    #: The parameters of `[controller]` and their defaults (the paper's Sec. IV gains).
+    DEFAULTS: ClassVar[dict[str, tuple[float, ...]]] = {
+        "k": (60.0, 60.0, 60.0, 600.0),
+        "q": (900.0, 900.0, 900.0, 90000.0),
+        "tau_s": (1e-4, 1e-4),
+        "c": (1000.0, 1000.0),
+    }
+
+    def __init__(self, model: NipModel, reference: Reference, **params: Any) -> None:
+        gains = {k: params.pop(k, v) for k, v in self.DEFAULTS.items()}
+        self._take_parameters(params)
+        reject_unknown(self.kind, params, [*self.DEFAULTS, *self.extra_parameters()])
         self.model = model
-        self.gains = gains
+        self.gains = PaperGains(**gains)
         self.reference = reference
+        self.z = np.zeros(2)
+        self._speeds = (0.0, 0.0)
+
+    # Subclasses (controllers.creep_robust) add parameters and terms on v through these hooks.
+    def extra_parameters(self) -> tuple[str, ...]:
+        return ()
+
+    def _take_parameters(self, params: dict[str, Any]) -> None:
+        """Pop and validate the subclass's own parameters from `params`."""
 
     def check_rolling(self, t: Num, w1: Num, w2: Num) -> None:
         """Raise `SingularControlError` (or `SimulationError` for nan) unless both wheels roll."""
@@ -229,7 +273,7 @@ class PaperController:
         self.check_rolling(t, pdot[TH1], pdot[TH2])
         return paper_law(self.params, t, p, pdot, z1, z2, c1, s1, c2, s2)
 
-    def evaluate(self, t: Num, p: ArrayLike, pdot: ArrayLike, z: ArrayLike) -> Command:
+    def evaluate(self, t: Num, p: ArrayLike, pdot: ArrayLike, z: ArrayLike) -> LawOutput:
         """The continuous-time law at (t, p, pdot) with DSC filter state z (..., 2).
 
         t may be an array matching the leading axes (a whole trajectory evaluated at once).
@@ -252,7 +296,7 @@ class PaperController:
             )  # fmt: skip
             lead = np.broadcast_shapes(p.shape[:-1], pdot.shape[:-1], z.shape[:-1])
             e = np.stack([np.broadcast_to(np.asarray(a, dtype=float), lead) for a in out], axis=-1)
-        return Command(
+        return LawOutput(
             u=e[..., 0:4],
             v=e[..., 4:8],
             steer_rate_unfiltered=e[..., 8:10],
@@ -267,34 +311,47 @@ class PaperController:
         z_any = np.zeros((*np.shape(p)[:-1], 2))
         return self.evaluate(t, p, pdot, z_any).steer_rate_unfiltered.copy()
 
-    def step(self, obs: Observation, z: ArrayLike, period_s: float) -> tuple[Command, FloatArray]:
-        """One sampled control update: the command at `obs`, held for `period_s`, and the
-        filter state one period on.
+    # ------------------------------------------------------------ the controller interface
+    def reset(self, observation: Observation) -> None:
+        """ERRATA item 16: the DSC filter starts on its input, z(0) = phibar_dot(0)."""
+        self.z = self.initial_filter_state(observation.time_s, observation.p, observation.pdot)
+        self._speeds = (float(observation.pdot[TH1]), float(observation.pdot[TH2]))
 
-        The filter is a first-order lag driven by phibar held over the period, so it is
-        advanced exactly: z+ = phibar + (z - phibar) exp(-T / tau). The steering inputs use
-        the filter's *average* rate over the period, (z+ - z) / T, in place of the
-        instantaneous (phibar - z) / tau of eq 25: held for a period longer than tau, the
-        instantaneous rate would drive phi_k_dot past z by (T / tau - 1 + exp(-T / tau)) times
-        the filter's gap every period (a 14 % overshoot at T = 2 tau), which the surface loop
-        then has to undo. With the average, phi_k_dot lands on z at each sample.
-        """
-        if not (math.isfinite(period_s) and period_s > 0.0):
-            raise ConfigError(f"control period must be a finite number > 0, got {period_s!r}")
-        cmd = self.evaluate(obs.time_s, obs.p, obs.pdot, z)
-        phibar = cmd.steer_rate_unfiltered
-        z_now = cmd.steer_rate_filtered
-        z_next = phibar + (z_now - phibar) * np.exp(-period_s / np.asarray(self.gains.tau_s))
-        average_rate = (z_next - z_now) / period_s
-        u = cmd.u.copy()
-        u[..., 2:] = average_rate + np.asarray(self.gains.c) * cmd.surface
-        sampled = Command(
-            u=u,
-            v=cmd.v,
-            steer_rate_unfiltered=phibar,
-            steer_rate_filtered=z_now,
-            filter_rate=average_rate,
-            surface=cmd.surface,
-            reference=cmd.reference,
-        )
-        return sampled, z_next
+    def step(self, observation: Observation, period_s: float) -> Command:
+        """The command to hold for `period_s`; the filter advanced exactly over it
+        (`sampled_law`)."""
+        check_period(period_s)
+        t = float(observation.time_s)
+        pdot = observation.pdot
+        speeds = (float(pdot[TH1]), float(pdot[TH2]))
+        self.check_rolling(t, *speeds)
+        for k in range(2):
+            # A sign change between samples crossed N's singularity (det N ~ th1dot th2dot).
+            if speeds[k] * self._speeds[k] <= 0.0:
+                raise singular_error(
+                    k + 1, f"th{k + 1}dot crossed zero (now {speeds[k]:.3g} rad/s)", t
+                )
+        self._speeds = speeds
+        extra = self._extra_v(observation, period_s)
+        z_now = self.z.copy()
+        out = sampled_law(
+            self.params, t, observation.p.tolist(), pdot.tolist(),
+            float(self.z[0]), float(self.z[1]), float(period_s), *extra,
+        )  # fmt: skip
+        self.z = np.array(out[4:6])
+        signals = {
+            "v": np.array(out[6:10]),
+            "steer_rate_unfiltered": np.array(out[10:12]),
+            "steer_rate_filtered": z_now,
+            "filter_rate": np.array(out[12:14]),
+            "surface": np.array(out[14:16]),
+        }
+        signals.update(self._extra_signals())
+        return Command(u=np.array(out[0:4]), signals=signals)
+
+    def _extra_v(self, observation: Observation, period_s: float) -> tuple[float, ...]:
+        """Accelerations added to eq 21's v (none for the paper's law)."""
+        return (0.0, 0.0, 0.0, 0.0)
+
+    def _extra_signals(self) -> dict[str, FloatArray]:
+        return {}

@@ -16,8 +16,10 @@ from twin.cli import main
 def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "paper", "--plant", "analytic", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
-    assert "peak buckle" in printed and "5.124 um" in printed
     summary = json.loads((tmp_path / "summary.json").read_text())
+    # The terminal shows the summary's own peak, in um to the printed precision.
+    peak_line = next(line for line in printed.splitlines() if "peak buckle" in line)
+    assert f"{summary['buckle']['peak_m'] * 1e6:.4g} um" in peak_line
     assert summary["scenario"] == "paper" and summary["plant"] == "analytic"
     assert summary["duration_s"] == pytest.approx(0.4)
     assert set(summary["buckle"]) == {"peak_m", "peak_time_s", "min_m", "final_m", "stretched"}
@@ -31,11 +33,13 @@ def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixtu
     from twin.trajectory import Trajectory
 
     back = Trajectory.load_npz(tmp_path / "trajectory.npz")  # the record reads back whole
-    assert back.p.shape == (1601, 8) and back.reference_rate.shape == (1601, 4)
+    # Sampled every control period (2e-4 s) over 0.4 s: 2001 samples, signals included.
+    assert back.p.shape == (2001, 8) and back.reference_rate.shape == (2001, 4)
+    assert back.signals["steer_rate_filtered"].shape == (2001, 2)
     with np.load(tmp_path / "trajectory.npz") as data:
-        for key in ("time_s", "p", "pdot", "eta", "u", "reference", "steer_rate_filtered"):
+        for key in ("time_s", "p", "pdot", "eta", "u", "reference", "signal.v"):
             assert key in data
-        assert data["p"].shape == (1601, 8)
+        assert data["p"].shape == (2001, 8)
     for k in range(5, 9):
         png = tmp_path / f"fig{k}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000

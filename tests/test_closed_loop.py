@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tests.conftest import with_changes
+from tests.conftest import variant, with_changes
 from twin.closed_loop import ClosedLoop
 from twin.config import Scenario, load_scenario
 from twin.errors import ConfigError, SimulationError
@@ -18,8 +18,23 @@ from twin.summary import STRETCH_THRESHOLD_M, summarise
 
 
 @pytest.fixture(scope="module")
-def paper_run(paper: Scenario):  # type: ignore[no-untyped-def]
-    result = run_analytic(paper)
+def continuous(paper: Scenario) -> Scenario:
+    """The paper's own simulation: its law inside the ODE (`analytic.loop = "continuous"`)."""
+    return variant(paper, **{"analytic.loop": "continuous"})
+
+
+#: The paper's claims hold for its own continuous simulation, for its controller sampled at
+#: the twin's control period, and for the creep-robust controller on the no-slip plant.
+CLAIMED = {
+    "continuous": {"analytic.loop": "continuous"},
+    "sampled": {},
+    "creep-robust": {"controller.kind": "creep-robust"},
+}
+
+
+@pytest.fixture(scope="module", params=list(CLAIMED))
+def paper_run(paper: Scenario, request: pytest.FixtureRequest):  # type: ignore[no-untyped-def]
+    result = run_analytic(variant(paper, **CLAIMED[request.param]))
     assert result.completed
     return result
 
@@ -63,11 +78,11 @@ def test_errors_decay_exponentially(paper_run) -> None:  # type: ignore[no-untyp
     assert at(0.3)[DELTA] < 0.1 * at(0.1)[DELTA]
 
 
-def test_integrator_converges_at_fourth_order(paper: Scenario) -> None:
+def test_integrator_converges_at_fourth_order(continuous: Scenario) -> None:
     """Halving the step divides the error by at least about 2^4 (the buckle at its peak and
     the final lateral position; pre-asymptotically the ratio is larger), and the shipped
     step's values sit within 1e-5 of the finest run."""
-    runs = [run_analytic(paper, step_s=h).trajectory for h in (5e-4 / 2, 5e-4 / 4, 5e-4 / 8)]
+    runs = [run_analytic(continuous, step_s=h).trajectory for h in (5e-4 / 2, 5e-4 / 4, 5e-4 / 8)]
 
     def probe(tr) -> np.ndarray:  # type: ignore[no-untyped-def]
         i = round(0.035 / (tr.time_s[1] - tr.time_s[0]))
@@ -79,21 +94,21 @@ def test_integrator_converges_at_fourth_order(paper: Scenario) -> None:
     np.testing.assert_allclose(a, c, rtol=1e-5)
 
 
-def test_agrees_with_bdf_reference(paper: Scenario) -> None:
+def test_agrees_with_bdf_reference(continuous: Scenario) -> None:
     """An independent integrator (scipy's BDF, rtol 1e-10) on the same right-hand side gives
     the same headline figures to 1e-5 relative."""
     solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
     from twin.loop import trajectory_from_states
 
-    ctl = build_controller(paper)
-    plant = AnalyticPlant(paper.model())
-    x0 = closed_loop_initial_state(paper, plant, ctl)
-    ours = run_analytic(paper).trajectory
+    ctl = build_controller(continuous)
+    plant = AnalyticPlant(continuous.model())
+    x0 = closed_loop_initial_state(continuous, plant, ctl)  # type: ignore[arg-type]
+    ours = run_analytic(continuous).trajectory
     sol = solve_ivp(
         ClosedLoop(ctl).rhs, (0.0, 0.4), x0, method="BDF", rtol=1e-10, atol=1e-13,
         t_eval=ours.time_s,
     )  # fmt: skip
-    ref = trajectory_from_states(ctl, sol.t, sol.y.T)
+    ref = trajectory_from_states(ctl, sol.t, sol.y.T)  # type: ignore[arg-type]
     s_ours, s_ref = summarise(ours), summarise(ref)
     assert s_ours["buckle"]["peak_m"] == pytest.approx(s_ref["buckle"]["peak_m"], rel=1e-5)
     for key in ("x", "y", "phi", "delta"):
@@ -129,14 +144,21 @@ def test_material_convention_runs_consistently(paper_text: str) -> None:
 
 def test_failure_half_way_keeps_trajectory(paper_text: str) -> None:
     """A sheet entering 300 mm ahead makes the controller brake a wheel through zero speed:
-    the run stops with a SimulationError and the trajectory up to it."""
+    the run stops with a SimulationError and the trajectory up to it, continuous or sampled
+    (compiled or generic: the same sample and the same wheel)."""
     sc = with_changes(paper_text, y="y_m = 0.010 => y_m = 0.300")
-    result = run_analytic(sc)
-    assert isinstance(result.error, SimulationError)
-    assert result.error.time_s is not None and 0.0 < result.error.time_s < 0.4
-    assert 1 < len(result.trajectory) < 1601
-    assert np.isfinite(result.trajectory.p).all()
-    assert "wheel 2 rolling speed th2dot reached zero" in str(result.error)
+    continuous = variant(sc, **{"analytic.loop": "continuous"})
+    runs = [run_analytic(continuous), run_analytic(sc), run_analytic(sc, fast=False)]
+    for result in runs:
+        assert isinstance(result.error, SimulationError)
+        assert result.error.time_s is not None and 0.0 < result.error.time_s < 0.4
+        assert 1 < len(result.trajectory) < 1601
+        assert np.isfinite(result.trajectory.p).all()
+        assert "wheel 2 rolling speed th2dot" in str(result.error)
+    assert "reached zero" in str(runs[0].error)
+    assert "crossed zero" in str(runs[2].error)
+    assert len(runs[1].trajectory) == len(runs[2].trajectory)
+    assert runs[1].error.time_s == runs[2].error.time_s  # type: ignore[union-attr]
 
 
 def test_steering_past_90_deg_is_flagged(paper_text: str) -> None:
@@ -147,8 +169,8 @@ def test_steering_past_90_deg_is_flagged(paper_text: str) -> None:
     assert any("wheel 2 steered past 90 deg" in w for w in s["warnings"])
 
 
-def test_unstable_step_is_rejected(paper: Scenario) -> None:
+def test_unstable_step_is_rejected(continuous: Scenario) -> None:
     with pytest.raises(ConfigError, match=r"unstable for RK4.*tau"):
-        run_analytic(paper, step_s=4e-4)
+        run_analytic(continuous, step_s=4e-4)
     with pytest.raises(ConfigError, match="integer multiple"):
-        run_analytic(paper, step_s=2.4e-4)
+        run_analytic(continuous, step_s=2.4e-4)

@@ -9,14 +9,16 @@ import pytest
 from tests.conftest import with_changes
 from twin.config import load_scenario, parse_scenario, shipped_scenarios
 from twin.errors import ConfigError
+from twin.loop import build_controller
 
 
 def test_shipped_scenarios() -> None:
     assert {"paper", "paper-x10"} <= set(shipped_scenarios())
     paper, x10 = load_scenario("paper"), load_scenario("paper-x10")
     assert paper.initial.x_m == -0.012 and x10.initial.x_m == -0.010
-    assert paper.gains.k == (60.0, 60.0, 60.0, 600.0)
-    assert paper.gains.q == (900.0, 900.0, 900.0, 90000.0)
+    assert paper.controller_kind == "paper"
+    assert paper.controller_params["k"] == [60.0, 60.0, 60.0, 600.0]
+    assert paper.controller_params["q"] == [900.0, 900.0, 900.0, 90000.0]
     assert paper.reference.delta_m == 5e-6
     assert paper.initial.phi_rad == pytest.approx(0.17453292519943295)
 
@@ -48,23 +50,6 @@ def test_load_by_path(tmp_path: Path, paper_text: str) -> None:
             "y0_m = 0.0\nspeed_m_s = 0.5 => y0_m = 0.0\nspeed_m_s = -0.5",
             r"reference\.speed_m_s must be > 0, got -0\.5",
         ),
-        (
-            "k = [60.0, 60.0, 60.0, 600.0] => k = [60.0, 60.0, 0.0, 600.0]",
-            r"controller\.k\[2\] must be > 0, got 0\.0",
-        ),
-        (
-            "q = [900.0, 900.0, 900.0, 90000.0] => q = [900.0]",
-            r"controller\.q must be a list of 4 numbers",
-        ),
-        ("tau_s = [1e-4, 1e-4] => tau_s = 1e-4", r"controller\.tau_s must be a list of 2"),
-        (
-            "c = [1000.0, 1000.0] => c = [1000.0, true]",
-            r"controller\.c\[1\] must be a number, got bool",
-        ),
-        (
-            'kind = "paper" => kind = "pid"',
-            r"controller\.kind must be one of \['paper'\], got 'pid'",
-        ),
         ("phi_deg = 10.0 => phi_deg = 95.0", r"initial\.phi_deg must lie in \(-90, 90\)"),
         ("delta_m = 0.0 => delta_m = -0.3", r"initial\.delta_m must be > -2"),
         ("duration_s = 0.4 => duration_s = -1", r"duration_s must be > 0, got -1"),
@@ -85,6 +70,41 @@ def test_load_by_path(tmp_path: Path, paper_text: str) -> None:
 def test_bad_values_are_named(paper_text: str, old_new: str, match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         with_changes(paper_text, change=old_new)
+
+
+@pytest.mark.parametrize(
+    ("old_new", "match"),
+    [
+        (
+            "k = [60.0, 60.0, 60.0, 600.0] => k = [60.0, 60.0, 0.0, 600.0]",
+            r"controller 'paper': controller\.k\[2\] must be a finite number > 0, got 0\.0",
+        ),
+        (
+            "q = [900.0, 900.0, 900.0, 90000.0] => q = [900.0]",
+            r"controller\.q must have 4 entries",
+        ),
+        ("tau_s = [1e-4, 1e-4] => tau_s = 1e-4", r"controller\.tau_s must be a list of 2"),
+        (
+            "c = [1000.0, 1000.0] => c = [1000.0, true]",
+            r"controller\.c\[1\] must be a number, got True",
+        ),
+        ("c = [1000.0, 1000.0] => cc = [1000.0, 1000.0]", r"unknown key\(s\) \['controller\.cc'\]"),
+        (
+            'kind = "paper" => kind = "pid"',
+            r"neither a built-in controller \['creep-robust', 'paper'\]",
+        ),
+        ('kind = "paper" => kind = "no_such_module:Pid"', r"module 'no_such_module' cannot be"),
+        ('kind = "paper" => kind = "math:Pid"', r"module 'math' has no class 'Pid'"),
+        ('kind = "paper" => kind = "fractions:Fraction"', r"Fraction lacks reset\(\) and step\(\)"),
+        ('kind = "paper" => kind = 3', r"controller\.kind must be a non-empty string"),
+        ('kind = "paper"\n => \n', r"missing key controller\.kind"),
+    ],
+)
+def test_controller_parameters_are_named_when_built(paper_text: str, old_new: str,
+                                                     match: str) -> None:  # fmt: skip
+    """`twin.config` keeps the [controller] table as written; the controller checks it."""
+    with pytest.raises(ConfigError, match=match):
+        build_controller(with_changes(paper_text, change=old_new))
 
 
 def test_missing_section_and_bad_toml(paper_text: str) -> None:

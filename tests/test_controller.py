@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from controllers.paper import Observation, PaperController, PaperGains, Reference
+from controllers import Observation, Reference
+from controllers.paper import PaperController, PaperGains
 from tests.conftest import random_states
 from twin.config import Scenario
 from twin.errors import ConfigError, SingularControlError
@@ -82,18 +83,34 @@ def test_zero_rolling_speed_raises_naming_wheel_and_time(paper: Scenario, wheel:
 
 def test_sampled_step_advances_filter_exactly(paper: Scenario) -> None:
     """step(): z+ = phibar + (z - phibar) exp(-T/tau); many short steps with the state held
-    converge on phibar."""
+    converge on phibar, and the steering inputs use the filter's average rate."""
     ctl = build_controller(paper)
     x0 = AnalyticPlant(paper.model()).initial_state(paper.initial)
     obs = Observation(0.0, x0[:8], x0[8:])
-    z = np.zeros(2)
-    cmd, z1 = ctl.step(obs, z, 1e-4)
-    np.testing.assert_allclose(z1, cmd.steer_rate_unfiltered * (1 - math.exp(-1.0)))
+    ctl.reset(obs)
+    ctl.z = np.zeros(2)  # start the filter away from its input
+    cmd = ctl.step(obs, 1e-4)
+    phibar = cmd.signals["steer_rate_unfiltered"]
+    np.testing.assert_allclose(ctl.z, phibar * (1 - math.exp(-1.0)))
+    np.testing.assert_allclose(cmd.signals["filter_rate"], ctl.z / 1e-4)
+    np.testing.assert_allclose(cmd.u[2:], ctl.z / 1e-4 + 1000.0 * cmd.signals["surface"])
     for _ in range(50):
-        cmd, z = ctl.step(obs, z, 1e-4)
-    np.testing.assert_allclose(z, cmd.steer_rate_unfiltered, rtol=1e-12)
+        cmd = ctl.step(obs, 1e-4)
+    np.testing.assert_allclose(ctl.z, cmd.signals["steer_rate_unfiltered"], rtol=1e-12)
     with pytest.raises(ConfigError, match="control period"):
-        ctl.step(obs, z, 0.0)
+        ctl.step(obs, 0.0)
+
+
+def test_reset_starts_the_filter_on_its_input(paper: Scenario) -> None:
+    """ERRATA item 16 through the interface: after reset, the first sampled step has no
+    filter motion (z = phibar), so u3, u4 are C S(0)."""
+    ctl = build_controller(paper)
+    x0 = AnalyticPlant(paper.model()).initial_state(paper.initial)
+    obs = Observation(0.0, x0[:8], x0[8:])
+    ctl.reset(obs)
+    cmd = ctl.step(obs, 2e-4)
+    np.testing.assert_allclose(cmd.signals["filter_rate"], 0.0, atol=1e-9)
+    np.testing.assert_allclose(cmd.u[2:], 1000.0 * cmd.signals["surface"], rtol=1e-9)
 
 
 def test_batched_law_equals_per_sample(paper: Scenario) -> None:
@@ -127,6 +144,6 @@ def test_gains_are_validated(field: str, value: tuple[float, ...], match: str) -
 def test_reference_is_validated() -> None:
     with pytest.raises(ConfigError, match="speed_m_s"):
         Reference(speed_m_s=0.0)
-    ctl = PaperController(NipModel(0.1, 0.02), PaperGains(), Reference())
+    ctl = PaperController(NipModel(0.1, 0.02), Reference())
     cmd = ctl.evaluate(0.4, np.zeros(8), np.full(8, 25.0), np.zeros(2))
     assert cmd.reference[1] == pytest.approx(0.2)

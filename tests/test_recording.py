@@ -95,7 +95,7 @@ def test_replay_from_the_archive_verifies(analytic_run: Path, tmp_path: Path) ->
 def test_info_prints_the_run(analytic_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert _run(["info", str(analytic_run / "paper.mcap")]) == 0
     out = capsys.readouterr().out
-    assert "scenario    paper" in out and "/sheet/state" in out and "1601 messages" in out
+    assert "scenario    paper" in out and "/sheet/state" in out and "2001 messages" in out
     assert "peak buckle" in out
 
 
@@ -124,7 +124,7 @@ def test_a_run_that_fails_half_way_leaves_a_closed_recording(
     rec = read_recording(tmp_path / "out" / "paper.mcap")
     assert rec.complete and rec.summary is not None
     assert rec.summary["completed"] is False and "wheel 2" in rec.summary["error"]
-    assert 0 < len(rec.messages["/sheet/state"]) < 1601
+    assert 0 < len(rec.messages["/sheet/state"]) < 2001
 
 
 def _start_twin_run(out: Path) -> subprocess.Popen[bytes]:

@@ -338,6 +338,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = load_scenario(args.scenario)
         if getattr(args, "sheet", None):
             scenario = with_sheet_kind(scenario, args.sheet)
+        if args.command == "run":  # the controller checks its parameters before any output
+            from twin.loop import build_controller
+
+            build_controller(scenario)
     except ConfigError as exc:
         print(f"twin: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -14,15 +14,24 @@ plant with the other.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
 from numba.extending import register_jitable
 from numpy.typing import NDArray
 
-from controllers.paper import MIN_ROLLING_SPEED_M_S, PaperController, paper_law, singular_error
+from controllers.creep_robust import robust_update, slip_velocity
+from controllers.paper import (
+    MIN_ROLLING_SPEED_M_S,
+    PaperController,
+    paper_law,
+    sampled_law,
+    singular_error,
+)
 from twin.errors import SimulationError
 from twin.model import DELTA, PHI1, PHI2, TH1, TH2, NipModel, eq17_top
+from twin.plant_analytic import sampled_advance, sampled_rates
 
 FloatArray = NDArray[np.float64]
 N_CLOSED_LOOP = 18
@@ -49,7 +58,7 @@ def closed_loop_derivative(plant, params, t, s, out):
         return COLLAPSED
     c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
     c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
-    law = paper_law(params, t, p, pdot, s[16], s[17], c1, s1, c2, s2)
+    law = paper_law(params, t, p, pdot, s[16], s[17], c1, s1, c2, s2, 0.0, 0.0, 0.0, 0.0)
     top = eq17_top(plant[0], plant[1], plant[2], p, pdot, law[0], law[1], c1, s1, c2, s2)
     for i in range(8):
         out[i] = pdot[i]
@@ -172,3 +181,118 @@ class ClosedLoop:
             exc.partial_states = states[: n_done + 1].copy()  # type: ignore[attr-defined]
             raise
         raise AssertionError("unreachable")  # _raise always raises
+
+
+# ------------------------------------------------------------------- the sampled fast path
+#: Built-in laws the compiled sampled loop runs.
+LAW_PAPER, LAW_CREEP_ROBUST = 0, 1
+#: Signals the compiled loop records per sample: the paper's 12, then the creep-robust 13.
+N_PAPER_SIGNALS, N_ROBUST_SIGNALS = 12, 13
+
+
+@numba.njit(cache=True)
+def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
+    """A built-in law on the sampled analytic plant, compiled: exactly the arithmetic of
+    `twin.loop.run_sampled` with the Python controller (`controllers.paper.sampled_law`,
+    `controllers.creep_robust.robust_update`, `twin.plant_analytic.sampled_advance`).
+
+    Returns (p (n+1, 8), pdot (n+1, 8), u (n+1, 4), signals (n+1, k), status, samples done,
+    time of the failure)."""
+    n_sig = N_PAPER_SIGNALS + (N_ROBUST_SIGNALS if law == LAW_CREEP_ROBUST else 0)
+    ps = np.empty((n_steps + 1, 8))
+    pdots = np.empty((n_steps + 1, 8))
+    us = np.empty((n_steps + 1, 4))
+    sig = np.empty((n_steps + 1, n_sig))
+    s = s0.copy()
+    u = np.zeros(4)
+    rates = np.empty(s.shape[0])
+    slip = np.empty(4)
+    filtered = np.zeros(4)
+    integral = np.zeros(4)
+    r = params[1]
+    z1 = z2 = 0.0
+    for i in range(n_steps + 1):
+        t = i * period
+        status = sampled_rates(plant, s, u, rates, slip)
+        if status != OK:
+            return ps, pdots, us, sig, PLANT_STATUS + status, i, t
+        p = s[0:8]
+        pdot = np.empty(8)
+        pdot[0:4] = rates[0:4]
+        pdot[4:8] = s[8:12]
+        if not r * abs(pdot[TH1]) >= MIN_ROLLING_SPEED_M_S:
+            return ps, pdots, us, sig, WHEEL1_SINGULAR, i, t
+        if not r * abs(pdot[TH2]) >= MIN_ROLLING_SPEED_M_S:
+            return ps, pdots, us, sig, WHEEL2_SINGULAR, i, t
+        if i > 0:  # a sign change between samples crossed N's singularity
+            if pdot[TH1] * pdots[i - 1, TH1] <= 0.0:
+                return ps, pdots, us, sig, WHEEL1_SINGULAR, i, t
+            if pdot[TH2] * pdots[i - 1, TH2] <= 0.0:
+                return ps, pdots, us, sig, WHEEL2_SINGULAR, i, t
+        if i == 0:  # reset: ERRATA item 16, and the observer starts on w(0)
+            c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
+            c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
+            start = paper_law(params, t, p, pdot, 0.0, 0.0, c1, s1, c2, s2, 0.0, 0.0, 0.0, 0.0)
+            z1, z2 = start[8], start[9]
+            w0 = slip_velocity(params, p, pdot)
+            for j in range(4):
+                filtered[j] = w0[j]
+        a = (0.0, 0.0, 0.0, 0.0)
+        if law == LAW_CREEP_ROBUST:
+            extra = robust_update(params, robust, t, p, pdot, filtered, integral, period)
+            a = (extra[0], extra[1], extra[2], extra[3])
+            sig[i, 12] = extra[5]
+            sig[i, 13] = extra[6]
+            sig[i, 14] = extra[7]
+            sig[i, 15] = extra[8]
+            sig[i, 16:20] = filtered
+            sig[i, 20] = extra[4]
+            sig[i, 21:25] = integral
+        out = sampled_law(params, t, p, pdot, z1, z2, period, a[0], a[1], a[2], a[3])
+        ps[i] = p
+        pdots[i] = pdot
+        for j in range(4):
+            us[i, j] = out[j]
+            u[j] = out[j]
+        for j in range(4):
+            sig[i, j] = out[6 + j]  # v
+        sig[i, 4], sig[i, 5] = out[10], out[11]  # phibar_dot
+        sig[i, 6], sig[i, 7] = z1, z2  # z before the update
+        sig[i, 8], sig[i, 9] = out[12], out[13]  # the filter's rate over the period
+        sig[i, 10], sig[i, 11] = out[14], out[15]  # S
+        if i == n_steps:
+            break
+        z1, z2 = out[4], out[5]
+        status, sub = sampled_advance(plant, s, u, period, n_sub, slip)
+        if status != OK:
+            return ps, pdots, us, sig, PLANT_STATUS + status, i + 1, t + period * sub / n_sub
+    return ps, pdots, us, sig, OK, n_steps + 1, n_steps * period
+
+
+#: Plant statuses are reported offset by this, apart from the controller's.
+PLANT_STATUS = 10
+
+
+def sampled_fast(controller: PaperController, plant_params: FloatArray, s0: FloatArray,
+                 n_steps: int, period_s: float, n_sub: int) -> tuple[Any, ...]:  # fmt: skip
+    """Run `_sampled_loop` for a built-in controller; returns (p, pdot, u, signals dict,
+    status, samples done, failure time)."""
+    from controllers.creep_robust import CreepRobustController
+
+    robust = isinstance(controller, CreepRobustController)
+    law = LAW_CREEP_ROBUST if robust else LAW_PAPER
+    params = np.array(controller.params)
+    rob = np.array(controller.robust if robust else (0.0,) * 7)  # type: ignore[attr-defined]
+    ps, pdots, us, sig, status, done, t_fail = _sampled_loop(
+        law, params, rob, plant_params, np.ascontiguousarray(s0, dtype=float), int(n_steps),
+        float(period_s), int(n_sub),
+    )  # fmt: skip
+    names = [("v", 0, 4), ("steer_rate_unfiltered", 4, 6), ("steer_rate_filtered", 6, 8),
+             ("filter_rate", 8, 10), ("surface", 10, 12)]  # fmt: skip
+    if robust:
+        names += [("slip_velocity", 12, 16), ("slip_velocity_filtered", 16, 20),
+                  ("damping_added", 20, 21), ("error_integral", 21, 25)]  # fmt: skip
+    signals = {k: sig[:done, a:b].copy() for k, a, b in names}
+    if robust:
+        signals["damping_added"] = signals["damping_added"][:, 0]
+    return ps[:done].copy(), pdots[:done].copy(), us[:done].copy(), signals, int(status), t_fail

@@ -18,9 +18,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from controllers.paper import PaperGains, Reference
 from twin.errors import ConfigError
-from twin.model import BuckleConvention, NipModel
+from twin.model import BuckleConvention, NipModel, Reference
 
 #: Scenarios shipped with the package, loadable by name.
 SCENARIO_PACKAGE = "twin.scenarios"
@@ -50,6 +49,13 @@ class AnalyticSettings:
     #: RK4 step: 2.5 tau, inside RK4's stability bound; figures converged to 2.3e-6 (README).
     step_s: float = 2.5e-4
     buckle_convention: BuckleConvention = BuckleConvention.PAPER
+    #: "sampled": the controller runs every `simulation.control_period_s` with its command held,
+    #: as on the twin (any controller); "continuous": the paper's own simulation, the paper's
+    #: law inside the ODE with its DSC filter (only `controller.kind = "paper"`).
+    loop: str = "sampled"
+    #: "none": the paper's no-slip model; "linear": each nip creeps by the twin's law (slip =
+    #: traction / K inside the cone mu N, `twin.plant_analytic.CreepLaw`), sampled loop only.
+    creep: str = "none"
 
 
 class CreepMode(enum.Enum):
@@ -171,8 +177,11 @@ class Scenario:
     mechanism: Mechanism
     initial: InitialState
     reference: Reference
+    #: `[controller] kind`: a built-in name or "module:Class" (`controllers.registry`).
     controller_kind: str
-    gains: PaperGains
+    #: The other keys of `[controller]`, as written: the controller's constructor arguments,
+    #: validated by the controller itself when it is built.
+    controller_params: dict[str, Any] = field(default_factory=dict)
     analytic: AnalyticSettings = field(default_factory=AnalyticSettings)
     sheet: SheetConfig = field(default_factory=SheetConfig)
     contact: ContactConfig = field(default_factory=ContactConfig)
@@ -210,15 +219,6 @@ def _string(key: str, value: Any) -> str:
     if not isinstance(value, str) or not value:
         raise ConfigError(f"{key} must be a non-empty string, got {value!r}")
     return value
-
-
-def _numbers(length: int) -> Callable[[str, Any], list[float]]:
-    def check(key: str, value: Any) -> list[float]:
-        if not isinstance(value, list) or len(value) != length:
-            raise ConfigError(f"{key} must be a list of {length} numbers, got {value!r}")
-        return [_positive(f"{key}[{i}]", v) for i, v in enumerate(value)]
-
-    return check
 
 
 def _angle_deg(key: str, value: Any) -> float:
@@ -335,16 +335,11 @@ _REFERENCE: Spec = {
     "phi_deg": (_angle_deg, _REQUIRED),
     "delta_m": (_number, _REQUIRED),
 }
-_CONTROLLER: Spec = {
-    "kind": (_string, _REQUIRED),
-    "k": (_numbers(4), _REQUIRED),
-    "q": (_numbers(4), _REQUIRED),
-    "tau_s": (_numbers(2), _REQUIRED),
-    "c": (_numbers(2), _REQUIRED),
-}
 _ANALYTIC: Spec = {
     "step_s": (_positive, AnalyticSettings.step_s),
     "buckle_convention": (_convention, AnalyticSettings.buckle_convention),
+    "loop": (_choice(("sampled", "continuous")), AnalyticSettings.loop),
+    "creep": (_choice(("none", "linear")), AnalyticSettings.creep),
 }
 _SHEET: Spec = {
     "kind": (_sheet_kind, SheetConfig.kind),
@@ -389,10 +384,20 @@ _ACTUATION: Spec = {
     "steer_kp": (_positive, ActuationConfig.steer_kp),
     "steer_kv": (_positive, ActuationConfig.steer_kv),
 }
-CONTROLLER_KINDS = ("paper",)
 #: Integrators under which MuJoCo keeps the friction rows' reference damping that the physical
 #: creep law sets (measured, twin/nips.py).
 PHYSICAL_CREEP_INTEGRATORS = ("implicitfast", "Euler")
+
+
+def _controller_table(table: Any) -> dict[str, Any]:
+    """`[controller]`: `kind` checked here; the other keys are the controller's to check."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"[controller] must be a table, got {table!r}")
+    if "kind" not in table:
+        raise ConfigError(
+            "missing key controller.kind (a built-in controller, e.g. 'paper', or 'module:Class')"
+        )
+    return {**table, "kind": _string("controller.kind", table["kind"])}
 
 
 def check_period(control_period_s: float, timestep_s: float) -> int:
@@ -417,7 +422,7 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
         mech = _section(top["mechanism"], "mechanism", _MECHANISM)
         init = _section(top["initial"], "initial", _INITIAL)
         ref = _section(top["reference"], "reference", _REFERENCE)
-        ctl = _section(top["controller"], "controller", _CONTROLLER)
+        ctl = _controller_table(top["controller"])
         ana = _section(top["analytic"], "analytic", _ANALYTIC)
         sheet = _section(top["sheet"], "sheet", _SHEET)
         contact = _section(top["contact"], "contact", _CONTACT)
@@ -464,9 +469,10 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
                 f"sheet.width_m = {sheet['width_m']!r} must exceed the nip span "
                 f"2 * nip_half_span_m = {2.0 * mech['nip_half_span_m']!r}: both nips must grip it"
             )
-        if ctl["kind"] not in CONTROLLER_KINDS:
+        if ana["creep"] == "linear" and ana["loop"] != "sampled":
             raise ConfigError(
-                f"controller.kind must be one of {list(CONTROLLER_KINDS)}, got {ctl['kind']!r}"
+                "analytic.creep = 'linear' needs analytic.loop = 'sampled' (the continuous "
+                "closed loop is the paper's own no-slip simulation)"
             )
         b = mech["nip_half_span_m"]
         if not init["delta_m"] > -2.0 * b:
@@ -497,8 +503,8 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
                 phi_rad=ref["phi_deg"],
                 delta_m=ref["delta_m"],
             ),
-            controller_kind=ctl["kind"],
-            gains=PaperGains(k=ctl["k"], q=ctl["q"], tau_s=ctl["tau_s"], c=ctl["c"]),
+            controller_kind=ctl.pop("kind"),
+            controller_params=ctl,
             analytic=AnalyticSettings(**ana),
             sheet=SheetConfig(**sheet),
             contact=ContactConfig(**contact),

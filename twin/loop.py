@@ -1,8 +1,19 @@
 """The loop that owns time: controller and plant composed, a run from a scenario to a record.
 
-`run_analytic` is the paper's simulation: the closed loop (eq 17 + the controller's law + its
-DSC filter, 18 states) integrated in continuous time by compiled fixed-step RK4
-(`twin.closed_loop`; `twin.integrate` says why that method and step).
+Any controller (`controllers.interface`: ``reset(observation)``, ``step(observation,
+period_s) -> Command``) runs on either plant, sampled every `simulation.control_period_s` with
+its command held:
+
+- `run_analytic`: the analytic plant (`twin.plant_analytic.SampledPlant`, with or without the
+  linear creep law). With ``[analytic] loop = "continuous"`` and the paper's controller, the
+  paper's own simulation instead: the closed loop (eq 17 + the law + its DSC filter, 18
+  states) integrated in continuous time by compiled fixed-step RK4 (`twin.closed_loop`;
+  `twin.integrate` says why that method and step).
+- `run_mujoco`: the MuJoCo twin, with the no-slip kinematics beside it.
+
+The controller is wrapped in `GuardedController`: an exception, a non-finite command or one of
+the wrong shape stops the run with a `ControllerError` that names the controller, the time and
+the problem; the record keeps everything up to it.
 """
 
 from __future__ import annotations
@@ -16,13 +27,16 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.paper import Command, Observation, PaperController
-from twin.closed_loop import ClosedLoop
+from controllers.creep_robust import CreepRobustController
+from controllers.interface import Command, Controller, Observation
+from controllers.paper import PaperController, singular_error
+from controllers.registry import build
+from twin.closed_loop import OK, PLANT_STATUS, WHEEL1_SINGULAR, ClosedLoop, sampled_fast
 from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
 from twin.integrate import check_step, rk4_step
 from twin.model import BuckleConvention, NipModel, sheet_rates
-from twin.plant_analytic import N_STATE, AnalyticPlant
+from twin.plant_analytic import N_STATE, AnalyticPlant, SampledPlant
 from twin.trajectory import RunResult, Trajectory, TwinRecord
 
 FloatArray = NDArray[np.float64]
@@ -31,13 +45,76 @@ FloatArray = NDArray[np.float64]
 Z_SLICE = slice(N_STATE, N_STATE + 2)
 
 
-def build_controller(
-    scenario: Scenario, convention: BuckleConvention | None = None
-) -> PaperController:
-    """The scenario's controller on the analytic model of the given (or `[analytic]`) convention."""
-    if scenario.controller_kind != "paper":  # validated in config; guard new kinds here
-        raise ConfigError(f"controller.kind {scenario.controller_kind!r} is not implemented")
-    return PaperController(scenario.model(convention), scenario.gains, scenario.reference)
+class ControllerError(SimulationError):
+    """The controller raised, or returned a command the loop cannot apply."""
+
+
+def build_controller(scenario: Scenario, convention: BuckleConvention | None = None) -> Controller:
+    """The scenario's controller on the analytic model of the given (or `[analytic]`)
+    convention; a bad kind or parameter is a `ConfigError` naming it."""
+    return build(
+        scenario.controller_kind, scenario.model(convention), scenario.reference,
+        scenario.controller_params,
+    )  # fmt: skip
+
+
+class GuardedController:
+    """A controller as the loop runs it: every command checked, every failure named."""
+
+    def __init__(self, controller: Controller, kind: str) -> None:
+        self.controller, self.kind = controller, kind
+        self.layout: dict[str, tuple[int, ...]] | None = None
+
+    def _fail(self, time_s: float, problem: str) -> ControllerError:
+        return ControllerError(f"controller {self.kind!r}: {problem}", time_s=time_s)
+
+    def reset(self, observation: Observation) -> None:
+        try:
+            self.controller.reset(observation)
+        except SimulationError:
+            raise
+        except Exception as exc:
+            raise self._fail(
+                observation.time_s, f"reset raised {type(exc).__name__}: {exc}"
+            ) from exc
+
+    def step(self, observation: Observation, period_s: float) -> tuple[FloatArray, dict[str, Any]]:
+        """(u (4,), signals) checked: u finite of shape (4,); the same signal names and
+        shapes (scalars or 1-D) every step."""
+        t = observation.time_s
+        try:
+            command = self.controller.step(observation, period_s)
+        except SimulationError:
+            raise  # the controller's own account of why it cannot act (e.g. a singular N)
+        except Exception as exc:
+            raise self._fail(t, f"step raised {type(exc).__name__}: {exc}") from exc
+        if not isinstance(command, Command):
+            raise self._fail(t, f"step returned {type(command).__name__}, not a Command")
+        try:
+            u = np.array(command.u, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise self._fail(t, f"u is not numeric: {exc}") from exc
+        if u.shape != (4,):
+            raise self._fail(t, f"u has shape {u.shape}, not (4,) (th1dd, th2dd, phi1dd, phi2dd)")
+        if not np.isfinite(u).all():
+            raise self._fail(t, f"u is not finite: {u.tolist()}")
+        signals: dict[str, Any] = {}
+        for name, value in dict(command.signals).items():
+            try:
+                array = np.array(value, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise self._fail(t, f"signal {name!r} is not numeric: {exc}") from exc
+            if array.ndim > 1 or not isinstance(name, str) or not name.isidentifier():
+                raise self._fail(
+                    t, f"signal {name!r}: signals are scalars or 1-D arrays named by identifiers"
+                )
+            signals[name] = array
+        layout = {k: v.shape for k, v in signals.items()}
+        if self.layout is None:
+            self.layout = layout
+        elif layout != self.layout:
+            raise self._fail(t, f"signals changed from {self.layout} to {layout}")
+        return u, signals
 
 
 def closed_loop_initial_state(
@@ -51,20 +128,17 @@ def closed_loop_initial_state(
 def trajectory_from_states(
     controller: PaperController, time_s: FloatArray, states: FloatArray
 ) -> Trajectory:
-    """Evaluate the controller on a whole sampled closed-loop run at once (batched kernels)."""
+    """Evaluate the controller on a whole continuous closed-loop run at once (batched)."""
     p, pdot, z = states[:, :8], states[:, 8:16], states[:, Z_SLICE]
-    cmd = controller.evaluate(time_s, p, pdot, z)
+    out = controller.evaluate(time_s, p, pdot, z)
     return Trajectory(
         time_s=time_s,
         p=p.copy(),
         pdot=pdot.copy(),
-        u=cmd.u,
-        v=cmd.v,
-        steer_rate_unfiltered=cmd.steer_rate_unfiltered,
-        steer_rate_filtered=cmd.steer_rate_filtered,
-        surface=cmd.surface,
-        reference=cmd.reference,
-        reference_rate=np.broadcast_to(controller.reference.rates(), cmd.reference.shape).copy(),
+        u=out.u,
+        reference=out.reference,
+        reference_rate=np.broadcast_to(controller.reference.rates(), out.reference.shape).copy(),
+        signals=out.signals(),
     )
 
 
@@ -78,19 +152,74 @@ def n_steps_for(duration_s: float, step_s: float) -> int:
     return n
 
 
-def run_analytic(scenario: Scenario, step_s: float | None = None) -> RunResult:
-    """The paper's closed loop on the analytic plant, from t = 0 to scenario.duration_s.
+def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = True) -> RunResult:
+    """The scenario's controller on the analytic plant, from t = 0 to scenario.duration_s.
 
-    A `SimulationError` half-way (a singular N, a non-finite state) does not raise: the result
-    carries it, with the trajectory up to the last good step, so that every sink can still
-    write what happened.
+    A `SimulationError` half-way (a singular N, a non-finite state, a sliding nip) does not
+    raise: the result carries it, with the trajectory up to the last good sample, so that
+    every sink can still write what happened. `step_s` (continuous loop only) overrides
+    `analytic.step_s`. The built-in controllers run sampled in compiled code (`fast`, equal
+    to the generic Python loop to round-off, tested); any other controller through
+    `run_sampled`.
     """
+    controller = build_controller(scenario)
+    if scenario.analytic.loop == "continuous":
+        if type(controller) is not PaperController:
+            raise ConfigError(
+                f"analytic.loop = 'continuous' runs only controller.kind = 'paper' (the paper's "
+                f"own simulation); {scenario.controller_kind!r} runs sampled: set analytic.loop "
+                f"= 'sampled'"
+            )
+        return _run_continuous(scenario, controller, step_s)
+    plant = SampledPlant(scenario)
+    if fast and type(controller) in (PaperController, CreepRobustController):
+        return _run_sampled_fast(scenario, controller, plant)  # type: ignore[arg-type]
+    return run_sampled(scenario, controller, plant.reset, plant.step, plant="analytic")
+
+
+def _run_sampled_fast(
+    scenario: Scenario, controller: PaperController, plant: SampledPlant
+) -> RunResult:
+    period = scenario.simulation.control_period_s
+    n_steps = n_steps_for(scenario.duration_s, period)
+    plant.reset()
+    start = time.perf_counter()
+    p, pdot, u, signals, status, t_fail = sampled_fast(
+        controller, plant.params, plant.state, n_steps, period, plant.substeps(period)
+    )
+    wall = time.perf_counter() - start
+    error: SimulationError | None = None
+    if status != OK:
+        error = fast_error(status, t_fail, plant)
+    time_s = np.arange(len(p), dtype=float) * period
+    reference = scenario.reference
+    trajectory = Trajectory(
+        time_s=time_s, p=p, pdot=pdot, u=u, reference=reference.at(time_s),
+        reference_rate=np.broadcast_to(reference.rates(), (len(time_s), 4)).copy(),
+        signals=signals,
+    )  # fmt: skip
+    return RunResult(scenario, "analytic", trajectory, wall, error)
+
+
+def fast_error(status: int, time_s: float, plant: SampledPlant) -> SimulationError:
+    """The error of a compiled loop's status, worded as the generic loop words it."""
+    if status >= PLANT_STATUS:
+        try:
+            plant._raise(status - PLANT_STATUS, time_s)
+        except SimulationError as exc:
+            return exc
+    wheel = 1 if status == WHEEL1_SINGULAR else 2
+    return singular_error(wheel, f"th{wheel}dot reached zero or crossed it", time_s)
+
+
+def _run_continuous(
+    scenario: Scenario, controller: PaperController, step_s: float | None
+) -> RunResult:
     step_s = scenario.analytic.step_s if step_s is None else step_s
     n_steps = n_steps_for(scenario.duration_s, step_s)
-    controller = build_controller(scenario)
     plant = AnalyticPlant(scenario.model())
     x0 = closed_loop_initial_state(scenario, plant, controller)
-    check_step(step_s, min(scenario.gains.tau_s))
+    check_step(step_s, min(controller.gains.tau_s))
     loop = ClosedLoop(controller)
     error: SimulationError | None = None
     start = time.perf_counter()
@@ -109,6 +238,52 @@ def run_analytic(scenario: Scenario, step_s: float | None = None) -> RunResult:
     )
 
 
+def run_sampled(scenario: Scenario, controller: Controller, reset: Any, step: Any,
+                plant: str) -> RunResult:  # fmt: skip
+    """Any controller on a plant given by its `reset() -> measurement` and `step(u, period) ->
+    measurement` (a measurement has time_s, p, pdot), every `simulation.control_period_s`."""
+    period = scenario.simulation.control_period_s
+    n_steps = n_steps_for(scenario.duration_s, period)
+    guarded = GuardedController(controller, scenario.controller_kind)
+    reference = scenario.reference
+    rows: dict[str, list[Any]] = {"time_s": [], "p": [], "pdot": [], "u": []}
+    signals: dict[str, list[Any]] = {}
+    error: SimulationError | None = None
+    start = time.perf_counter()
+    meas = reset()
+    try:
+        guarded.reset(Observation(meas.time_s, meas.p, meas.pdot))
+        for i in range(n_steps + 1):
+            u, sig = guarded.step(Observation(meas.time_s, meas.p, meas.pdot), period)
+            for key, value in (("time_s", meas.time_s), ("p", meas.p), ("pdot", meas.pdot),
+                               ("u", u)):  # fmt: skip
+                rows[key].append(value)
+            for key, value in sig.items():
+                signals.setdefault(key, []).append(value)
+            if i == n_steps:
+                break
+            meas = step(u, period)
+    except SimulationError as exc:
+        error = exc
+    wall = time.perf_counter() - start
+    time_s = np.array(rows["time_s"], dtype=float)
+    return RunResult(
+        scenario=scenario,
+        plant=plant,
+        trajectory=Trajectory(
+            time_s=time_s,
+            p=np.array(rows["p"]).reshape(-1, 8),
+            pdot=np.array(rows["pdot"]).reshape(-1, 8),
+            u=np.array(rows["u"]).reshape(-1, 4),
+            reference=reference.at(time_s),
+            reference_rate=np.broadcast_to(reference.rates(), (len(time_s), 4)).copy(),
+            signals={k: np.array(v) for k, v in signals.items()},
+        ),
+        wall_time_s=wall,
+        error=error,
+    )
+
+
 class RowSink(Protocol):
     """A consumer of a run's samples as they happen (e.g. `twin.record.McapRecorder`)."""
 
@@ -116,14 +291,13 @@ class RowSink(Protocol):
 
 
 def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
-    """The paper's controller in the MuJoCo step loop, at `simulation.control_period_s`.
+    """The scenario's controller in the MuJoCo step loop, at `simulation.control_period_s`.
 
-    Each control period: measure the sheet and the nips, run the controller (its DSC filter
-    advanced exactly over the period), hold its u while the physics steps. The controller's
-    model has `simulation.controller_convention` (the validated, material sign by default).
-    Beside it, the analytic kinematics (eqs 9-12, same convention) driven by the measured
-    wheel states from the same initial state. A `SimulationError` half-way is carried in the
-    result with everything recorded up to it.
+    Each control period: measure the sheet and the nips, run the controller, hold its u while
+    the physics steps. The controller's model has `simulation.controller_convention` (the
+    validated, material sign by default). Beside it, the analytic kinematics (eqs 9-12, same
+    convention) driven by the measured wheel states from the same initial state. A
+    `SimulationError` half-way is carried in the result with everything recorded up to it.
     """
     # Imported here: the analytic path must not pay for loading MuJoCo.
     from twin.plant_mujoco import MujocoPlant
@@ -131,37 +305,40 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
     period = scenario.simulation.control_period_s
     n_steps = n_steps_for(scenario.duration_s, period)
     convention = scenario.simulation.controller_convention
-    controller = build_controller(scenario, convention)
+    guarded = GuardedController(build_controller(scenario, convention), scenario.controller_kind)
     model = scenario.model(convention)
     plant = MujocoPlant(scenario)
-    rows: dict[str, list[Any]] = {k: [] for k in _TWIN_FIELDS}
-    reference_rate = np.array(controller.reference.rates())
+    rows: dict[str, list[Any]] = {k: [] for k in (*_TWIN_FIELDS, "signals")}
     error: SimulationError | None = None
     start = time.perf_counter()
     meas = plant.measure()
-    z = controller.initial_filter_state(0.0, meas.p, meas.pdot)
     side = SideBySide(model, meas, period)
     try:
+        guarded.reset(Observation(meas.time_s, meas.p, meas.pdot))
         for i in range(n_steps + 1):
-            cmd, z_next = controller.step(Observation(meas.time_s, meas.p, meas.pdot), z, period)
+            u, signals = guarded.step(Observation(meas.time_s, meas.p, meas.pdot), period)
             # The sheet's 3-D section is only for the sinks' scenes: not computed without them.
             section = plant.sheet.section() if sinks else None
-            row = twin_row(meas, cmd, side, model, reference_rate, section)
-            for key in _TWIN_FIELDS:
+            row = twin_row(meas, u, signals, side, model, scenario.reference, section)
+            for key in rows:
                 rows[key].append(row[key])
             for sink in sinks:
                 sink.write(row)
             if i == n_steps:
                 break
-            plant.step(cmd.u, period)
+            plant.step(u, period)
             meas = plant.measure()
             side.advance(meas, plant.period_mean)
-            z = z_next
     except SimulationError as exc:
         error = exc
     wall = time.perf_counter() - start
+    signal_rows = rows.pop("signals")
     arrays = {k: np.array(v) for k, v in rows.items()}
-    trajectory = Trajectory(**{f.name: arrays[f.name] for f in fields(Trajectory)})
+    signals_out = {k: np.array([r[k] for r in signal_rows]) for k in guarded.layout or {}}
+    trajectory = Trajectory(
+        **{f.name: arrays[f.name] for f in fields(Trajectory) if f.name != "signals"},
+        signals=signals_out,
+    )
     simulated = float(arrays["time_s"][-1]) if len(trajectory) else 0.0
     arrays["sliding"] = arrays["sliding"].astype(bool)
     arrays["lost_contact"] = arrays["lost_contact"].astype(bool)
@@ -177,7 +354,10 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
 _RUN_FIELDS = ("real_time_factor", "creep")
 #: What a twin run keeps of each row: the fields of its `Trajectory` and `TwinRecord`.
 _TWIN_FIELDS = tuple(
-    f.name for cls in (Trajectory, TwinRecord) for f in fields(cls) if f.name not in _RUN_FIELDS
+    f.name
+    for cls in (Trajectory, TwinRecord)
+    for f in fields(cls)
+    if f.name not in (*_RUN_FIELDS, "signals")
 )
 
 
@@ -205,21 +385,19 @@ class SideBySide:
         self._steer = steer.copy()
 
 
-def twin_row(meas: Any, cmd: Command, side: SideBySide, model: NipModel,
-             reference_rate: FloatArray, section: FloatArray | None) -> dict[str, Any]:  # fmt: skip
+def twin_row(meas: Any, u: FloatArray, signals: dict[str, Any], side: SideBySide,
+             model: NipModel, reference: Any,
+             section: FloatArray | None) -> dict[str, Any]:  # fmt: skip
     """One sample of a twin run: what the record keeps and what the sinks receive."""
     nips = meas.nips
     return {
         "time_s": meas.time_s,
         "p": meas.p,
         "pdot": meas.pdot,
-        "u": cmd.u,
-        "v": cmd.v,
-        "steer_rate_unfiltered": cmd.steer_rate_unfiltered,
-        "steer_rate_filtered": cmd.steer_rate_filtered,
-        "surface": cmd.surface,
-        "reference": cmd.reference,
-        "reference_rate": reference_rate,
+        "u": u,
+        "signals": signals,
+        "reference": reference.at(meas.time_s),
+        "reference_rate": np.array(reference.rates()),
         "normal_force_n": nips.normal_force_n,
         "slip_along_m_s": nips.slip_along_m_s,
         "slip_across_m_s": nips.slip_across_m_s,
@@ -243,8 +421,7 @@ def analytic_rows(result: RunResult) -> Iterator[dict[str, Any]]:
     for i in range(len(tr)):
         yield {
             "time_s": float(tr.time_s[i]), "p": tr.p[i], "pdot": tr.pdot[i], "u": tr.u[i],
-            "v": tr.v[i], "steer_rate_unfiltered": tr.steer_rate_unfiltered[i],
-            "steer_rate_filtered": tr.steer_rate_filtered[i], "surface": tr.surface[i],
+            "signals": {k: v[i] for k, v in tr.signals.items()},
             "reference": tr.reference[i], "reference_rate": tr.reference_rate[i],
             "section": flat_section(tr.p[i], sheet.width_m),
         }  # fmt: skip

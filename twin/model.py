@@ -334,3 +334,36 @@ class NipModel:
         out[..., N_COORDS : N_COORDS + 4] = np.stack(np.broadcast_arrays(*top), axis=-1)
         out[..., N_COORDS + 4 :] = u
         return out
+
+
+# ------------------------------------------------------------------------- the reference
+@dataclass(frozen=True)
+class Reference:
+    """The task every controller is given (ERRATA item 15): x_d, phi_d, delta_d constant (a
+    step at t = 0) and y_d(t) = y0 + V t. It belongs to the scenario, not to a controller: the
+    loop records it and the summary measures errors against it whichever controller runs."""
+
+    x_m: float = 0.0
+    y0_m: float = 0.0
+    speed_m_s: float = 0.5
+    phi_rad: float = 0.0
+    delta_m: float = 5e-6
+
+    def __post_init__(self) -> None:
+        for name in ("x_m", "y0_m", "speed_m_s", "phi_rad", "delta_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(f"reference.{name} must be finite, got {getattr(self, name)!r}")
+        if self.speed_m_s <= 0.0:
+            raise ConfigError(f"reference.speed_m_s must be > 0, got {self.speed_m_s!r}")
+
+    def at(self, time_s: ArrayLike) -> FloatArray:
+        """(x_d, y_d, phi_d, delta_d) at the given time(s), shape (..., 4)."""
+        t = np.asarray(time_s, dtype=float)
+        out = np.empty((*t.shape, 4))
+        out[..., 0], out[..., 1] = self.x_m, self.y0_m + self.speed_m_s * t
+        out[..., 2], out[..., 3] = self.phi_rad, self.delta_m
+        return out
+
+    def rates(self) -> tuple[float, float, float, float]:
+        """Desired output rates: constant (the accelerations are zero)."""
+        return 0.0, self.speed_m_s, 0.0, 0.0

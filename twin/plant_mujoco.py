@@ -306,6 +306,9 @@ class MujocoPlant:
             self._apply_drag()
             mujoco.mj_step2(m, d)
             if i == self.n_substeps - 1:
+                # An unstable step resets MuJoCo's data (and its constraint rows): the
+                # warning is reported before the rows are read.
+                self._check_health()
                 self._forces = self.nips.forces(d)
             mujoco.mj_step1(m, d)
             self.nips.update(d)

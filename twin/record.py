@@ -97,9 +97,6 @@ TOPICS: dict[str, tuple[str, dict[str, tuple[int, ...]]]] = {
         "xdot_m_s": (), "ydot_m_s": (), "phidot_rad_s": (), "deltadot_m_s": ()}),
     "/wheels": ("nipstwin.Wheels", {
         "roll_rad": (2,), "steer_rad": (2,), "roll_rate_rad_s": (2,), "steer_rate_rad_s": (2,)}),
-    "/controller": ("nipstwin.Controller", {
-        "u": (4,), "v": (4,), "steer_rate_unfiltered_rad_s": (2,),
-        "steer_rate_filtered_rad_s": (2,), "surface_rad_s": (2,)}),
     "/nips": ("nipstwin.NipContacts", {
         "normal_force_n": (2,), "slip_along_m_s": (2,), "slip_across_m_s": (2,),
         "slip_ratio": (2,), "sliding": (2,), "lost_contact": (2,),
@@ -110,6 +107,9 @@ TOPICS: dict[str, tuple[str, dict[str, tuple[int, ...]]]] = {
         "divergence": (4,), "reconstruction_residual": (4,), "constraint_residual_m_s": (4,)}),
 }  # fmt: skip
 TWIN_ONLY = ("/nips", "/sheet/buckle", "/analytic")
+#: The controller's topic: u and the signals its controller names (scalars or 1-D), laid out
+#: from the first sample (`McapRecorder.write`); a signal arrives under its own name.
+CONTROLLER_TOPIC, CONTROLLER_SCHEMA = "/controller", "nipstwin.Controller"
 
 
 def _template(fields: dict[str, tuple[int, ...]]) -> tuple[str, list[str]]:
@@ -124,6 +124,13 @@ def _template(fields: dict[str, tuple[int, ...]]) -> tuple[str, list[str]]:
 
 
 _TEMPLATES = {topic: _template(fields) for topic, (_, fields) in TOPICS.items()}
+
+
+def controller_fields(signals: dict[str, Any]) -> dict[str, tuple[int, ...]]:
+    """The /controller message's fields for a controller's signals; u is the command."""
+    if "u" in signals:
+        raise RecordingError("a controller signal may not be called 'u' (the command's name)")
+    return {"u": (4,), **{k: np.shape(v) for k, v in signals.items()}}
 
 
 def _signal_schema(name: str, fields: dict[str, tuple[int, ...]]) -> bytes:
@@ -204,6 +211,7 @@ class McapRecorder:
             self._channels[topic] = self._writer.register_channel(topic, "json", schema)
         self._sequence = 0
         self._next_scene_ns = 0
+        self._templates = dict(_TEMPLATES)
         self.closed = False
 
     @classmethod
@@ -235,7 +243,7 @@ class McapRecorder:
     def _put_fields(self, topic: str, t_ns: int, values: dict[str, Any]) -> None:
         """A signal message through its precompiled template (json.dumps of a dict costs
         ~40 us; this ~5 us), keys sorted like json.dumps(sort_keys=True) would."""
-        template, keys = _TEMPLATES[topic]
+        template, keys = self._templates[topic]
         flat: list[float] = []
         for key in keys:
             value = values[key]
@@ -261,11 +269,17 @@ class McapRecorder:
         self._put_fields("/wheels", t_ns, {
             "roll_rad": p[4:6], "steer_rad": p[6:8], "roll_rate_rad_s": pdot[4:6],
             "steer_rate_rad_s": pdot[6:8]})  # fmt: skip
-        self._put_fields("/controller", t_ns, {
-            "u": row["u"], "v": row["v"],
-            "steer_rate_unfiltered_rad_s": row["steer_rate_unfiltered"],
-            "steer_rate_filtered_rad_s": row["steer_rate_filtered"],
-            "surface_rad_s": row["surface"]})  # fmt: skip
+        signals = row.get("signals", {})
+        if CONTROLLER_TOPIC not in self._channels:  # laid out by the first command
+            fields = controller_fields(signals)
+            schema = self._writer.register_schema(
+                CONTROLLER_SCHEMA, "jsonschema", _signal_schema(CONTROLLER_SCHEMA, fields)
+            )
+            self._channels[CONTROLLER_TOPIC] = self._writer.register_channel(
+                CONTROLLER_TOPIC, "json", schema
+            )
+            self._templates[CONTROLLER_TOPIC] = _template(fields)
+        self._put_fields(CONTROLLER_TOPIC, t_ns, {"u": row["u"], **signals})
         if "/nips" in self._channels:
             self._put_fields("/nips", t_ns, row)
             self._put_fields(

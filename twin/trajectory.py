@@ -27,12 +27,11 @@ class Trajectory:
     p: FloatArray  # (n, 8)
     pdot: FloatArray  # (n, 8)
     u: FloatArray  # (n, 4) wheel accelerations commanded [th1dd, th2dd, phi1dd, phi2dd]
-    v: FloatArray  # (n, 4) outer-loop accelerations (eq 21)
-    steer_rate_unfiltered: FloatArray  # (n, 2) phibar_k_dot (eq 20)
-    steer_rate_filtered: FloatArray  # (n, 2) DSC filter state phi_kd_dot (eq 24)
-    surface: FloatArray  # (n, 2) S_k (eq 22)
     reference: FloatArray  # (n, 4) x_d, y_d, phi_d, delta_d
     reference_rate: FloatArray  # (n, 4) their time derivatives
+    #: The controller's own diagnostics by the names it gave them, (n,) or (n, k) each
+    #: (the paper's: v, steer_rate_unfiltered, steer_rate_filtered, filter_rate, surface).
+    signals: dict[str, FloatArray] = field(default_factory=dict)
 
     @property
     def eta(self) -> FloatArray:
@@ -53,14 +52,26 @@ class Trajectory:
         return int(self.time_s.shape[0])
 
     def save_npz(self, path: Path) -> None:
-        """Write every field (and eta) to a compressed .npz; names as in this class."""
-        arrays = {f.name: getattr(self, f.name) for f in fields(self)}
+        """Write every field (and eta) to a compressed .npz; names as in this class, the
+        controller's signals as ``signal.<name>``."""
+        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "signals"}
+        arrays.update({f"{SIGNAL_PREFIX}{k}": v for k, v in self.signals.items()})
         np.savez_compressed(path, eta=self.eta, **arrays)
 
     @classmethod
     def load_npz(cls, path: Path) -> Trajectory:
         with np.load(path) as data:
-            return cls(**{f.name: data[f.name] for f in fields(cls)})
+            signals = {
+                k[len(SIGNAL_PREFIX) :]: data[k] for k in data.files if k.startswith(SIGNAL_PREFIX)
+            }
+            return cls(
+                **{f.name: data[f.name] for f in fields(cls) if f.name != "signals"},
+                signals=signals,
+            )
+
+
+#: How the controller's signals are named in trajectory.npz.
+SIGNAL_PREFIX = "signal."
 
 
 @dataclass(frozen=True)
