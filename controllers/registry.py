@@ -44,10 +44,10 @@ def controller_class(kind: str) -> type[Controller]:
         raise ConfigError(
             f"controller.kind = {kind!r}: module {module_name!r} has no class {class_name!r}"
         )
-    missing = [m for m in ("reset", "step") if not callable(getattr(cls, m, None))]
+    missing = [f"{m}()" for m in ("reset", "step") if not callable(getattr(cls, m, None))]
     if missing:
         raise ConfigError(
-            f"controller.kind = {kind!r}: {class_name} lacks {' and '.join(m + '()' for m in missing)}; a "
+            f"controller.kind = {kind!r}: {class_name} lacks {' and '.join(missing)}; a "
             f"controller implements reset(observation) and step(observation, period_s)"
         )
     return cls

@@ -247,7 +247,7 @@ class McapRecorder:
         flat: list[float] = []
         for key in keys:
             value = values[key]
-            if isinstance(value, float | int | np.floating | np.bool_):
+            if np.ndim(value) == 0:  # a number, numpy scalar or 0-d array
                 flat.append(float(value))
             else:
                 flat.extend(float(v) for v in np.asarray(value, dtype=float).tolist())

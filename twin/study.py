@@ -11,7 +11,10 @@ Families of cases, each a variation of the shipped `paper` scenario:
 - **open loop** (`MujocoPlant.hold`, 80 ms, sheet square and centred): straight feed against
   a platen drag at three speeds, constant steer and a steering ramp at the paper's peak rate,
   over K;
-- **comparison**: the same on MuJoCo's own friction (`contact.creep = "solver"`).
+- **comparison**: the same on MuJoCo's own friction (`contact.creep = "solver"`);
+- **controllers**: the paper's controller and the creep-robust one (`controllers.creep_robust`,
+  scenario `paper-creep-robust`) on the paper scenario from the rolling equilibrium, over
+  K = 50-1000 N (and the typical roller in the full study).
 
 Every run case runs at the scenario's timestep h and at h / 2 (control period and contact time
 constant halved with it). The twin's integrator is first order, so its divergence from the
@@ -51,6 +54,11 @@ OPEN_LOOP_S = 0.08
 PEAK_STEER_RATE_RAD_S = 10.0
 K_FULL = (20.0, 50.0, 100.0, 300.0, 1000.0, 1500.0, 3000.0, 10000.0)
 K_QUICK = (50.0, 1500.0, 3000.0)
+#: The controllers family: the creep-robust controller's target range of K.
+K_CONTROLLERS_FULL = (50.0, 100.0, 300.0, 1000.0)
+K_CONTROLLERS_QUICK = (50.0, 1000.0)
+#: The scenario each controller of the controllers family runs in.
+CONTROLLER_SCENARIOS = {"paper": "paper", "creep-robust": "paper-creep-robust"}
 
 
 @dataclass(frozen=True)
@@ -64,6 +72,7 @@ class Case:
     steer_rad: float = 0.0  # "steer": both wheels at this angle; "steer-rate": ramp to it
     steer_rate_rad_s: float = PEAK_STEER_RATE_RAD_S
     start: str = "unsteered"  # the twin's wheels at t = 0 (`contact.start`)
+    controller: str = "paper"  # a key of CONTROLLER_SCENARIOS
 
     @property
     def mu_n(self) -> float:
@@ -89,7 +98,8 @@ def scenario_for(case: Case, timestep_s: float = 1e-4) -> Scenario:
         overrides["contact.creep_coefficient_across_n"] = case.k_n
     if case.family == "open loop":
         overrides.update({"initial.x_m": 0.0, "initial.phi_deg": 0.0, "duration_s": OPEN_LOOP_S})
-    text = with_overrides(load_scenario("paper").source_text, {**overrides, **case.overrides})
+    base = load_scenario(CONTROLLER_SCENARIOS[case.controller]).source_text
+    text = with_overrides(base, {**overrides, **case.overrides})
     return parse_scenario(text, origin=f"study case {case.name!r}")
 
 
@@ -116,6 +126,20 @@ def cases(quick: bool) -> list[Case]:
                 name = f"closed-loop-K{k:g}-muN2-toed-in"
                 out.append(closed(name, "physical", k, n, "rolling-equilibrium"))
         out.append(closed(f"closed-loop-solver-muN{n:g}", "solver", None, n, "unsteered"))
+    for controller in CONTROLLER_SCENARIOS:
+        for k in K_CONTROLLERS_QUICK if quick else (*K_CONTROLLERS_FULL, None):
+            out.append(
+                Case(
+                    f"controller-{controller}-K{'typical' if k is None else f'{k:g}'}",
+                    "controllers",
+                    "closed-loop",
+                    "physical",
+                    k,
+                    {"contact.nip_force_n": 2.0},
+                    start="rolling-equilibrium",
+                    controller=controller,
+                )
+            )
     open_ks = (47.0, 1000.0) if quick else (20.0, 47.0, 300.0, 1000.0)
     drag = {"contact.platen_drag_n": 0.5, "sheet.initial_buckle_m": 0.0}
     for speed in (0.5,) if quick else (0.25, 0.5, 1.0):
@@ -234,6 +258,7 @@ def _closed_loop(scenario: Scenario, mcap: Path | None) -> dict[str, Any]:
             np.mean([twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")])
         ),
         "traction_at_start": twin["traction_at_start"]["fraction_of_cone"],
+        "buckle_min_m": s["buckle"]["min_m"],
         "creep_law": twin["creep"],
         "meets_targets": bool(
             abs(e["x_m"]) <= TARGET_X_M
@@ -310,6 +335,7 @@ def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
         "mu_n": case.mu_n,
         "steer_rad": case.steer_rad,
         "start": case.start,
+        "controller": case.controller,
     }
     try:
         if case.family == "traction":
@@ -322,7 +348,7 @@ def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
             runs = []
             for h in (1e-4, 5e-5):
                 scenario = scenario_for(case, h)
-                if case.family == "closed loop":
+                if case.manoeuvre == "closed-loop":
                     mcap = out_dir / "cases" / f"{case.name}.mcap" if h == 1e-4 else None
                     runs.append(_closed_loop(scenario, mcap))
                 else:
@@ -330,7 +356,7 @@ def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
             row.update(runs[0])
             row["half_step"] = runs[1]
             row.update(_verdict(runs, case.family))
-            if case.family == "closed loop":
+            if case.manoeuvre == "closed-loop":
                 row["recording"] = str(out_dir / "cases" / f"{case.name}.mcap")
         row["error"] = None
     except (TwinError, SimulationError) as exc:
@@ -400,6 +426,45 @@ def _threshold(closed: list[dict[str, Any]], mu_n: float,
     return (max(fails) if fails else None, min(meets) if meets else None)
 
 
+def _k_order(row: dict[str, Any]) -> float:
+    return math.inf if row["k_n"] is None else float(row["k_n"])
+
+
+def _k_label(row: dict[str, Any]) -> str:
+    return "typical" if row["k_n"] is None else f"{row['k_n']:g}"
+
+
+def _controllers_figure(compared: list[dict[str, Any]], out_dir: Path, plt: Any) -> None:
+    """|x|, |phi|, |delta| errors at 0.4 s against K, one line per controller."""
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.0))
+    panels = (("x_m", 1e6, TARGET_X_M, "|x - x_d| [um]"),
+              ("phi_rad", 1e3, TARGET_PHI_RAD, "|phi - phi_d| [mrad]"),
+              ("delta_m", 1e6, TARGET_DELTA_M, "|delta - delta_d| [um]"))  # fmt: skip
+    for i, name in enumerate(sorted({r["controller"] for r in compared})):
+        runs = sorted(
+            (r for r in compared if r["controller"] == name and r["k_n"] is not None),
+            key=_k_order,
+        )
+        k = np.array([r["k_n"] for r in runs])
+        for ax, (key, scale, _, _) in zip(axes, panels, strict=True):
+            err = np.array([abs(r["final_error"][key]) * scale for r in runs])
+            ax.loglog(k, np.maximum(err, 1e-4), "o-", color=f"C{i}", label=name)
+            missed = np.array([not r["meets_targets"] for r in runs], dtype=bool)
+            ax.loglog(k[missed], np.maximum(err[missed], 1e-4), "x", color="C3", ms=10)
+    for ax, (_, scale, target, label) in zip(axes, panels, strict=True):
+        ax.axhline(target * scale, color="k", ls=":", lw=0.8, label="target")
+        ax.set_xlabel("creep coefficient K per nip [N]")
+        ax.set_ylabel(label + " at 0.4 s")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.suptitle(
+        "The paper's controller and the creep-robust one on creeping nips (x: targets missed)"
+    )
+    fig.tight_layout()
+    fig.savefig(out_dir / "controllers_vs_k.png", dpi=110)
+    plt.close(fig)
+
+
 def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path:
     import matplotlib
 
@@ -410,6 +475,7 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
     traction = [r for r in ok if r["family"] == "traction"]
     closed = [r for r in ok if r["family"] == "closed loop"]
     opened = [r for r in ok if r["family"] == "open loop"]
+    compared = [r for r in ok if r["family"] == "controllers"]
     lines = [
         "# The no-slip study",
         "",
@@ -453,6 +519,15 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
             f'"rolling-equilibrium"`): meets its targets from K = {_fmt(best)} N (fails up '
             f"to {_fmt(worst)} N)"
         )
+    for name in sorted({r["controller"] for r in compared}):
+        runs = sorted((r for r in compared if r["controller"] == name), key=_k_order)
+        met = [_k_label(r) for r in runs if r["meets_targets"]]
+        missed = [_k_label(r) for r in runs if not r["meets_targets"]]
+        verdict.append(
+            f"- **controller {name!r}** (from the rolling equilibrium, mu N = 2 N): meets the "
+            f"targets at K = {', '.join(met) or 'none'}; misses them at "
+            f"K = {', '.join(missed) or 'none'}"
+        )
     lines += ["## The verdict", "", *verdict, ""]
     if traction:
         lines += [
@@ -495,6 +570,28 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
             "![hold/fail map](hold_map.png)",
             "",
         ]
+    if compared:
+        lines += [
+            "## Controllers on creeping nips",
+            "",
+            "The paper scenario from the rolling equilibrium (wheels toed in at t = 0), "
+            "mu N = 2 N, K the same along and across (typical: the typical roller's 47 / 36 N). "
+            "Targets at 0.4 s: |x - x_d| <= 20 um, |phi - phi_d| <= 0.1 mrad, "
+            "|delta - delta_d| <= 1 um, never stretched.",
+            "",
+            "| controller | K [N] | x - x_d [um] | phi - phi_d [mrad] | delta - delta_d [um] "
+            "| min delta [um] | sliding | targets | converged |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in sorted(compared, key=lambda r: (r["controller"], _k_order(r))):
+            e = r["final_error"]
+            lines.append(
+                f"| {r['controller']} | {_k_label(r)} | {_fmt(e['x_m'], 1e6)} | "
+                f"{_fmt(e['phi_rad'], 1e3)} | {_fmt(e['delta_m'], 1e6)} | "
+                f"{_fmt(r['buckle_min_m'], 1e6)} | {r['sliding_fraction']:.1%} | "
+                f"{_yes(r['meets_targets'])} | {_yes(r['converged'])} |"
+            )
+        lines += ["", "![the controllers against K](controllers_vs_k.png)", ""]
     if opened:
         lines += [
             "## Open loop (80 ms, square and centred, 0.5 N platen drag)",
@@ -512,6 +609,8 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
                 f"{_yes(r['converged'])} |"
             )
     _figures(traction, closed, out_dir, plt)
+    if compared:
+        _controllers_figure(compared, out_dir, plt)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
