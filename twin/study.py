@@ -126,15 +126,18 @@ def cases(quick: bool) -> list[Case]:
                 name = f"closed-loop-K{k:g}-muN2-toed-in"
                 out.append(closed(name, "physical", k, n, "rolling-equilibrium"))
         out.append(closed(f"closed-loop-solver-muN{n:g}", "solver", None, n, "unsteered"))
+    controller_ks: tuple[float | None, ...] = (
+        K_CONTROLLERS_QUICK if quick else (*K_CONTROLLERS_FULL, None)
+    )
     for controller in CONTROLLER_SCENARIOS:
-        for k in K_CONTROLLERS_QUICK if quick else (*K_CONTROLLERS_FULL, None):
+        for ck in controller_ks:
             out.append(
                 Case(
-                    f"controller-{controller}-K{'typical' if k is None else f'{k:g}'}",
+                    f"controller-{controller}-K{'typical' if ck is None else f'{ck:g}'}",
                     "controllers",
                     "closed-loop",
                     "physical",
-                    k,
+                    ck,
                     {"contact.nip_force_n": 2.0},
                     start="rolling-equilibrium",
                     controller=controller,
