@@ -51,15 +51,37 @@ def test_controllers_never_reach_mujoco() -> None:
         assert not any(n.split(".")[0] == "mujoco" for n in reached), (module, reached)
 
 
+#: Of the twin package, what a controller may reach (directly or through other modules).
+CONTROLLER_MAY_REACH = {"twin", "twin.model", "twin.errors"}
+
+
+def test_controllers_reach_only_the_model_and_the_errors() -> None:
+    """Controllers reach neither a plant, the loop, the config nor any sink: of `twin`, only
+    the analytic model and the errors, transitively."""
+    for module in [m for m in GRAPH if m.startswith("controllers")]:
+        reached = {n for n in _reachable(GRAPH, module) if n.split(".")[0] == "twin"}
+        assert reached <= CONTROLLER_MAY_REACH, (module, reached - CONTROLLER_MAY_REACH)
+
+
+def test_plants_and_sinks_never_reach_a_controller() -> None:
+    """Transitively: a plant or a sink that imports a module that imports a controller fails."""
+    sinks = ("twin.summary", "twin.figures", "twin.report", "twin.record", "twin.rerun_view")
+    modules = [m for m in GRAPH if m.startswith("twin.plant") or m in sinks] + ["twin.config"]
+    for module in modules:
+        reached = _reachable(GRAPH, module)
+        assert not any(n.split(".")[0] == "controllers" for n in reached), (module, reached)
+
+
+def test_the_walk_sees_through_intermediate_modules() -> None:
+    """The reachability the tests above rely on: a -> b -> c is found from a."""
+    graph = {"a": {"b"}, "b": {"c"}, "c": set()}
+    assert _reachable(graph, "a") == {"b", "c"}
+
+
 def test_model_is_free_of_simulators_and_sinks() -> None:
     reached = _reachable(GRAPH, "twin.model")
     for banned in ("mujoco", "matplotlib", "rerun", "mcap", "controllers"):
         assert not any(n.split(".")[0] == banned for n in reached), banned
-
-
-def test_plants_never_import_controllers() -> None:
-    for module in [m for m in GRAPH if m.startswith("twin.plant")]:
-        assert not any(n.startswith("controllers") for n in GRAPH[module]), module
 
 
 def test_sinks_only_consume_records() -> None:

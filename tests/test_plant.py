@@ -7,11 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from tests.conftest import random_states
+from tests.conftest import random_states, variant
 from twin.closed_loop import ClosedLoop
 from twin.config import Scenario
-from twin.errors import SimulationError
-from twin.loop import build_controller, closed_loop_initial_state, trajectory_from_states
+from twin.errors import ConfigError, SimulationError
+from twin.loop import (
+    build_controller,
+    closed_loop_initial_state,
+    run_analytic,
+    trajectory_from_states,
+)
 from twin.model import BuckleConvention, NipModel
 from twin.plant_analytic import AnalyticPlant
 from twin.summary import summarise
@@ -67,3 +72,66 @@ def test_paper_controller_on_material_plant_loses_the_buckle(paper: Scenario) ->
     assert s["buckle"]["stretched"] and s["buckle"]["min_m"] < -0.1
     assert s["buckle"]["peak_m"] <= 0.0  # delta never rose above its initial 0
     assert s["steer_peak_rad"][1] > math.radians(85.0)
+
+
+# --------------------------------------------------------------- the analytic creep law
+CREEP = {"analytic.creep": "linear", "analytic.buckle_convention": "material"}
+
+
+def test_creep_slip_is_traction_over_k_for_a_held_ruck(paper: Scenario) -> None:
+    """Unsteered wheels rolling straight, no command, no drag: the nips hold only the ruck's
+    push P (equal and opposite, across), so each creeps outwards at V P / K_across and the
+    buckle drains at 2 V P / K_across (the material balance)."""
+    from twin.plant_analytic import SampledPlant
+
+    sc = variant(paper, **CREEP, **{"initial.x_m": 0.0, "initial.phi_deg": 0.0})
+    plant = SampledPlant(sc)
+    meas = plant.reset()
+    creep = plant.creep
+    assert creep is not None
+    v = sc.initial.speed_m_s
+    push = creep.push_n(sc.sheet.initial_buckle_m)
+    assert push == pytest.approx(1.386, abs=1e-3)  # Vella's ruck at 5 um (contact_theory)
+    expected = v * push / creep.k_across_n
+    np.testing.assert_allclose(meas.slip_m_s, [[-expected, 0.0], [expected, 0.0]], atol=1e-12)
+    assert meas.pdot[3] == pytest.approx(-2.0 * expected, rel=1e-12)
+
+
+def test_rolling_equilibrium_start_holds_the_buckle(paper: Scenario) -> None:
+    """Toed in by asin(P / K) (isotropic K), each wheel's lateral speed cancels its creep:
+    the buckle's rate at t = 0 is zero to round-off."""
+    from twin.plant_analytic import SampledPlant
+
+    sc = variant(
+        paper, **CREEP, **{"initial.x_m": 0.0, "initial.phi_deg": 0.0,
+                           "contact.start": "rolling-equilibrium",
+                           "contact.creep_coefficient_along_n": 100.0,
+                           "contact.creep_coefficient_across_n": 100.0},
+    )  # fmt: skip
+    meas = SampledPlant(sc).reset()
+    assert meas.p[6] == pytest.approx(math.asin(1.386 / 100.0), abs=1e-4)
+    assert abs(meas.pdot[3]) < 1e-12
+
+
+def test_stiff_creep_is_the_no_slip_plant(paper: Scenario) -> None:
+    """K -> infinity: the creep plant converges on the no-slip plant (slip ~ 1 / K)."""
+    base = {"analytic.buckle_convention": "material", "initial.delta_m": 5e-6}
+    no_slip = run_analytic(variant(paper, **base)).trajectory
+    gaps = []
+    for k in (1e8, 1e10):
+        stiff = {"contact.creep_coefficient_along_n": k, "contact.creep_coefficient_across_n": k}
+        creeping = run_analytic(variant(paper, **{**base, **CREEP, **stiff})).trajectory
+        gaps.append(np.abs(creeping.p - no_slip.p).max())
+    assert gaps[1] < 1e-9 and 50.0 < gaps[0] / gaps[1] < 200.0, gaps
+
+
+def test_the_creep_plant_refuses_what_it_cannot_model(paper: Scenario) -> None:
+    from twin.plant_analytic import SampledPlant
+
+    with pytest.raises(ConfigError, match=r"needs analytic\.buckle_convention = 'material'"):
+        SampledPlant(variant(paper, **{"analytic.creep": "linear"}))
+    with pytest.raises(ConfigError, match=r"needs analytic\.loop = 'sampled'"):
+        variant(paper, **CREEP, **{"analytic.loop": "continuous"})
+    # Past the cone a nip slides, which the model does not resolve: it cannot start there.
+    with pytest.raises(ConfigError, match=r"at t = 0 nip 1 must already hold more than its cone"):
+        run_analytic(variant(paper, **CREEP, **{"contact.nip_force_n": 0.5}))

@@ -51,8 +51,15 @@ def test_quick_study_writes_its_report(tmp_path: Path, capsys: pytest.CaptureFix
     assert len(rows) >= 12 and all(r["error"] is None for r in rows)
     report = (tmp_path / "report.md").read_text()
     assert "## The verdict" in report and "meets its targets only from K = 3e+03 N" in report
-    for figure in ("traction_curves.png", "divergence_vs_k.png", "hold_map.png"):
+    figures = ("traction_curves.png", "divergence_vs_k.png", "hold_map.png", "controllers_vs_k.png")
+    for figure in figures:
         assert (tmp_path / figure).stat().st_size > 10_000
         assert f"({figure})" in report
-    assert len(list((tmp_path / "cases").glob("*.mcap"))) == 4
+    # The controllers family: the creep-robust controller holds where the paper's loses it.
+    by_name = {r["name"]: r for r in rows}
+    assert by_name["controller-creep-robust-K50"]["meets_targets"]
+    assert not by_name["controller-paper-K50"]["meets_targets"]
+    assert "controller 'creep-robust'** (from the rolling equilibrium" in report
+    # Every closed-loop case (4) and every controllers case (4) leaves its recording.
+    assert len(list((tmp_path / "cases").glob("*.mcap"))) == 8
     assert "holds in" in capsys.readouterr().out

@@ -23,6 +23,7 @@ from twin.config import (
     with_overrides,
 )
 from twin.errors import ConfigError, TwinError
+from twin.study import FAMILIES
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -84,6 +85,10 @@ def _parser() -> argparse.ArgumentParser:
     noslip.add_argument("--quick", action="store_true", help="the ends of every sweep (< 2 min)")
     noslip.add_argument("--out", type=Path, required=True)
     noslip.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    noslip.add_argument(
+        "--family", action="append", choices=FAMILIES,
+        help="only these families of cases (repeatable; default all)",
+    )  # fmt: skip
     return parser
 
 
@@ -205,7 +210,10 @@ def _study(args: argparse.Namespace) -> int:
         print(f"twin: bad input: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return EXIT_BAD_INPUT
     start = time.perf_counter()
-    rows = noslip_study(args.out, quick=args.quick, workers=args.workers, progress=print_progress)
+    rows = noslip_study(
+        args.out, quick=args.quick, workers=args.workers, progress=print_progress,
+        families=args.family,
+    )  # fmt: skip
     failed = [r["name"] for r in rows if r.get("error")]
     holds = sum(1 for r in rows if r.get("holds"))
     print(

@@ -324,6 +324,14 @@ class SampledPlant:
                     )
                 s[PHI1], s[PHI2] = math.asin(ratio), -math.asin(ratio)
         self.state, self.time_s, self._u, self._steps = s, 0.0, np.zeros(4), 0
+        _, status = _rates(self.params, self.state, self._u, self._slip)
+        if status in (NIP1_SLIDES, NIP2_SLIDES):
+            raise ConfigError(
+                f"analytic.creep = 'linear': at t = 0 nip {status} must already hold more than "
+                f"its cone mu N = {self.creep.cone_n if self.creep else math.nan:.3g} N (the "
+                f"initial buckle's push is {self.creep.push_n(s[DELTA]) if self.creep else 0:.3g} "
+                f"N): the creep law cannot start from a sliding nip"
+            )
         return self._measure(0.0)
 
     def step(self, u: FloatArray, period_s: float) -> Measurement:

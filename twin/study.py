@@ -54,6 +54,8 @@ OPEN_LOOP_S = 0.08
 PEAK_STEER_RATE_RAD_S = 10.0
 K_FULL = (20.0, 50.0, 100.0, 300.0, 1000.0, 1500.0, 3000.0, 10000.0)
 K_QUICK = (50.0, 1500.0, 3000.0)
+#: The families of cases (`twin study noslip --family`).
+FAMILIES = ("traction", "closed loop", "open loop", "controllers")
 #: The controllers family: the creep-robust controller's target range of K.
 K_CONTROLLERS_FULL = (50.0, 100.0, 300.0, 1000.0)
 K_CONTROLLERS_QUICK = (50.0, 1000.0)
@@ -378,12 +380,14 @@ def noslip_study(
     quick: bool = False,
     workers: int = 2,
     progress: Callable[[int, int, str], None] | None = None,
+    families: list[str] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every case (in `workers` processes), write results.json, report.md, figures."""
+    """Run every case (in `workers` processes), or those of `families`; write results.json,
+    report.md and the figures."""
     from twin.report import json_safe
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    todo = cases(quick)
+    todo = [c for c in cases(quick) if families is None or c.family in families]
     rows: list[dict[str, Any]] = []
     context = multiprocessing.get_context("spawn")  # numba and MuJoCo are not fork-safe
     with context.Pool(workers) as pool:

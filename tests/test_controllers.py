@@ -1,0 +1,260 @@
+"""Controllers as plug-ins: the interface, a user's controller through the command line on both
+plants, faulty controllers named, the compiled fast path equal to the generic loop, and the
+creep-robust controller's targets on the twin."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers import Command, Controller, Observation, Reference
+from controllers.creep_robust import CreepRobustController
+from controllers.paper import PaperController
+from tests.conftest import variant
+from twin.config import Scenario, load_scenario
+from twin.errors import ConfigError
+from twin.loop import run_analytic, run_mujoco
+from twin.model import NipModel
+from twin.record import read_recording
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "docs" / "examples"
+#: The paper's targets at the end of its scenario.
+TARGET_X_M, TARGET_PHI_RAD, TARGET_DELTA_M = 20e-6, 1e-4, 1e-6
+
+
+def _twin(argv: list[str], pythonpath: Path, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(pythonpath), str(ROOT)])}
+    return subprocess.run(
+        [sys.executable, "-m", "twin.cli", *argv], capture_output=True, text=True, env=env,
+        cwd=cwd, timeout=600,
+    )  # fmt: skip
+
+
+def _scenario_with(paper_text: str, controller_table: str, path: Path) -> Path:
+    start, end = paper_text.index("[controller]"), paper_text.index("[sheet]")
+    path.write_text(paper_text[:start] + controller_table + "\n\n" + paper_text[end:])
+    return path
+
+
+def test_the_interface_is_importable_from_the_package_root() -> None:
+    command = Command(u=[0.0, 0.0, 0.0, 0.0])
+    assert dict(command.signals) == {}
+    ctl = PaperController(NipModel(0.1, 0.02), Reference())
+    assert isinstance(ctl, Controller)
+    assert isinstance(CreepRobustController(NipModel(0.1, 0.02), Reference()), Controller)
+    obs = Observation(0.0, np.zeros(8), np.zeros(8))
+    assert obs.eta.shape == (4,)
+
+
+@pytest.mark.parametrize("plant", ["analytic", "mujoco"])
+def test_the_worked_example_runs_on_both_plants(
+    tmp_path: Path, paper_text: str, plant: str
+) -> None:
+    """README, "Write your own controller": a module outside the package, on PYTHONPATH,
+    named in the scenario, run and recorded through `twin run` from another directory."""
+    table = '[controller]\nkind = "steer_to_centre:SteerToCentre"\ngain_rad_per_m = 50.0'
+    scenario = _scenario_with(paper_text, table, tmp_path / "centre.toml")
+    out = tmp_path / "out"
+    done = _twin(["run", str(scenario), "--plant", plant, "--out", str(out)], EXAMPLES, tmp_path)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    # Centred from -12 mm to within 1 mm in 0.4 s (the law has no integral action and the
+    # skew's own drift is left alone); the recording carries its signals by name.
+    assert abs(summary["final_error"]["x_m"]) < 1e-3
+    rec = read_recording(out / "paper.mcap")
+    error = rec.column("/controller", "lateral_error")
+    assert error[0] == pytest.approx(0.012, abs=1e-5) and abs(error[-1]) < 1e-3
+    assert rec.column("/controller", "u").shape == (2001, 4)
+
+
+@pytest.mark.parametrize(
+    ("body", "problem"),
+    [
+        ("raise RuntimeError('sensor lost')", r"step raised RuntimeError: sensor lost"),
+        ("return Command(u=[math.nan, 0.0, 0.0, 0.0])", r"u is not finite"),
+        ("return Command(u=[0.0, 0.0])", r"u has shape \(2,\), not \(4,\)"),
+        ("return [0.0, 0.0, 0.0, 0.0]", r"step returned list, not a Command"),
+        (
+            "return Command(u=[0.0] * 4, signals={'gain': [[1.0]]})",
+            r"signal 'gain': signals are scalars or 1-D",
+        ),
+    ],
+)
+def test_a_faulty_controller_stops_the_run_naming_it(
+    tmp_path: Path, paper_text: str, body: str, problem: str
+) -> None:
+    """Exit 1, the message names the controller, the time and the problem; the recording is
+    closed with the samples up to the fault and the summary says why."""
+    (tmp_path / "faulty.py").write_text(
+        "import math\nfrom controllers import Command\n\n\nclass Faulty:\n"
+        "    def __init__(self, model, reference):\n        self.n = 0\n\n"
+        "    def reset(self, observation):\n        pass\n\n"
+        "    def step(self, observation, period_s):\n        self.n += 1\n"
+        "        if self.n <= 10:\n            return Command(u=[0.0] * 4)\n"
+        f"        {body}\n"
+    )
+    scenario = _scenario_with(
+        paper_text, '[controller]\nkind = "faulty:Faulty"', tmp_path / "f.toml"
+    )
+    out = tmp_path / "out"
+    done = _twin(
+        ["run", str(scenario), "--plant", "analytic", "--out", str(out)], tmp_path, tmp_path
+    )
+    assert done.returncode == 1, done.stderr
+    import re
+
+    assert re.search(rf"controller 'faulty:Faulty': {problem}.*\(at t = 0\.002 s\)", done.stderr)
+    rec = read_recording(out / "paper.mcap")
+    assert rec.complete and rec.summary is not None and rec.summary["completed"] is False
+    assert len(rec.messages["/sheet/state"]) == 10
+    assert "faulty:Faulty" in json.loads((out / "summary.json").read_text())["error"]
+
+
+def test_a_faulty_controller_stops_the_twin_too(tmp_path: Path, paper_text: str) -> None:
+    (tmp_path / "late.py").write_text(
+        "from controllers import Command\n\n\nclass Late:\n"
+        "    def __init__(self, model, reference, fail_at_s):\n        self.t = fail_at_s\n\n"
+        "    def reset(self, observation):\n        pass\n\n"
+        "    def step(self, observation, period_s):\n"
+        "        if observation.time_s >= self.t:\n            raise ValueError('gave up')\n"
+        "        return Command(u=[0.0] * 4)\n"
+    )
+    table = '[controller]\nkind = "late:Late"\nfail_at_s = 0.0095'
+    scenario = _scenario_with(paper_text, table, tmp_path / "late.toml")
+    out = tmp_path / "out"
+    done = _twin(["run", str(scenario), "--plant", "mujoco", "--out", str(out)], tmp_path, tmp_path)
+    assert done.returncode == 1
+    # The first sample at or after 9.5 ms is the 49th, at 9.6 ms (48 periods).
+    assert (
+        "controller 'late:Late': step raised ValueError: gave up (at t = 0.0096 s)" in done.stderr
+    )
+    rec = read_recording(out / "paper.mcap")
+    assert rec.complete and len(rec.messages["/nips"]) == 48
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        (
+            'kind = "paper"\nkk = [1.0]',
+            r"unknown key\(s\) \['controller\.kk'\] for controller 'paper'",
+        ),
+        (
+            'kind = "creep-robust"\nobserver_s = 0.0',
+            r"controller\.observer_s must be a finite number > 0",
+        ),
+        ('kind = "creep-robust"\nki = [1.0, 2.0]', r"controller\.ki must be a list of 4 numbers"),
+        (
+            'kind = "steer_to_centre:SteerToCentre"\nspeed = 1.0',
+            r"controller 'steer_to_centre:SteerToCentre' could not be built.*TypeError",
+        ),
+        (
+            'kind = "steer_to_centre:SteerToCentre"\nservo_s = -1.0',
+            r"could not be built.*ValueError: gain_rad_per_m and servo_s must be > 0",
+        ),
+    ],
+)
+def test_bad_controller_parameters_exit_2_before_any_output(
+    tmp_path: Path, paper_text: str, table: str, message: str
+) -> None:
+    scenario = _scenario_with(paper_text, "[controller]\n" + table, tmp_path / "bad.toml")
+    out = tmp_path / "out"
+    done = _twin(["run", str(scenario), "--out", str(out)], EXAMPLES, tmp_path)
+    assert done.returncode == 2
+    import re
+
+    assert re.search(message, done.stderr), done.stderr
+    assert not out.exists()
+
+
+CREEP = {
+    "analytic.creep": "linear",
+    "analytic.buckle_convention": "material",
+    "contact.start": "rolling-equilibrium",
+}
+
+
+@pytest.mark.parametrize("kind", ["paper", "creep-robust"])
+@pytest.mark.parametrize("creep", [False, True], ids=["no-slip", "creep"])
+def test_the_compiled_fast_path_equals_the_generic_loop(
+    paper: Scenario, kind: str, creep: bool
+) -> None:
+    """Every recorded field of the compiled sampled loop equals the generic Python loop's
+    (the same kernels, the same order of operations): to 1e-12, measured exactly equal."""
+    scenario = variant(paper, **{"controller.kind": kind, **(CREEP if creep else {})})
+    fast, generic = run_analytic(scenario), run_analytic(scenario, fast=False)
+    a, b = fast.trajectory, generic.trajectory
+    assert len(a) == len(b) and str(fast.error) == str(generic.error)
+    for name in ("time_s", "p", "pdot", "u", "reference", "reference_rate"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12)
+    assert set(a.signals) == set(b.signals)
+    for name in b.signals:
+        np.testing.assert_allclose(a.signals[name], b.signals[name], rtol=0, atol=1e-12)
+
+
+def test_a_user_controller_runs_the_generic_analytic_loop(paper_text: str, tmp_path: Path) -> None:
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        table = '[controller]\nkind = "steer_to_centre:SteerToCentre"'
+        scenario = load_scenario(_scenario_with(paper_text, table, tmp_path / "c.toml"))
+        result = run_analytic(scenario)
+    finally:
+        sys.path.remove(str(EXAMPLES))
+    assert result.completed and set(result.trajectory.signals) == {"lateral_error", "steer_target"}
+    with pytest.raises(ConfigError, match=r"analytic\.loop = 'continuous' runs only"):
+        run_analytic(variant(scenario, **{"analytic.loop": "continuous"}))
+
+
+@pytest.fixture(scope="module")
+def creep_robust() -> Scenario:
+    return load_scenario("paper-creep-robust")
+
+
+def _isotropic(scenario: Scenario, k_n: float, **more: object) -> Scenario:
+    return variant(
+        scenario,
+        **{"contact.creep_coefficient_along_n": k_n, "contact.creep_coefficient_across_n": k_n},
+        **more,
+    )
+
+
+def _meets_targets(result) -> bool:  # type: ignore[no-untyped-def]
+    tr = result.trajectory
+    e = tr.p[-1, :4] - tr.reference[-1]
+    return bool(
+        result.completed
+        and abs(e[0]) <= TARGET_X_M
+        and abs(e[2]) <= TARGET_PHI_RAD
+        and abs(e[3]) <= TARGET_DELTA_M
+        and tr.p[:, 3].min() > -1e-6  # never stretched (the summary's threshold)
+    )
+
+
+@pytest.mark.parametrize("k_n", [50.0, 100.0, 300.0, 1000.0])
+def test_creep_robust_meets_the_targets_on_the_twin(creep_robust: Scenario, k_n: float) -> None:
+    """Issue target: physical creep, K = 50-1000 N, from the rolling equilibrium: registered
+    within 20 um and 0.1 mrad, the buckle within 1 um of 5 um, never stretched, nips sliding
+    at most 1 % of the time (measured: 0-0.6 %)."""
+    result = run_mujoco(_isotropic(creep_robust, k_n))
+    assert _meets_targets(result), result.trajectory.p[-1, :4] - result.trajectory.reference[-1]
+    assert result.twin is not None and result.twin.sliding.any(axis=1).mean() <= 0.01
+
+
+def test_the_paper_controller_loses_the_buckle_where_creep_robust_holds_it(paper: Scenario) -> None:
+    """The same scenario and start with the paper's controller at K = 100 N: the buckle drains
+    (delta ends ~5 um short), the nips slide, the targets are missed; the analytic creep plant
+    says so too (a nip reaches the cone)."""
+    scenario = _isotropic(paper, 100.0, **{"contact.start": "rolling-equilibrium"})
+    twin = run_mujoco(scenario)
+    assert not _meets_targets(twin)
+    assert twin.trajectory.p[-1, 3] < 1e-6 and twin.twin is not None
+    assert twin.twin.sliding.any(axis=1).mean() > 0.2
+    analytic = run_analytic(variant(scenario, **CREEP))
+    assert analytic.error is not None and "slides" in str(analytic.error)
