@@ -54,21 +54,19 @@ def test_the_interface_is_importable_from_the_package_root() -> None:
 
 
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
-def test_the_worked_example_runs_on_both_plants(
-    tmp_path: Path, paper_text: str, plant: str
-) -> None:
-    """README, "Write your own controller": a module outside the package, on PYTHONPATH,
-    named in the scenario, run and recorded through `twin run` from another directory."""
-    table = '[controller]\nkind = "steer_to_centre:SteerToCentre"\ngain_rad_per_m = 50.0'
-    scenario = _scenario_with(paper_text, table, tmp_path / "centre.toml")
+def test_the_worked_example_runs_on_both_plants(tmp_path: Path, plant: str) -> None:
+    """README, "Write your own controller", as written: a module outside the package on
+    PYTHONPATH, named by the scenario docs/examples/centre.toml, run and recorded through
+    `twin run` from another directory."""
     out = tmp_path / "out"
+    scenario = EXAMPLES / "centre.toml"
     done = _twin(["run", str(scenario), "--plant", plant, "--out", str(out)], EXAMPLES, tmp_path)
     assert done.returncode == 0, done.stderr
     summary = json.loads((out / "summary.json").read_text())
     # Centred from -12 mm to within 1 mm in 0.4 s (the law has no integral action and the
-    # skew's own drift is left alone); the recording carries its signals by name.
+    # skew is left alone); the recording carries its signals by name.
     assert abs(summary["final_error"]["x_m"]) < 1e-3
-    rec = read_recording(out / "paper.mcap")
+    rec = read_recording(out / "centre.mcap")
     error = rec.column("/controller", "lateral_error")
     assert error[0] == pytest.approx(0.012, abs=1e-5) and abs(error[-1]) < 1e-3
     assert rec.column("/controller", "u").shape == (2001, 4)

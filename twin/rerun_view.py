@@ -37,6 +37,7 @@ def blueprint(twin: bool) -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="/fig6", name="Fig. 6 steering angles [deg]"),
         rrb.TimeSeriesView(origin="/fig7", name="Fig. 7 wheel speeds [rad/s]"),
         rrb.TimeSeriesView(origin="/fig8", name="Fig. 8 buckle delta [um]"),
+        rrb.TimeSeriesView(origin="/controller", name="controller: u and its signals (SI)"),
     ]
     if twin:
         series += [
@@ -101,6 +102,16 @@ def write_rrd(recording: Recording, path: Path | None, sink: str = "save") -> st
         _scalars(rec, f"fig7/th{k + 1}dot", t, roll_rate[:, k])
     _scalars(rec, "fig8/delta", t, state["delta_m"] * 1e6)
     _scalars(rec, "fig8/delta_d", t, ref["delta_m"] * 1e6)
+    # The controller's command and whatever signals it named, each component a series.
+    controller = recording.messages.get("/controller", [])
+    tc = recording.time_s("/controller")
+    for name in sorted(controller[0]) if controller else []:
+        values = recording.column("/controller", name)
+        if values.ndim == 1:
+            _scalars(rec, f"controller/{name}", tc, values)
+        else:
+            for i in range(values.shape[1]):
+                _scalars(rec, f"controller/{name}/{i}", tc, values[:, i])
 
     # The 3-D scene: wheels steered and rolling, the sheet's section at the nip line.
     for k, side in enumerate(("left", "right")):

@@ -461,7 +461,7 @@ def _controllers_figure(compared: list[dict[str, Any]], out_dir: Path, plt: Any)
     for ax, (_, scale, target, label) in zip(axes, panels, strict=True):
         ax.axhline(target * scale, color="k", ls=":", lw=0.8, label="target")
         ax.set_xlabel("creep coefficient K per nip [N]")
-        ax.set_ylabel(label + " at 0.4 s")
+        ax.set_ylabel(label + " at 0.4 s (floor 1e-4)")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     fig.suptitle(
@@ -626,29 +626,31 @@ def write_report(rows: list[dict[str, Any]], out_dir: Path, quick: bool) -> Path
 def _figures(
     traction: list[dict[str, Any]], closed: list[dict[str, Any]], out_dir: Path, plt: Any
 ) -> None:
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for i, r in enumerate(traction):
-        stick = [p for p in r["points"] if not p["sliding"] and p["creepage"] is not None]
-        slid = [p for p in r["points"] if p["sliding"] and p["creepage"] is not None]
-        xi = np.array([p["creepage"] for p in stick])
-        f = np.array([p["force_n"] for p in stick])
-        ax.semilogx(np.maximum(xi, 1e-7) * 100, f, "o-", ms=4, color=f"C{i}", label=r["name"])
-        # Past the cone a sliding nip hops (MuJoCo's soft cone): drawn at the cone, not its force.
-        for p in slid:
-            ax.semilogx(max(p["creepage"], 1e-7) * 100, r["mu_n"], "x", ms=8, color=f"C{i}")
     if traction:
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        for i, r in enumerate(traction):
+            stick = [p for p in r["points"] if not p["sliding"] and p["creepage"] is not None]
+            slid = [p for p in r["points"] if p["sliding"] and p["creepage"] is not None]
+            xi = np.array([p["creepage"] for p in stick])
+            f = np.array([p["force_n"] for p in stick])
+            ax.semilogx(np.maximum(xi, 1e-7) * 100, f, "o-", ms=4, color=f"C{i}", label=r["name"])
+            # Past the cone a sliding nip hops (soft cone): drawn at the cone, not its force.
+            for p in slid:
+                ax.semilogx(max(p["creepage"], 1e-7) * 100, r["mu_n"], "x", ms=8, color=f"C{i}")
         mu_n = traction[0]["mu_n"]
         ax.axhline(mu_n, color="k", ls=":", lw=0.8, label="the cone mu N (x: sliding)")
-    ax.set_xlabel("creepage [%]")
-    ax.set_ylabel("tangential force per nip [N]")
-    ax.set_title("Traction curves: the creep law against MuJoCo's own friction", fontsize=9)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / "traction_curves.png", dpi=110)
-    plt.close(fig)
+        ax.set_xlabel("creepage [%]")
+        ax.set_ylabel("tangential force per nip [N]")
+        ax.set_title("Traction curves: the creep law against MuJoCo's own friction", fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out_dir / "traction_curves.png", dpi=110)
+        plt.close(fig)
 
     physical = [r for r in closed if r["creep"] == "physical"]
+    if not physical:
+        return
     groups = sorted({(r["mu_n"], r.get("start", "unsteered")) for r in physical})
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for n, start in groups:
