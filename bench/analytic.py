@@ -20,7 +20,7 @@ from typing import Any
 from scipy.integrate import solve_ivp
 
 from twin.closed_loop import ClosedLoop
-from twin.config import load_scenario
+from twin.config import load_scenario, parse_scenario, with_overrides
 from twin.loop import (
     build_controller,
     closed_loop_initial_state,
@@ -50,7 +50,9 @@ def _median_time(fn: Any, repeats: int) -> tuple[float, Any]:
 
 
 def bench(repeats: int = 5) -> dict[str, Any]:
-    scenario = load_scenario("paper")
+    # The paper's own simulation (continuous time), which BDF integrates too.
+    paper = load_scenario("paper")
+    scenario = parse_scenario(with_overrides(paper.source_text, {"analytic.loop": "continuous"}))
     ctl = build_controller(scenario)
     plant = AnalyticPlant(scenario.model())
     x0 = closed_loop_initial_state(scenario, plant, ctl)

@@ -263,7 +263,7 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
         if i == n_steps:
             break
         z1, z2 = out[4], out[5]
-        status, sub = sampled_advance(plant, s, u, period, n_sub, slip)
+        status, sub = sampled_advance(plant, s, u, period, n_sub)
         if status != OK:
             return ps, pdots, us, sig, PLANT_STATUS + status, i + 1, t + period * sub / n_sub
     return ps, pdots, us, sig, OK, n_steps + 1, n_steps * period

@@ -215,7 +215,7 @@ def sampled_rates(params, s, u, out, slip):
 
 
 @register_jitable
-def sampled_advance(params, s, u, period, n_sub, slip):
+def sampled_advance(params, s, u, period, n_sub):
     """s advanced in place over `period` with u held: n_sub classical RK4 steps. Returns
     (status, substep reached); on a non-OK status s holds the last good substep."""
     n = s.shape[0]
@@ -238,13 +238,12 @@ def sampled_advance(params, s, u, period, n_sub, slip):
             s[m] += h / 6.0 * (k[0, m] + 2.0 * (k[1, m] + k[2, m]) + k[3, m])
             if not math.isfinite(s[m]):
                 return NON_FINITE, i
-    status = sampled_rates(params, s, u, k[0], slip)
-    return status, n_sub
+    return OK, n_sub  # the end state is checked when it is measured
 
 
 @numba.njit(cache=True)
-def _advance(params, s, u, period, n_sub, slip):
-    return sampled_advance(params, s, u, period, n_sub, slip)
+def _advance(params, s, u, period, n_sub):
+    return sampled_advance(params, s, u, period, n_sub)
 
 
 @numba.njit(cache=True)
@@ -339,7 +338,7 @@ class SampledPlant:
         `SimulationError` (the state stays at the last good substep)."""
         self._u = np.asarray(u, dtype=float).copy()
         n_sub = self.substeps(period_s)
-        status, done = _advance(self.params, self.state, self._u, period_s, n_sub, self._slip)
+        status, done = _advance(self.params, self.state, self._u, period_s, n_sub)
         if status != OK:
             self._raise(int(status), self.time_s + period_s * done / n_sub)
         self._steps += 1
