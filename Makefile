@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= recordings
 
-.PHONY: setup run test test-all test-slow bench screenshot lint format clean
+.PHONY: setup run test test-all test-slow wheel-check bench screenshot lint format clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,6 +27,18 @@ test-all: $(STAMP)
 
 test-slow: $(STAMP)  ## only the tests marked slow (CI runs them after `make test`)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -m slow -q
+
+wheel-check: $(STAMP)  ## the wheel, installed in a fresh venv outside the checkout, runs the twin
+	rm -rf build dist
+	$(BIN)/python -m pip wheel --no-deps --quiet -w dist .
+	set -e; where=$$(mktemp -d); \
+	$(PYTHON) -m venv $$where/venv; \
+	$$where/venv/bin/python -m pip install --quiet dist/nipstwin-*.whl; \
+	cd $$where && $$where/venv/bin/python -c "import twin.mjcf as m, sys; \
+	  sys.exit(0 if 'site-packages' in str(m.MODELS_DIR) else f'MJCF read from {m.MODELS_DIR}')"; \
+	$$where/venv/bin/twin run paper --plant mujoco --out $$where/out; \
+	test -s $$where/out/summary.json && test -s $$where/out/paper.mcap; \
+	rm -rf $$where
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.analytic
@@ -51,4 +63,4 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -137,8 +137,8 @@ def paper_law(params: Sequence[float], t: Num, p: Any, pdot: Any,
 
     params: `PaperController.params`; p, pdot: the 8 coordinates and rates; z1, z2: the DSC
     filter state; c_k, s_k: cos and sin of the steering angles; a1..a4: accelerations added
-    to eq 21's v (zero for the paper's law; `controllers.creep_robust` puts its integral and
-    disturbance terms there). Returns (u1, u2, u3, u4, v1, v2, v3, v4, phibar1_dot,
+    to eq 21's v (zero for the paper's law; `controllers.creep_robust` puts its creep damping
+    and integral terms there). Returns (u1, u2, u3, u4, v1, v2, v3, v4, phibar1_dot,
     phibar2_dot, z1_dot, z2_dot, S1, S2, x_d, y_d, phi_d, delta_d). The caller must make sure
     both wheels roll (N is singular otherwise).
     """

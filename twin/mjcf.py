@@ -17,6 +17,7 @@ platen touches: far fewer contacts than a box's four corners per strip).
 from __future__ import annotations
 
 import math
+from importlib import resources
 from pathlib import Path
 
 import mujoco
@@ -26,7 +27,22 @@ from twin.config import CreepMode, Scenario, SheetKind
 from twin.errors import ConfigError, ModelError
 from twin.names import SHEET_JOINT, SIDES, strip_body, strip_geom, strip_hinge, strip_support
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+def _models_dir() -> Path:
+    """The MJCF folder: `twin.models`, the package data an installed wheel carries
+    (pyproject.toml maps it onto the repository's top-level models/), else models/ of the
+    source checkout this module sits in (run without installing)."""
+    try:
+        # A namespace package (models/ has no __init__.py): files() is a MultiplexedPath,
+        # whose children are real paths.
+        scene = resources.files("twin.models") / "scene.xml"
+        if scene.is_file():
+            return Path(str(scene)).parent
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parents[1] / "models"
+
+
+MODELS_DIR = _models_dir()
 SCENE_XML = MODELS_DIR / "scene.xml"
 
 #: Collision bits: wheels and idlers touch the strips' boxes, the platen their capsules.
