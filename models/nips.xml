@@ -74,8 +74,8 @@
     <motor name="right_nip_force" joint="right_carriage_joint" ctrlrange="-20 5"/>
     <!-- Rolling: a velocity servo on the commanded rolling rate (the integral of u1, u2).
          Gains are rescaled from the scenario's [actuation] section by twin/mjcf.py. -->
-    <velocity name="left_drive" joint="left_roll_joint" kv="0.01"/>
-    <velocity name="right_drive" joint="right_roll_joint" kv="0.01"/>
+    <velocity name="left_drive" joint="left_roll_joint" kv="0.05"/>
+    <velocity name="right_drive" joint="right_roll_joint" kv="0.05"/>
     <!-- Steering: a PD servo, position part and rate part, on the commanded angle and rate
          (integrals of u3, u4). -->
     <!-- Feedforward torques: the paper's input is an acceleration (J eta_dot = u, eq 14), so

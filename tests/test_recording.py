@@ -5,6 +5,7 @@ mcap reader with CRCs)."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -69,6 +70,51 @@ def test_twin_recording_has_every_channel_and_is_deterministic(
     tf = rec.messages["/tf"][0]["transforms"]
     assert {t["child_frame_id"] for t in tf} == {"sheet", "left_fork", "left_wheel", "right_fork",
                                                  "right_wheel"}  # fmt: skip
+    # Every field the scene and frames send is declared in their schema (Foxglove reads the
+    # schema; the hand-written one once omitted five entity fields).
+    from twin.record import FOXGLOVE_SCHEMAS
+
+    entity = FOXGLOVE_SCHEMAS["foxglove.SceneUpdate"]["entities"]["items"]["properties"]
+    for message in rec.messages["/scene"]:
+        assert set(message) <= set(FOXGLOVE_SCHEMAS["foxglove.SceneUpdate"])
+        for e in message["entities"]:
+            assert set(e) <= set(entity), set(e) - set(entity)
+    transform = FOXGLOVE_SCHEMAS["foxglove.FrameTransforms"]["transforms"]["items"]["properties"]
+    assert all(set(t) <= set(transform) for t in tf)
+    # The twin's replay and the analytic one of the same scenario are different recordings.
+    from twin.rerun_view import _recording_id
+
+    assert _run(["run", str(path), "--plant", "analytic", "--out", str(tmp_path / "c")]) == 0
+    analytic = read_recording(tmp_path / "c" / "paper.mcap")
+    assert _recording_id(rec) == _recording_id(read_recording(b))
+    assert _recording_id(rec) != _recording_id(analytic)
+
+
+def test_non_finite_values_are_written_as_json_null(tmp_path: Path, paper_text: str) -> None:
+    """JSON has no NaN: a non-finite signal is written as null (a strict parser reads every
+    message) and read back as NaN."""
+    from twin.config import parse_scenario
+    from twin.loop import analytic_rows, run_analytic
+    from twin.record import McapRecorder
+
+    scenario = parse_scenario(paper_text.replace("duration_s = 0.4", "duration_s = 0.002"))
+    rows = list(analytic_rows(run_analytic(scenario)))
+    path = tmp_path / "nan.mcap"
+    with McapRecorder.for_scenario(path, scenario, "analytic") as recorder:
+        for row in rows:
+            recorder.write({**row, "signals": {"gain": math.nan, "pair": [1.0, math.inf]}})
+        recorder.close({"completed": True})
+    from mcap.reader import make_reader
+
+    def strict(constant: str) -> None:
+        raise ValueError(f"not JSON: {constant}")
+
+    with path.open("rb") as f:
+        for _, _, message in make_reader(f).iter_messages():
+            json.loads(message.data, parse_constant=strict)
+    rec = read_recording(path)
+    assert np.isnan(rec.column("/controller", "gain")).all()
+    np.testing.assert_array_equal(rec.column("/controller", "pair")[0], [1.0, np.nan])
 
 
 def test_external_tools_accept_the_files(analytic_run: Path) -> None:

@@ -180,3 +180,18 @@ no_stretch = true
             tmp_path / "bad",
             workers=1,
         )
+
+
+def test_an_integer_key_can_be_swept(tmp_path: Path) -> None:
+    """Grid entries keep their type: sheet.n_strips (an integer) sweeps; before, every entry
+    was made a float and each run failed with "must be an integer, got 15.0"."""
+    spec = parse_spec(
+        SMALL.replace('key = "initial.x_m"\ngrid = [-0.05, 0.0, 0.05]',
+                      'key = "sheet.n_strips"\ngrid = [15, 30]')
+        .replace("samples = 3", "samples = 1")
+    )  # fmt: skip
+    assert spec.vary[0].grid == (15, 30) and isinstance(spec.vary[0].grid[0], int)
+    rows = sweep(spec, tmp_path, workers=1)["rows"]
+    assert len(rows) == 2 and all(r["error"] is None for r in rows), rows
+    with pytest.raises(ConfigError, match=r"vary\[0\]\.grid entries must be numbers"):
+        parse_spec(SMALL.replace("grid = [-0.05, 0.0, 0.05]", "grid = [[1.0], 2.0]"))

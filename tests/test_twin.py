@@ -88,6 +88,27 @@ def test_exported_model_loads_alone(paper: Scenario, tmp_path: Path) -> None:
     assert model.nq == compile_model(paper).nq and model.opt.timestep == 1e-4
 
 
+def test_mjcf_servo_gains_are_the_documented_ones() -> None:
+    """models/nips.xml on its own carries the servo gains of models/README.md item 11 and
+    of `[actuation]` (it once said drive kv = 0.01 while both said 0.05)."""
+    import xml.etree.ElementTree as ET
+
+    from twin.config import ActuationConfig
+    from twin.mjcf import MODELS_DIR
+
+    root = ET.parse(MODELS_DIR / "nips.xml").getroot()
+    act = {
+        e.get("name"): e
+        for e in root.iter()
+        if e.get("name", "").endswith(("_drive", "_steer", "_steer_rate"))
+    }
+    defaults = ActuationConfig()
+    for side in ("left", "right"):
+        assert float(act[f"{side}_drive"].get("kv")) == defaults.drive_kv
+        assert float(act[f"{side}_steer"].get("kp")) == defaults.steer_kp
+        assert float(act[f"{side}_steer_rate"].get("kv")) == defaults.steer_kv
+
+
 def test_straight_feed_moves_at_effective_radius(centred: Scenario) -> None:
     """Unsteered, equal speeds: the sheet moves at r_eff thdot along y; r_eff is r less the
     contact's penetration, within 0.1 % of r."""

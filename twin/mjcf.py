@@ -27,6 +27,7 @@ from twin.config import CreepMode, Scenario, SheetKind
 from twin.errors import ConfigError, ModelError
 from twin.names import SHEET_JOINT, SIDES, strip_body, strip_geom, strip_hinge, strip_support
 
+
 def _models_dir() -> Path:
     """The MJCF folder: `twin.models`, the package data an installed wheel carries
     (pyproject.toml maps it onto the repository's top-level models/), else models/ of the

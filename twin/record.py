@@ -82,8 +82,11 @@ FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = {
         "entities": {"type": "array", "items": {"type": "object", "properties": {
             "timestamp": _TIME, "frame_id": {"type": "string"}, "id": {"type": "string"},
             "lifetime": _TIME, "frame_locked": {"type": "boolean"},
-            "lines": {"type": "array"}, "spheres": {"type": "array"},
-            "arrows": {"type": "array"}, "cubes": {"type": "array"}}}},
+            "metadata": {"type": "array"}, "lines": {"type": "array"},
+            "spheres": {"type": "array"}, "arrows": {"type": "array"},
+            "cubes": {"type": "array"}, "cylinders": {"type": "array"},
+            "triangles": {"type": "array"}, "texts": {"type": "array"},
+            "models": {"type": "array"}}}},
     },
 }  # fmt: skip
 
@@ -251,7 +254,11 @@ class McapRecorder:
                 flat.append(float(value))
             else:
                 flat.extend(float(v) for v in np.asarray(value, dtype=float).tolist())
-        data = (template % tuple(flat)).encode()
+        text = template % tuple(flat)
+        if "nan" in text or "inf" in text:  # JSON has no NaN or Infinity: they are null
+            slots = tuple(repr(v) if math.isfinite(v) else "null" for v in flat)
+            text = template.replace("%r", "%s") % slots
+        data = text.encode()
         self._writer.add_message(self._channels[topic], t_ns, data, t_ns, self._sequence)
         self._sequence += 1
 

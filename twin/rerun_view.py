@@ -12,6 +12,7 @@ the slip reconstruction.
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
@@ -26,8 +27,13 @@ SLIP_ARROW_S = 20.0
 
 
 def _recording_id(recording: Recording) -> str:
-    """A stable id from the run's content, so the same MCAP gives the same replay id."""
-    text = recording.metadata.get("scenario", {}).get("toml", "") + str(recording.path.name)
+    """A stable id from the run's content, so the same MCAP gives the same replay id and two
+    different runs (the twin and the analytic run of one scenario, say) never share one: the
+    scenario, the run's plant and sheet, and its summary."""
+    meta = recording.metadata
+    text = json.dumps(
+        [meta.get("scenario", {}), meta.get("run", {}), meta.get("summary", {})], sort_keys=True
+    )
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 

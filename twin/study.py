@@ -223,10 +223,7 @@ def _open_loop(scenario: Scenario, case: Case) -> dict[str, Any]:
         meas = plant.measure()
         side.advance(meas, plant.period_mean)
         div = np.maximum(div, np.abs(meas.p[:4] - side.analytic))
-        slip.append(
-            np.hypot(meas.nips.slip_along_m_s, meas.nips.slip_across_m_s)
-            / (scenario.mechanism.wheel_radius_m * np.abs(meas.pdot[4:6]))
-        )
+        slip.append(meas.nips.slip_ratio)  # the plant's one definition: |v_slip| / (r |th_dot|)
         sliding.append(meas.nips.sliding)
         traction.append(meas.nips.friction_force_n)
     return {

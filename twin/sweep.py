@@ -40,10 +40,19 @@ CRITERIA = {
 }
 
 
+def _grid_value(value: Any, where: str) -> Any:
+    """A grid entry as written: an integer stays an integer (sheet.n_strips must be one), and
+    a string or a boolean stays what it is for the scenario's own validation to name if it
+    is wrong there; a table or a list is refused here."""
+    if isinstance(value, bool | str | int | float):
+        return value
+    raise ConfigError(f"{where} entries must be numbers, strings or booleans, got {value!r}")
+
+
 @dataclass(frozen=True)
 class Vary:
     key: str  # "section.name" of the scenario
-    grid: tuple[float, ...] = ()
+    grid: tuple[Any, ...] = ()  # as written: ints stay ints (sheet.n_strips), floats floats
     distribution: str | None = None
     low: float = math.nan
     high: float = math.nan
@@ -117,7 +126,9 @@ def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
             grid = v["grid"]
             if not isinstance(grid, list) or not grid:
                 raise ConfigError(f"{origin}: {where}grid must be a non-empty list, got {grid!r}")
-            vary.append(Vary(key, grid=tuple(float(g) for g in grid)))
+            vary.append(
+                Vary(key, grid=tuple(_grid_value(g, f"{origin}: {where}grid") for g in grid))
+            )
             continue
         dist = _need(v, "distribution", where)
         if dist not in DISTRIBUTIONS:
