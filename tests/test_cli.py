@@ -82,7 +82,10 @@ def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
     for nip in summary["slip"].values():
         assert {"max_speed_m_s", "rms_speed_m_s", "max_ratio", "sliding_fraction"} <= set(nip)
     assert set(summary["model_divergence"]) == {"x_m", "y_m", "phi_rad", "delta_m"}
-    assert summary["real_time_factor"] > 0
+    # The real-time factor is what it says: simulated time over the loop's wall time.
+    assert summary["real_time_factor"] == pytest.approx(
+        summary["duration_s"] / summary["wall_time_s"], rel=0.05
+    )
     for name in ("slip.png", "buckle.png", "fig8.png", "twin.npz"):
         assert (tmp_path / name).stat().st_size > 1000
 
@@ -106,4 +109,30 @@ def test_model_export(tmp_path: Path) -> None:
 
     path = tmp_path / "paper.xml"
     assert main(["model", "export", "paper", str(path)]) == 0
-    assert mujoco.MjModel.from_xml_path(str(path)).nbody > 30
+    from twin.config import load_scenario
+    from twin.mjcf import compile_model
+
+    exported, built = mujoco.MjModel.from_xml_path(str(path)), compile_model(load_scenario("paper"))
+    # Option by option, size by size, actuator by actuator ...
+    for name in ("nq", "nv", "nu", "nbody", "ngeom", "njnt", "nsensor", "neq"):
+        assert getattr(exported, name) == getattr(built, name), name
+    for name in ("timestep", "impratio", "integrator", "cone", "solver", "iterations",
+                 "tolerance", "noslip_iterations"):  # fmt: skip
+        assert getattr(exported.opt, name) == getattr(built.opt, name), name
+    np.testing.assert_allclose(exported.opt.gravity, built.opt.gravity)
+    np.testing.assert_allclose(exported.actuator_gainprm, built.actuator_gainprm, rtol=1e-9)
+    np.testing.assert_allclose(exported.actuator_biasprm, built.actuator_biasprm, rtol=1e-9)
+    np.testing.assert_allclose(exported.geom_friction, built.geom_friction, rtol=1e-9)
+    # ... and 100 steps from the same state with the same controls land in the same place, to
+    # the precision of the text: MJCF prints positions to 6 significant digits, which moves
+    # the generated strips by up to 0.44 um at the start (measured; qpos0 differs by as much).
+    np.testing.assert_allclose(exported.qpos0, built.qpos0, rtol=0, atol=5e-7)
+    datas = [mujoco.MjData(m) for m in (exported, built)]
+    rng = np.random.default_rng(3)
+    ctrl = rng.uniform(-0.1, 0.1, built.nu)
+    for m, d in zip((exported, built), datas, strict=True):
+        d.ctrl[:] = ctrl
+        for _ in range(100):
+            mujoco.mj_step(m, d)
+    np.testing.assert_allclose(datas[0].qpos, datas[1].qpos, rtol=0, atol=5e-7)
+    np.testing.assert_allclose(datas[0].qvel, datas[1].qvel, rtol=0, atol=1e-3)

@@ -109,9 +109,13 @@ def test_dynamics_against_finite_differences(model: NipModel) -> None:
     np.testing.assert_allclose(xdot[:, :8], pdot)
     fd = _pddot_fd(model, p, eta, u)
     np.testing.assert_allclose(xdot[:, 8:], fd, rtol=1e-6, atol=1e-6)
-    drift = model.drift(p, pdot)
-    b_mat = model.input_matrix(p)
-    np.testing.assert_allclose(drift + (b_mat @ u[:, :, None])[..., 0], xdot[:, 8:], atol=1e-12)
+    # B = G (erratum 5): the response to u, by finite differences in u alone, is G's columns.
+    du = np.zeros_like(u)
+    du[:, 0] = 1.0
+    x2 = model.state_derivative(np.concatenate([p, pdot], axis=1), u + du)
+    np.testing.assert_allclose(
+        x2[:, 8:12] - xdot[:, 8:12], model.kinematics(p)[:, :4, 0], atol=1e-9
+    )
 
 
 def test_linearisation_against_finite_differences(model: NipModel) -> None:

@@ -4,6 +4,7 @@ envelope refinement against an independent scan."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -137,7 +138,20 @@ def test_bad_specs_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str])
 def test_the_shipped_envelope_sweep_runs(tmp_path: Path) -> None:
     spec_path = Path(__file__).resolve().parents[1] / "twin" / "sweeps" / "envelope.toml"
     assert main(["sweep", str(spec_path), "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "report.md").read_text().count("|") > 20
+    table = pq.read_table(tmp_path / "results.parquet").to_pylist()
+    grid = [r for r in table if r.get("stage", "grid") == "grid"]
+    report = (tmp_path / "report.md").read_text()
+    # The report's counts are the table's: 9 skews x 11 offsets on the grid, plus refinement.
+    passed = sum(1 for r in table if r["pass"])
+    assert len(grid) >= 99
+    assert f"{len(table)} runs of `paper` on the analytic plant: {passed} pass" in report
+    # One boundary row per skew of the grid, each bracket within the tolerance.
+    rows = [line for line in report.splitlines() if re.match(r"^\| -?\d", line)]
+    boundary = [line for line in rows if "[" in line]
+    assert len({line.split("|")[1] for line in boundary}) == 9
+    for line in boundary:
+        low, high = (float(v) for v in line.split("[")[1].split("]")[0].split(","))
+        assert 0 < high - low <= 0.001 + 1e-12
     assert (tmp_path / "envelope.png").stat().st_size > 10_000
 
 
