@@ -51,6 +51,7 @@ def test_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert not (tmp_path / "summary.json").exists()
 
 
+@pytest.mark.slow
 def test_failed_run_exits_1_and_keeps_its_summary(
     tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -64,6 +65,7 @@ def test_failed_run_exits_1_and_keeps_its_summary(
     assert "wheel 2" in summary["error"] and summary["duration_s"] < 0.4
 
 
+@pytest.mark.slow
 def test_console_script_runs(tmp_path: Path) -> None:
     """The installed entry point, in a fresh process (as a user or CI calls it)."""
     done = subprocess.run(
@@ -74,6 +76,7 @@ def test_console_script_runs(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "summary.json").read_text())["scenario"] == "paper-x10"
 
 
+@pytest.mark.slow
 def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
     assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -90,6 +93,7 @@ def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
         assert (tmp_path / name).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_shell_sheet_runs_from_the_cli(tmp_path: Path, paper_text: str) -> None:
     """--sheet shell swaps the sheet model (a short run: the shell is ~25x slower)."""
     path = tmp_path / "short.toml"

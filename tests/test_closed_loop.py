@@ -94,6 +94,7 @@ def test_integrator_converges_at_fourth_order(continuous: Scenario) -> None:
     np.testing.assert_allclose(a, c, rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_agrees_with_bdf_reference(continuous: Scenario) -> None:
     """An independent integrator (scipy's BDF, rtol 1e-10) on the same right-hand side gives
     the same headline figures to 1e-5 relative."""

@@ -54,6 +54,7 @@ def test_the_interface_is_importable_from_the_package_root() -> None:
 
 
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
+@pytest.mark.slow
 def test_the_worked_example_runs_on_both_plants(tmp_path: Path, plant: str) -> None:
     """README, "Write your own controller", as written: a module outside the package on
     PYTHONPATH, named by the scenario docs/examples/centre.toml, run and recorded through
@@ -85,6 +86,7 @@ def test_the_worked_example_runs_on_both_plants(tmp_path: Path, plant: str) -> N
         ),
     ],
 )
+@pytest.mark.slow
 def test_a_faulty_controller_stops_the_run_naming_it(
     tmp_path: Path, paper_text: str, body: str, problem: str
 ) -> None:
@@ -115,6 +117,7 @@ def test_a_faulty_controller_stops_the_run_naming_it(
     assert "faulty:Faulty" in json.loads((out / "summary.json").read_text())["error"]
 
 
+@pytest.mark.slow
 def test_a_faulty_controller_stops_the_twin_too(tmp_path: Path, paper_text: str) -> None:
     (tmp_path / "late.py").write_text(
         "from controllers import Command\n\n\nclass Late:\n"
@@ -236,6 +239,7 @@ def _meets_targets(result) -> bool:  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.parametrize("k_n", [50.0, 100.0, 300.0, 1000.0])
+@pytest.mark.slow
 def test_creep_robust_meets_the_targets_on_the_twin(creep_robust: Scenario, k_n: float) -> None:
     """Issue target: physical creep, K = 50-1000 N, from the rolling equilibrium: registered
     within 20 um and 0.1 mrad, the buckle within 1 um of 5 um, never stretched, nips sliding
@@ -245,6 +249,7 @@ def test_creep_robust_meets_the_targets_on_the_twin(creep_robust: Scenario, k_n:
     assert result.twin is not None and result.twin.sliding.any(axis=1).mean() <= 0.01
 
 
+@pytest.mark.slow
 def test_the_paper_controller_loses_the_buckle_where_creep_robust_holds_it(paper: Scenario) -> None:
     """The same scenario and start with the paper's controller at K = 100 N: the buckle drains
     (delta ends ~5 um short), the nips slide, the targets are missed; the analytic creep plant

@@ -89,6 +89,7 @@ def _steady_creepage(scenario: Scenario, load_n: float) -> float:
     return float(-m.nips.slip_along_m_s[0] / (0.02 * m.pdot[4]))
 
 
+@pytest.mark.slow
 def test_the_creep_law_does_not_move_with_impratio(straight: Scenario) -> None:
     """impratio scales the friction rows' R and the law's damping follows it: the steady
     creepage is F / K at impratio 1 and 5 alike (MuJoCo's own creep goes as 1 / impratio).

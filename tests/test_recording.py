@@ -49,11 +49,13 @@ def test_mcap_round_trip_equals_the_trajectory(analytic_run: Path) -> None:
     assert rec.summary is not None and rec.summary["buckle"]["peak_m"] < 6e-6
 
 
+@pytest.mark.slow
 def test_same_scenario_gives_byte_identical_mcap(analytic_run: Path, tmp_path: Path) -> None:
     assert _run(["run", "paper", "--plant", "analytic", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "paper.mcap").read_bytes() == (analytic_run / "paper.mcap").read_bytes()
 
 
+@pytest.mark.slow
 def test_twin_recording_has_every_channel_and_is_deterministic(
     tmp_path: Path, paper_text: str
 ) -> None:
@@ -161,6 +163,7 @@ def test_bad_files_get_clear_errors(tmp_path: Path, analytic_run: Path,
         read_recording(cut)
 
 
+@pytest.mark.slow
 def test_a_run_that_fails_half_way_leaves_a_closed_recording(
     tmp_path: Path, paper_text: str
 ) -> None:
@@ -192,6 +195,7 @@ def _wait_for_bytes(path: Path, size: int, proc: subprocess.Popen[bytes]) -> Non
     pytest.fail("the recording did not grow")
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_every_chunk_readable(tmp_path: Path) -> None:
     """A real process killed mid-run: every message of its completed chunks can be read."""
     proc = _start_twin_run(tmp_path)
@@ -208,6 +212,7 @@ def test_sigkill_leaves_every_chunk_readable(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.slow
 def test_a_stopping_signal_closes_the_recording_validly(tmp_path: Path, signum: int) -> None:
     """The run stops at the next sample, finishes the file, and says why."""
     proc = _start_twin_run(tmp_path)

@@ -12,6 +12,7 @@ from twin.cli import main
 from twin.study import Case, run_case
 
 
+@pytest.mark.slow
 def test_a_driven_roller_creeps_by_the_law(tmp_path: Path) -> None:
     """Straight feed against 0.5 N of drag: each nip carries 0.25 N, so the sheet lags the
     no-slip kinematics by F V t / K (0.25 / 47 x 0.5 m/s x 80 ms = 213 um for the typical
@@ -45,6 +46,7 @@ def test_the_papers_controller_needs_a_creep_coefficient_no_roller_has(tmp_path:
     assert abs(rows[0]["final_error"]["delta_m"]) > 4e-6
 
 
+@pytest.mark.slow
 def test_quick_study_writes_its_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["study", "noslip", "--quick", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "results.json").read_text())

@@ -52,6 +52,7 @@ def test_plan_is_seeded_and_keyed() -> None:
     assert plan(other) != a
 
 
+@pytest.mark.slow
 def test_same_table_whatever_the_worker_count(tmp_path: Path) -> None:
     spec = parse_spec(SMALL)
     sweep(spec, tmp_path / "one", workers=1)
@@ -65,6 +66,7 @@ def test_same_table_whatever_the_worker_count(tmp_path: Path) -> None:
     assert len(rows) == 9 and all(isinstance(r["pass"], bool) for r in rows)
 
 
+@pytest.mark.slow
 def test_resume_runs_only_what_is_missing(tmp_path: Path) -> None:
     spec = parse_spec(SMALL)
     out = tmp_path / "resume"
@@ -92,6 +94,7 @@ def test_a_run_that_raises_is_a_row_with_its_error(tmp_path: Path) -> None:
     assert all(r["error"] is None for r in rows if r["initial.y_m"] == 0.01)
 
 
+@pytest.mark.slow
 def test_refinement_locates_a_known_boundary(tmp_path: Path) -> None:
     """At phi0 = 0 the sheet's lateral error at 0.4 s exceeds 10 um beyond some entry offset
     x* (the larger the offset, the longer the correction). A dense, independent scan brackets
@@ -135,6 +138,7 @@ def test_bad_specs_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert "does not exist" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_shipped_envelope_sweep_runs(tmp_path: Path) -> None:
     spec_path = Path(__file__).resolve().parents[1] / "twin" / "sweeps" / "envelope.toml"
     assert main(["sweep", str(spec_path), "--out", str(tmp_path)]) == 0

@@ -51,6 +51,7 @@ def test_creepage_follows_the_stated_law(
 
 
 @pytest.mark.parametrize("direction", ["along", "across"])
+@pytest.mark.slow
 def test_the_same_point_at_two_timesteps(paper: Scenario, direction: str) -> None:
     """The law is the contact's, not the solver's: halving the timestep moves no point by
     more than 5 % (MuJoCo's own creep is proportional to the timestep)."""
@@ -76,6 +77,7 @@ def test_solver_creep_is_the_timestep_artefact(paper: Scenario) -> None:
     assert coarse < 0.1 * 0.6 / 47.0  # a tenth of the typical roller's at 0.6 N
 
 
+@pytest.mark.slow
 def test_traction_command_writes_its_curve(tmp_path: Path) -> None:
     out = tmp_path / "rig"
     assert main(["traction", "paper", "--direction", "along", "--out", str(out)]) == 0

@@ -56,6 +56,7 @@ def _slope(t: np.ndarray, values: np.ndarray, after_s: float = 0.03) -> float:
     return float(np.polyfit(t[keep], values[keep], 1)[0])
 
 
+@pytest.mark.slow
 def test_scene_runs_random_control_without_warnings(paper: Scenario) -> None:
     """1 s of pseudo-random (bounded) control of every actuator: zero MuJoCo warnings."""
     model = compile_model(paper)
@@ -175,6 +176,7 @@ def paper_twin(paper: Scenario):  # type: ignore[no-untyped-def]
     return result
 
 
+@pytest.mark.slow
 def test_paper_scenario_meets_the_twin_targets(paper_twin) -> None:  # type: ignore[no-untyped-def]
     """Issue targets at t = 0.4 s: |x - x_d| <= 20 um, |phi - phi_d| <= 0.1 mrad,
     |delta - delta_d| <= 1 um, and delta never below -1 um once the buckle has formed."""
@@ -191,6 +193,7 @@ def test_paper_scenario_meets_the_twin_targets(paper_twin) -> None:  # type: ign
         assert twin["slip"][nip]["sliding_fraction"] < 0.1
 
 
+@pytest.mark.slow
 def test_paper_controller_loses_the_buckle_on_physical_creep(paper: Scenario) -> None:
     """On the typical roller's creep (K = 47/36 N) the paper's controller, which has no
     integral action, cannot hold the buckle: its push makes the nips creep outwards, delta
@@ -229,6 +232,7 @@ def test_the_reconstruction_residual_is_the_steps_first_order_error(paper: Scena
     assert residual[1] / residual[0] == pytest.approx(0.5, rel=0.1)
 
 
+@pytest.mark.slow
 def test_the_papers_controller_holds_a_stiff_nip_from_rolling_equilibrium(paper: Scenario) -> None:
     """At K = 1000 N the paper's controller loses the buckle from the paper's unsteered start
     (the creep drains it before the steering acts) but meets its targets from the rolling
@@ -246,6 +250,7 @@ def test_the_papers_controller_holds_a_stiff_nip_from_rolling_equilibrium(paper:
     assert abs(e["x_m"]) <= 20e-6 and abs(e["phi_rad"]) <= 1e-4 and abs(e["delta_m"]) <= 1e-6
 
 
+@pytest.mark.slow
 def test_paper_controller_as_printed_on_the_twin(paper: Scenario) -> None:
     """The paper's controller exactly as printed (paper sign in its model) on the twin, whose
     sheet buckles with the material sign: the buckle loop has the wrong sign, delta never
