@@ -6,6 +6,13 @@
        rescaled from the scenario by twin/mjcf.py. -->
   <compiler angle="radian" autolimits="true"/>
 
+  <asset>
+    <material name="steel" rgba="0.55 0.55 0.6 1"/>
+    <material name="fork" rgba="0.3 0.3 0.35 1"/>
+    <material name="rubber" rgba="0.15 0.15 0.15 1"/>
+    <material name="contact_mark" rgba="1 0.2 0.2 1"/>
+  </asset>
+
   <default>
     <default class="nip">
       <default class="carriage">
@@ -13,7 +20,7 @@
              bouncing on the stiff soft-contact (no physical meaning beyond that). -->
         <joint type="slide" axis="0 0 1" range="-0.01 0.01" damping="5"/>
         <geom type="box" size="0.006 0.006 0.006" mass="0.05" contype="0" conaffinity="0"
-              rgba="0.55 0.55 0.6 1"/>
+              material="steel"/>
       </default>
       <default class="steer">
         <!-- Axis -z: steering angles are clockwise (ERRATA, conventions), so a positive steer
@@ -21,7 +28,7 @@
              steering motor's rotor inertia. -->
         <joint type="hinge" axis="0 0 -1" armature="2e-6" damping="0"/>
         <geom type="cylinder" size="0.004 0.008" mass="0.02" contype="0" conaffinity="0"
-              rgba="0.3 0.3 0.35 1"/>
+              material="fork"/>
       </default>
       <default class="roll">
         <!-- Axle along the steered frame's x (i_k): a positive rolling rate moves the wheel's
@@ -33,8 +40,30 @@
              not move the contact point. priority="2" makes the wheel's friction the contact's
              (set from the scenario); condim 3: sliding friction, no torsional resistance. -->
         <geom type="sphere" size="0.02" mass="0.03" condim="3" priority="2" friction="1 0 0"
-              contype="1" conaffinity="4" rgba="0.15 0.15 0.15 1"/>
+              contype="1" conaffinity="4" material="rubber"/>
+        <site size="0.002" material="contact_mark"/>
       </default>
+    </default>
+    <!-- Actuator gains (models/README.md item 11; the scenario's [actuation] rescales them,
+         twin/mjcf.py). Nip force: ctrl in N, negative pushes down (range set from the load). -->
+    <default class="nip_force">
+      <motor ctrlrange="-20 5"/>
+    </default>
+    <default class="drive">
+      <!-- Rolling: a velocity servo on the commanded rolling rate (the integral of u1, u2). -->
+      <velocity kv="0.05"/>
+    </default>
+    <default class="steer_position">
+      <!-- Steering: a PD servo on the commanded angle and rate (integrals of u3, u4). -->
+      <position kp="20"/>
+    </default>
+    <default class="steer_rate">
+      <velocity kv="0.02"/>
+    </default>
+    <default class="feedforward">
+      <!-- ctrl = I u, I the joint's effective inertia (computed at load time): the paper's
+           input is an acceleration (J eta_dot = u, eq 14); the servos correct the rest. -->
+      <motor/>
     </default>
   </default>
 
@@ -48,7 +77,7 @@
         <body name="left_wheel">
           <joint name="left_roll_joint" class="roll"/>
           <geom name="left_wheel" class="wheel"/>
-          <site name="left_contact" pos="0 0 -0.02" size="0.002" rgba="1 0.2 0.2 1"/>
+          <site name="left_contact" class="wheel" pos="0 0 -0.02"/>
         </body>
       </body>
     </body>
@@ -61,44 +90,25 @@
         <body name="right_wheel">
           <joint name="right_roll_joint" class="roll"/>
           <geom name="right_wheel" class="wheel"/>
-          <site name="right_contact" pos="0 0 -0.02" size="0.002" rgba="1 0.2 0.2 1"/>
+          <site name="right_contact" class="wheel" pos="0 0 -0.02"/>
         </body>
       </body>
     </body>
   </worldbody>
 
   <actuator>
-    <!-- Nip force: ctrl in N, negative pushes down; it carries the nip load less the
-         assembly's weight, so it lifts for loads under ~1 N (range set by twin/mjcf.py). -->
-    <motor name="left_nip_force" joint="left_carriage_joint" ctrlrange="-20 5"/>
-    <motor name="right_nip_force" joint="right_carriage_joint" ctrlrange="-20 5"/>
-    <!-- Rolling: a velocity servo on the commanded rolling rate (the integral of u1, u2).
-         Gains are rescaled from the scenario's [actuation] section by twin/mjcf.py. -->
-    <velocity name="left_drive" joint="left_roll_joint" kv="0.05"/>
-    <velocity name="right_drive" joint="right_roll_joint" kv="0.05"/>
-    <!-- Steering: a PD servo, position part and rate part, on the commanded angle and rate
-         (integrals of u3, u4). -->
-    <!-- Feedforward torques: the paper's input is an acceleration (J eta_dot = u, eq 14), so
-         ctrl = I u with I the joint's effective inertia (computed at load time); the servos
-         above only correct what the feedforward misses (the sheet's load, friction). -->
-    <motor name="left_drive_torque" joint="left_roll_joint"/>
-    <motor name="right_drive_torque" joint="right_roll_joint"/>
-    <motor name="left_steer_torque" joint="left_steer_joint"/>
-    <motor name="right_steer_torque" joint="right_steer_joint"/>
-    <position name="left_steer" joint="left_steer_joint" kp="20"/>
-    <velocity name="left_steer_rate" joint="left_steer_joint" kv="0.02"/>
-    <position name="right_steer" joint="right_steer_joint" kp="20"/>
-    <velocity name="right_steer_rate" joint="right_steer_joint" kv="0.02"/>
+    <motor name="left_nip_force" class="nip_force" joint="left_carriage_joint"/>
+    <motor name="right_nip_force" class="nip_force" joint="right_carriage_joint"/>
+    <velocity name="left_drive" class="drive" joint="left_roll_joint"/>
+    <velocity name="right_drive" class="drive" joint="right_roll_joint"/>
+    <motor name="left_drive_torque" class="feedforward" joint="left_roll_joint"/>
+    <motor name="right_drive_torque" class="feedforward" joint="right_roll_joint"/>
+    <motor name="left_steer_torque" class="feedforward" joint="left_steer_joint"/>
+    <motor name="right_steer_torque" class="feedforward" joint="right_steer_joint"/>
+    <position name="left_steer" class="steer_position" joint="left_steer_joint"/>
+    <velocity name="left_steer_rate" class="steer_rate" joint="left_steer_joint"/>
+    <position name="right_steer" class="steer_position" joint="right_steer_joint"/>
+    <velocity name="right_steer_rate" class="steer_rate" joint="right_steer_joint"/>
   </actuator>
-
-  <sensor>
-    <jointpos name="left_steer_pos" joint="left_steer_joint"/>
-    <jointvel name="left_steer_vel" joint="left_steer_joint"/>
-    <jointpos name="left_roll_pos" joint="left_roll_joint"/>
-    <jointvel name="left_roll_vel" joint="left_roll_joint"/>
-    <jointpos name="right_steer_pos" joint="right_steer_joint"/>
-    <jointvel name="right_steer_vel" joint="right_steer_joint"/>
-    <jointpos name="right_roll_pos" joint="right_roll_joint"/>
-    <jointvel name="right_roll_vel" joint="right_roll_joint"/>
-  </sensor>
+  <!-- No sensors: the twin measures from the simulation's state (twin/plant_mujoco.py). -->
 </mujoco>

@@ -140,3 +140,14 @@ def test_model_export(tmp_path: Path) -> None:
             mujoco.mj_step(m, d)
     np.testing.assert_allclose(datas[0].qpos, datas[1].qpos, rtol=0, atol=5e-7)
     np.testing.assert_allclose(datas[0].qvel, datas[1].qvel, rtol=0, atol=1e-3)
+    # Reset to its keyframe "start", the exported model feeds the sheet at about V = 0.5 m/s.
+    d = mujoco.MjData(exported)
+    mujoco.mj_resetDataKeyframe(exported, d, exported.key("start").id)
+    mujoco.mj_forward(exported, d)
+    from twin.names import SHEET_ROOT
+
+    sheet = exported.body(SHEET_ROOT).id
+    y0 = float(d.xpos[sheet, 1])
+    for _ in range(200):  # 20 ms
+        mujoco.mj_step(exported, d)
+    assert float(d.xpos[sheet, 1]) - y0 == pytest.approx(0.5 * 0.02, rel=0.05)

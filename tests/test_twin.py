@@ -90,24 +90,23 @@ def test_exported_model_loads_alone(paper: Scenario, tmp_path: Path) -> None:
 
 
 def test_mjcf_servo_gains_are_the_documented_ones() -> None:
-    """models/nips.xml on its own carries the servo gains of models/README.md item 11 and
-    of `[actuation]` (it once said drive kv = 0.01 while both said 0.05)."""
-    import xml.etree.ElementTree as ET
-
+    """models/nips.xml on its own carries the servo gains of models/README.md item 11 and of
+    `[actuation]`, in its default classes (it once said drive kv = 0.01 while both said 0.05);
+    every geom is coloured by a named material."""
     from twin.config import ActuationConfig
     from twin.mjcf import MODELS_DIR
 
-    root = ET.parse(MODELS_DIR / "nips.xml").getroot()
-    act = {
-        e.get("name"): e
-        for e in root.iter()
-        if e.get("name", "").endswith(("_drive", "_steer", "_steer_rate"))
-    }
+    model = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "nips.xml"))
     defaults = ActuationConfig()
     for side in ("left", "right"):
-        assert float(act[f"{side}_drive"].get("kv")) == defaults.drive_kv
-        assert float(act[f"{side}_steer"].get("kp")) == defaults.steer_kp
-        assert float(act[f"{side}_steer_rate"].get("kv")) == defaults.steer_kv
+        drive, steer, rate = (
+            model.actuator(f"{side}_{n}") for n in ("drive", "steer", "steer_rate")
+        )
+        assert drive.gainprm[0] == defaults.drive_kv and drive.biasprm[2] == -defaults.drive_kv
+        assert steer.gainprm[0] == defaults.steer_kp and steer.biasprm[1] == -defaults.steer_kp
+        assert rate.gainprm[0] == defaults.steer_kv
+    assert model.nsensor == 0
+    assert (model.geom_matid >= 0).all()
 
 
 def test_straight_feed_moves_at_effective_radius(centred: Scenario) -> None:
