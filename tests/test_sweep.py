@@ -128,7 +128,9 @@ tolerance = 0.001
 
 
 def test_bad_specs_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(ConfigError, match=r"vary\[0\]\.key 'nowhere\.x' is not 'section.name'"):
+    with pytest.raises(
+        ConfigError, match=r"vary\[0\]\.key: key nowhere\.x: 'nowhere' is not a table"
+    ):
         parse_spec(SMALL.replace('"initial.x_m"', '"nowhere.x"'))
     with pytest.raises(ConfigError, match="distribution must be one of"):
         parse_spec(SMALL.replace('"truncnormal"', '"cauchy"'))

@@ -23,7 +23,7 @@ from twin.config import (
     with_overrides,
 )
 from twin.errors import ConfigError, TwinError
-from twin.study import FAMILIES
+from twin.study import STUDIES
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -81,14 +81,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     study = sub.add_parser("study", help="studies of the twin")
     study_sub = study.add_subparsers(dest="study", required=True)
-    noslip = study_sub.add_parser("noslip", help="where the no-slip assumption holds")
-    noslip.add_argument("--quick", action="store_true", help="the ends of every sweep (< 2 min)")
-    noslip.add_argument("--out", type=Path, required=True)
-    noslip.add_argument("--workers", type=int, default=2, help="processes (default 2)")
-    noslip.add_argument(
-        "--family", action="append", choices=FAMILIES,
-        help="only these families of cases (repeatable; default all)",
-    )  # fmt: skip
+    for name, registered in STUDIES.items():
+        one = study_sub.add_parser(name, help=registered.help)
+        one.add_argument("--quick", action="store_true", help="the ends of every sweep (< 2 min)")
+        one.add_argument("--out", type=Path, required=True)
+        one.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+        one.add_argument(
+            "--family", action="append", choices=registered.families,
+            help="only these families of cases (repeatable; default all)",
+        )  # fmt: skip
     return parser
 
 
@@ -204,22 +205,18 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _study(args: argparse.Namespace) -> int:
-    from twin.study import noslip_study, print_progress
+    from twin.study import print_progress
 
     if args.workers < 1:
         print(f"twin: bad input: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    study = STUDIES[args.study]
     start = time.perf_counter()
-    rows = noslip_study(
+    rows = study.run(
         args.out, quick=args.quick, workers=args.workers, progress=print_progress,
         families=args.family,
     )  # fmt: skip
-    failed = [r["name"] for r in rows if r.get("error")]
-    holds = sum(1 for r in rows if r.get("holds"))
-    print(
-        f"  {len(rows)} cases in {time.perf_counter() - start:.0f} s: the no-slip assumption "
-        f"holds in {holds}, fails in {len(rows) - holds - len(failed)}, {len(failed)} runs failed"
-    )
+    print(f"  {len(rows)} cases in {time.perf_counter() - start:.0f} s: {study.headline(rows)}")
     print(f"  report: {args.out / 'report.md'}")
     return EXIT_OK
 

@@ -9,14 +9,16 @@ raise `ConfigError` naming the key, the value and what is allowed. Degrees appea
 from __future__ import annotations
 
 import enum
-import json
 import math
+import re
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
+
+import tomli_w
 
 from twin.errors import ConfigError
 from twin.model import BuckleConvention, NipModel, Reference
@@ -516,30 +518,64 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
         raise ConfigError(f"{origin}: {exc}") from None
 
 
+@dataclass(frozen=True)
+class OverrideKey:
+    """A key of a scenario as studies and sweeps name it: "name" (top level), "section.name",
+    or one entry of a list, "section.name[i]"."""
+
+    section: str | None
+    name: str
+    index: int | None
+
+    @classmethod
+    def parse(cls, key: str) -> OverrideKey:
+        match = re.fullmatch(r"(?:([A-Za-z_][\w-]*)\.)?([A-Za-z_][\w-]*)(?:\[(\d+)\])?", key)
+        if match is None:
+            raise ConfigError(
+                f"key {key!r} is not 'name', 'section.name' or 'section.name[i]' of a scenario"
+            )
+        section, name, index = match.groups()
+        return cls(section, name, None if index is None else int(index))
+
+    def table(self, data: dict[str, Any], create: bool) -> dict[str, Any]:
+        """The table of `data` (a parsed scenario) that holds the key; `create` adds a
+        missing section. A list entry must exist."""
+        if self.section is None:
+            table: Any = data
+        elif create:
+            table = data.setdefault(self.section, {})
+        else:
+            table = data.get(self.section)
+        if not isinstance(table, dict):
+            raise ConfigError(f"key {self!s}: {self.section!r} is not a table of the scenario")
+        if self.index is not None:
+            entries = table.get(self.name)
+            if not isinstance(entries, list) or not self.index < len(entries):
+                raise ConfigError(f"key {self!s}: {self.name!r} has no entry [{self.index}]")
+        return table
+
+    def __str__(self) -> str:
+        where = self.name if self.section is None else f"{self.section}.{self.name}"
+        return where if self.index is None else f"{where}[{self.index}]"
+
+
 def with_overrides(text: str, overrides: dict[str, Any]) -> str:
     """Scenario TOML text with {"section.key": value} (or {"key": value}, or one list entry
     {"controller.k[3]": value}) replaced or added, for studies and sweeps; the result is
-    validated when parsed, like any scenario."""
+    validated when parsed, like any scenario. Written by tomli-w: types survive (an integer
+    stays an integer, inf and nan stay TOML's inf and nan)."""
     data = tomllib.loads(text)
     for key, value in overrides.items():
-        section, _, name = key.rpartition(".")
-        table = data.setdefault(section, {}) if section else data
-        if not isinstance(table, dict):
-            raise ConfigError(f"override {key!r}: {section!r} is not a table of the scenario")
-        name, bracket, index = name.partition("[")
-        if bracket:  # one entry of a list, e.g. controller.k[3]
-            entries = table.get(name)
-            i = int(index.rstrip("]")) if index.rstrip("]").isdigit() else -1
-            if not isinstance(entries, list) or not 0 <= i < len(entries):
-                raise ConfigError(f"override {key!r}: {name!r} has no entry [{index}")
-            entries[i] = value
+        where = OverrideKey.parse(key)
+        table = where.table(data, create=True)
+        if where.index is None:
+            table[where.name] = value
         else:
-            table[name] = value
-    lines = [f"{k} = {json.dumps(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for name, table in data.items():
-        if isinstance(table, dict):
-            lines += [f"[{name}]", *(f"{k} = {json.dumps(v)}" for k, v in table.items())]
-    return "\n".join(lines) + "\n"
+            table[where.name][where.index] = value
+    try:
+        return tomli_w.dumps(data)
+    except TypeError as exc:
+        raise ConfigError(f"overrides {overrides!r} cannot be written as TOML: {exc}") from exc
 
 
 def shipped_scenarios() -> list[str]:

@@ -397,6 +397,36 @@ def noslip_study(
     return rows
 
 
+def _noslip_headline(rows: list[dict[str, Any]]) -> str:
+    failed = sum(1 for r in rows if r.get("error"))
+    holds = sum(1 for r in rows if r.get("holds"))
+    return (
+        f"the no-slip assumption holds in {holds}, fails in {len(rows) - holds - failed}, "
+        f"{failed} runs failed"
+    )
+
+
+@dataclass(frozen=True)
+class Study:
+    """A registered study: `twin study NAME` runs it (the CLI builds its commands from
+    `STUDIES`, so a new study is a new entry here, not a change to the CLI)."""
+
+    help: str
+    families: tuple[str, ...]
+    run: Callable[..., list[dict[str, Any]]]  # (out_dir, quick, workers, progress, families)
+    headline: Callable[[list[dict[str, Any]]], str]
+
+
+STUDIES: dict[str, Study] = {
+    "noslip": Study(
+        help="where the no-slip assumption holds, and which controller copes",
+        families=FAMILIES,
+        run=noslip_study,
+        headline=_noslip_headline,
+    ),
+}
+
+
 def print_progress(done: int, total: int, name: str) -> None:
     width = 30
     filled = round(width * done / total)

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from twin.config import load_scenario, parse_scenario, with_overrides
+from twin.config import OverrideKey, load_scenario, parse_scenario, with_overrides
 from twin.errors import ConfigError, TwinError
 
 DISTRIBUTIONS = ("uniform", "normal", "truncnormal")
@@ -112,16 +112,10 @@ def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
     for i, v in enumerate(data.get("vary", [])):
         where = f"vary[{i}]."
         key = str(_need(v, "key", where))
-        section, _, name = key.partition(".")
-        name, bracket, index = name.partition("[")  # controller.k[3]: one entry of a list
-        if not name or section not in base_data or not isinstance(base_data[section], dict):
-            raise ConfigError(f"{origin}: {where}key {key!r} is not 'section.name' of the scenario")
-        entries = base_data[section].get(name)
-        if bracket and not (
-            isinstance(entries, list) and index.rstrip("]").isdigit()
-            and int(index.rstrip("]")) < len(entries)
-        ):  # fmt: skip
-            raise ConfigError(f"{origin}: {where}key {key!r}: {name!r} has no entry [{index}")
+        try:
+            OverrideKey.parse(key).table(base_data, create=False)
+        except ConfigError as exc:
+            raise ConfigError(f"{origin}: {where}key: {exc}") from None
         if "grid" in v:
             grid = v["grid"]
             if not isinstance(grid, list) or not grid:
