@@ -18,10 +18,8 @@ the problem; the record keeps everything up to it.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import fields
 from typing import Any, Protocol
 
 import numpy as np
@@ -34,9 +32,9 @@ from controllers.registry import build
 from twin.closed_loop import OK, PLANT_STATUS, WHEEL1_SINGULAR, ClosedLoop, sampled_fast
 from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
-from twin.integrate import check_step, rk4_step
-from twin.model import BuckleConvention, NipModel, sheet_rates
-from twin.plant_analytic import N_STATE, AnalyticPlant, SampledPlant
+from twin.integrate import check_step
+from twin.model import BuckleConvention
+from twin.plant_analytic import N_STATE, AnalyticPlant, SampledPlant, flat_section
 from twin.trajectory import RunResult, Trajectory, TwinRecord
 
 FloatArray = NDArray[np.float64]
@@ -174,7 +172,7 @@ def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = T
     plant = SampledPlant(scenario)
     if fast and type(controller) in (PaperController, CreepRobustController):
         return _run_sampled_fast(scenario, controller, plant)  # type: ignore[arg-type]
-    return run_sampled(scenario, controller, plant.reset, plant.step, plant="analytic")
+    return run_loop(scenario, plant, controller)
 
 
 def _run_sampled_fast(
@@ -238,50 +236,28 @@ def _run_continuous(
     )
 
 
-def run_sampled(scenario: Scenario, controller: Controller, reset: Any, step: Any,
-                plant: str) -> RunResult:  # fmt: skip
-    """Any controller on a plant given by its `reset() -> measurement` and `step(u, period) ->
-    measurement` (a measurement has time_s, p, pdot), every `simulation.control_period_s`."""
-    period = scenario.simulation.control_period_s
-    n_steps = n_steps_for(scenario.duration_s, period)
-    guarded = GuardedController(controller, scenario.controller_kind)
-    reference = scenario.reference
-    rows: dict[str, list[Any]] = {"time_s": [], "p": [], "pdot": [], "u": []}
-    signals: dict[str, list[Any]] = {}
-    error: SimulationError | None = None
-    start = time.perf_counter()
-    meas = reset()
-    try:
-        guarded.reset(Observation(meas.time_s, meas.p, meas.pdot))
-        for i in range(n_steps + 1):
-            u, sig = guarded.step(Observation(meas.time_s, meas.p, meas.pdot), period)
-            for key, value in (("time_s", meas.time_s), ("p", meas.p), ("pdot", meas.pdot),
-                               ("u", u)):  # fmt: skip
-                rows[key].append(value)
-            for key, value in sig.items():
-                signals.setdefault(key, []).append(value)
-            if i == n_steps:
-                break
-            meas = step(u, period)
-    except SimulationError as exc:
-        error = exc
-    wall = time.perf_counter() - start
-    time_s = np.array(rows["time_s"], dtype=float)
-    return RunResult(
-        scenario=scenario,
-        plant=plant,
-        trajectory=Trajectory(
-            time_s=time_s,
-            p=np.array(rows["p"]).reshape(-1, 8),
-            pdot=np.array(rows["pdot"]).reshape(-1, 8),
-            u=np.array(rows["u"]).reshape(-1, 4),
-            reference=reference.at(time_s),
-            reference_rate=np.broadcast_to(reference.rates(), (len(time_s), 4)).copy(),
-            signals={k: np.array(v) for k, v in signals.items()},
-        ),
-        wall_time_s=wall,
-        error=error,
-    )
+class Plant(Protocol):
+    """What the loop needs of a plant (`twin.plant_analytic.SampledPlant`,
+    `twin.plant_mujoco.MujocoPlant`): a measurement has time_s, p and pdot."""
+
+    name: str  # "analytic" or "mujoco": the run's plant
+
+    def start(self) -> Any:
+        """The measurement at t = 0 (reset if the plant has moved)."""
+        ...
+
+    def step(self, u: FloatArray, period_s: float) -> Any:
+        """Hold u for one control period; the measurement at its end."""
+        ...
+
+    def sample(self, measurement: Any, scene: bool) -> dict[str, Any]:
+        """The plant's own fields of a sample row (`scene`: the sinks draw a 3-D scene, so
+        include the sheet's section)."""
+        ...
+
+    def finish(self, rows: dict[str, list[Any]], wall_s: float) -> TwinRecord | None:
+        """The plant's own record of the run from its fields of every row."""
+        ...
 
 
 class RowSink(Protocol):
@@ -290,129 +266,67 @@ class RowSink(Protocol):
     def write(self, row: dict[str, Any]) -> None: ...
 
 
-def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
-    """The scenario's controller in the MuJoCo step loop, at `simulation.control_period_s`.
+#: The fields of every sample row the loop itself fills (the rest are the plant's).
+_LOOP_FIELDS = ("time_s", "p", "pdot", "u", "reference", "reference_rate")
 
-    Each control period: measure the sheet and the nips, run the controller, hold its u while
-    the physics steps. The controller's model has `simulation.controller_convention` (the
-    validated, material sign by default). Beside it, the analytic kinematics (eqs 9-12, same
-    convention) driven by the measured wheel states from the same initial state. A
-    `SimulationError` half-way is carried in the result with everything recorded up to it.
-    """
-    # Imported here: the analytic path must not pay for loading MuJoCo.
-    from twin.plant_mujoco import MujocoPlant
 
+def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
+             sinks: Sequence[RowSink] = ()) -> RunResult:  # fmt: skip
+    """The one loop: any controller on any plant, every `simulation.control_period_s`; each
+    sample goes to the record and to the sinks as it happens. A `SimulationError` half-way
+    (the plant's or the controller's) does not raise: the result carries it with every
+    sample up to it."""
     period = scenario.simulation.control_period_s
     n_steps = n_steps_for(scenario.duration_s, period)
-    convention = scenario.simulation.controller_convention
-    guarded = GuardedController(build_controller(scenario, convention), scenario.controller_kind)
-    model = scenario.model(convention)
-    plant = MujocoPlant(scenario)
-    rows: dict[str, list[Any]] = {k: [] for k in (*_TWIN_FIELDS, "signals")}
+    guarded = GuardedController(controller, scenario.controller_kind)
+    reference, rate = scenario.reference, np.array(scenario.reference.rates())
+    rows: dict[str, list[Any]] = {}
+    signal_rows: list[dict[str, Any]] = []
     error: SimulationError | None = None
     start = time.perf_counter()
-    meas = plant.measure()
-    side = SideBySide(model, meas, period)
+    meas = plant.start()
     try:
         guarded.reset(Observation(meas.time_s, meas.p, meas.pdot))
         for i in range(n_steps + 1):
             u, signals = guarded.step(Observation(meas.time_s, meas.p, meas.pdot), period)
-            # The sheet's 3-D section is only for the sinks' scenes: not computed without them.
-            section = plant.sheet.section() if sinks else None
-            row = twin_row(meas, u, signals, side, model, scenario.reference, section)
-            for key in rows:
-                rows[key].append(row[key])
+            row = {
+                "time_s": meas.time_s, "p": meas.p, "pdot": meas.pdot, "u": u,
+                "signals": signals, "reference": reference.at(meas.time_s),
+                "reference_rate": rate, **plant.sample(meas, scene=bool(sinks)),
+            }  # fmt: skip
+            for key, value in row.items():
+                if key not in ("signals", "section"):
+                    rows.setdefault(key, []).append(value)
+            signal_rows.append(signals)
             for sink in sinks:
                 sink.write(row)
             if i == n_steps:
                 break
-            plant.step(u, period)
-            meas = plant.measure()
-            side.advance(meas, plant.period_mean)
+            meas = plant.step(u, period)
     except SimulationError as exc:
         error = exc
     wall = time.perf_counter() - start
-    signal_rows = rows.pop("signals")
-    arrays = {k: np.array(v) for k, v in rows.items()}
-    signals_out = {k: np.array([r[k] for r in signal_rows]) for k in guarded.layout or {}}
+    # (n, width) even when no sample was taken (n = 0).
+    shapes = {"time_s": (-1,), "p": (-1, 8), "pdot": (-1, 8), "u": (-1, 4),
+              "reference": (-1, 4), "reference_rate": (-1, 4)}  # fmt: skip
+    arrays = {k: np.array(rows.get(k, []), dtype=float).reshape(shapes[k]) for k in _LOOP_FIELDS}
     trajectory = Trajectory(
-        **{f.name: arrays[f.name] for f in fields(Trajectory) if f.name != "signals"},
-        signals=signals_out,
+        **arrays,
+        signals={k: np.array([r[k] for r in signal_rows]) for k in guarded.layout or {}},
     )
-    simulated = float(arrays["time_s"][-1]) if len(trajectory) else 0.0
-    arrays["sliding"] = arrays["sliding"].astype(bool)
-    arrays["lost_contact"] = arrays["lost_contact"].astype(bool)
-    twin = TwinRecord(
-        **{f.name: arrays[f.name] for f in fields(TwinRecord) if f.name not in _RUN_FIELDS},
-        real_time_factor=simulated / wall if wall > 0 else math.inf,
-        creep=plant.creep_report(),
-    )
-    return RunResult(scenario, "mujoco", trajectory, wall, error, twin)
+    own = {k: v for k, v in rows.items() if k not in _LOOP_FIELDS}
+    return RunResult(scenario, plant.name, trajectory, wall, error, plant.finish(own, wall))
 
 
-#: What a `TwinRecord` holds of the run as a whole, not per sample.
-_RUN_FIELDS = ("real_time_factor", "creep")
-#: What a twin run keeps of each row: the fields of its `Trajectory` and `TwinRecord`.
-_TWIN_FIELDS = tuple(
-    f.name
-    for cls in (Trajectory, TwinRecord)
-    for f in fields(cls)
-    if f.name not in (*_RUN_FIELDS, "signals")
-)
+def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
+    """The scenario's controller on the MuJoCo twin (`run_loop`). The controller's model has
+    `simulation.controller_convention` (the validated, material sign by default); beside the
+    twin, its no-slip kinematics and slip reconstruction (`twin.side_by_side`)."""
+    # Imported here: the analytic path must not pay for loading MuJoCo.
+    from twin.plant_mujoco import MujocoPlant
 
-
-class SideBySide:
-    """The twin's accountable side-by-side: from the twin's state at t = 0, the paper's no-slip
-    kinematics (`analytic`) and the same kinematics plus the measured contact slip
-    (`reconstruction`), both driven by the measured wheels held first-order between samples.
-    What the twin departs from `analytic` is the no-slip assumption's error; what it departs
-    from `reconstruction` is what the measured slip does not account for."""
-
-    def __init__(self, model: NipModel, meas: Any, period_s: float) -> None:
-        self.model, self.period_s = model, period_s
-        self.analytic = meas.p[:4].copy()
-        self.reconstruction = meas.p[:4].copy()
-        self._steer = meas.p[6:8].copy()
-
-    def advance(self, meas: Any, rates: Any) -> None:
-        """Integrate both over the sample interval that ends at `meas`, with the interval's
-        mean rates (`MujocoPlant.period_mean`)."""
-        m, dt, steer = self.model, self.period_s, meas.p[6:8]
-        self.analytic = kinematics_step(m, self.analytic, self._steer, steer, rates, dt, False)
-        self.reconstruction = kinematics_step(
-            m, self.reconstruction, self._steer, steer, rates, dt, True
-        )
-        self._steer = steer.copy()
-
-
-def twin_row(meas: Any, u: FloatArray, signals: dict[str, Any], side: SideBySide,
-             model: NipModel, reference: Any,
-             section: FloatArray | None) -> dict[str, Any]:  # fmt: skip
-    """One sample of a twin run: what the record keeps and what the sinks receive."""
-    nips = meas.nips
-    return {
-        "time_s": meas.time_s,
-        "p": meas.p,
-        "pdot": meas.pdot,
-        "u": u,
-        "signals": signals,
-        "reference": reference.at(meas.time_s),
-        "reference_rate": np.array(reference.rates()),
-        "normal_force_n": nips.normal_force_n,
-        "slip_along_m_s": nips.slip_along_m_s,
-        "slip_across_m_s": nips.slip_across_m_s,
-        "slip_ratio": nips.slip_ratio,
-        "sliding": nips.sliding,
-        "friction_force_n": nips.friction_force_n,
-        "traction_along_n": nips.traction_along_n,
-        "traction_across_n": nips.traction_across_n,
-        "lost_contact": nips.lost_contact,
-        "buckle_height_m": meas.buckle_height_m,
-        "constraint_residual": model.constraints(meas.p) @ meas.pdot,
-        "analytic_p": side.analytic.copy(),
-        "reconstruction_p": side.reconstruction.copy(),
-        "section": section,
-    }
+    controller = build_controller(scenario, scenario.simulation.controller_convention)
+    return run_loop(scenario, MujocoPlant(scenario), controller, sinks)
 
 
 def analytic_rows(result: RunResult) -> Iterator[dict[str, Any]]:
@@ -423,53 +337,5 @@ def analytic_rows(result: RunResult) -> Iterator[dict[str, Any]]:
             "time_s": float(tr.time_s[i]), "p": tr.p[i], "pdot": tr.pdot[i], "u": tr.u[i],
             "signals": {k: v[i] for k, v in tr.signals.items()},
             "reference": tr.reference[i], "reference_rate": tr.reference_rate[i],
-            "section": flat_section(tr.p[i], sheet.width_m),
+            "section": flat_section(tr.p[i], sheet.width_m),  # as the plant draws it
         }  # fmt: skip
-
-
-def flat_section(p: FloatArray, width_m: float) -> FloatArray:
-    """(2, 3) where a flat, rigid sheet at pose p crosses the nip line (world y = 0)."""
-    x, y, phi = float(p[0]), float(p[1]), float(p[2])
-    c, s = math.cos(phi), math.sin(phi)
-    # Points C + a (c, s) + t (-s, c) with y = 0 at a = -W/2 and a = +W/2.
-    out = np.zeros((2, 3))
-    for k, a in enumerate((-width_m / 2.0, width_m / 2.0)):
-        t = -(y + a * s) / c
-        out[k, :2] = x + a * c - t * s, 0.0
-    return out
-
-
-def kinematics_step(model: NipModel, q: FloatArray, steer_start: FloatArray,
-                    steer_end: FloatArray, rates: Any, dt: float,
-                    with_slip: bool) -> FloatArray:  # fmt: skip
-    """One RK4 step of the sheet's (x, y, phi, delta) over a sample interval.
-
-    Without slip, the paper's no-slip kinematics (eqs 9-12): the nips at (-b, 0) and (b, 0)
-    carry the sheet at r th_k dot along their headings, with the steering angles first-order
-    held between the samples and the rolling rates at their means over the interval's physics
-    steps. With slip, the twin's reconstruction: the nips at their measured contact points
-    carry it at the wheel-side velocity there plus the measured slip, at their interval means
-    (`twin.plant_mujoco.PeriodMean`)."""
-    b, r, sg = model.nip_half_span_m, model.wheel_radius_m, model.sigma
-    if with_slip:
-        (x1, y1), (x2, _) = rates.contact_xy_m
-        v = rates.material_velocity_m_s.ravel()
-
-        def moving(t: float, p: FloatArray) -> FloatArray:
-            x, y, d = float(p[0]), float(p[1]), float(p[3])
-            return np.array(sheet_rates(sg, x, y, d, x1, y1, x2, v[0], v[1], v[2], v[3]))
-
-        return rk4_step(moving, 0.0, q, dt)
-
-    speed = [r * float(w) for w in rates.roll_rate_rad_s]
-
-    def rolling(t: float, p: FloatArray) -> FloatArray:
-        f = t / dt
-        v = np.empty(4)
-        for k in range(2):
-            a = (1.0 - f) * steer_start[k] + f * steer_end[k]
-            v[2 * k], v[2 * k + 1] = speed[k] * math.sin(a), speed[k] * math.cos(a)
-        x, y, d = float(p[0]), float(p[1]), float(p[3])
-        return np.array(sheet_rates(sg, x, y, d, -b, 0.0, b, v[0], v[1], v[2], v[3]))
-
-    return rk4_step(rolling, 0.0, q, dt)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -265,7 +266,10 @@ class Measurement:
 
 
 class SampledPlant:
-    """The analytic model as a plant for a sampled controller (see the module docstring)."""
+    """The analytic model as a plant for a sampled controller (see the module docstring);
+    the loop's `Plant` (`twin.loop`)."""
+
+    name = "analytic"
 
     def __init__(self, scenario: Scenario, convention: BuckleConvention | None = None) -> None:
         self.scenario = scenario
@@ -345,6 +349,19 @@ class SampledPlant:
         self.time_s = self._steps * period_s  # as the compiled loop counts it (twin.closed_loop)
         return self._measure(self.time_s)
 
+    def start(self) -> Measurement:
+        return self.reset()
+
+    def sample(self, measurement: Measurement, scene: bool) -> dict[str, Any]:
+        """A rigid, flat sheet: its section at the nip line, for a scene."""
+        if not scene:
+            return {}
+        return {"section": flat_section(measurement.p, self.scenario.sheet.width_m)}
+
+    def finish(self, rows: dict[str, list[Any]], wall_s: float) -> None:
+        """The analytic plant keeps no record of its own."""
+        return None
+
     def _measure(self, time_s: float) -> Measurement:
         rates, status = _rates(self.params, self.state, self._u, self._slip)
         if status != OK:
@@ -368,3 +385,15 @@ class SampledPlant:
                 "delta reached -2b: the sheet between the nips has no length left", time_s=time_s
             )
         raise SimulationError("the analytic plant's state became non-finite", time_s=time_s)
+
+
+def flat_section(p: FloatArray, width_m: float) -> FloatArray:
+    """(2, 3) where a flat, rigid sheet at pose p crosses the nip line (world y = 0)."""
+    x, y, phi = float(p[0]), float(p[1]), float(p[2])
+    c, s = math.cos(phi), math.sin(phi)
+    # Points C + a (c, s) + t (-s, c) with y = 0 at a = -W/2 and a = +W/2.
+    out = np.zeros((2, 3))
+    for k, a in enumerate((-width_m / 2.0, width_m / 2.0)):
+        t = -(y + a * s) / c
+        out[k, :2] = x + a * c - t * s, 0.0
+    return out

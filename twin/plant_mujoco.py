@@ -28,7 +28,7 @@ The nip creep law (`contact.creep`) is applied by `twin.nips.NipRows` after ever
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import mujoco
@@ -49,6 +49,8 @@ from twin.nips import (
     reach_n,
 )
 from twin.sheets import ShellSheet, StripSheet
+from twin.side_by_side import SideBySide
+from twin.trajectory import TwinRecord
 
 FloatArray = NDArray[np.float64]
 #: Time the nips are loaded at rest before t = 0: the contacts settle in ~10 time constants and
@@ -100,7 +102,11 @@ class Measurement:
 
 
 class MujocoPlant:
-    """One scenario's MuJoCo model and data, with the paper's inputs and measurements."""
+    """One scenario's MuJoCo model and data, with the paper's inputs and measurements; the
+    loop's `Plant` (`twin.loop`), with the no-slip kinematics and the slip reconstruction
+    beside it (`side`, `twin.side_by_side`)."""
+
+    name = "mujoco"
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
@@ -213,6 +219,11 @@ class MujocoPlant:
         self._forces = held
         points, velocity = self._contact_velocities()
         self.period_mean = PeriodMean(d.qvel[self._roll_dofs].copy(), velocity, points[:, :2])
+        sim = self.scenario.simulation
+        self.side = SideBySide(
+            self.scenario.model(sim.controller_convention), self.measure(), sim.control_period_s
+        )
+        self._fresh = True  # at t = 0, not stepped since
 
     def _equilibrium_toe_in(self, held: NipForces) -> FloatArray:
         """(2,) steering angles at t = 0: unsteered (the paper's start), or with `[contact]
@@ -281,7 +292,7 @@ class MujocoPlant:
     def time_s(self) -> float:
         return float(self.data.time)
 
-    def step(self, u: FloatArray, period_s: float) -> None:
+    def step(self, u: FloatArray, period_s: float) -> Measurement:
         """Hold u (wheel accelerations) for one control period: integrate the servo targets
         and step the physics `n_substeps` times; raise `SimulationError` on MuJoCo warnings
         or a non-finite state, naming them and the time.
@@ -319,6 +330,52 @@ class MujocoPlant:
         n = self.n_substeps
         self.period_mean = PeriodMean(roll / n, velocity / n, where / n)
         self._check_health()
+        self._fresh = False
+        meas = self.measure()
+        self.side.advance(meas, self.period_mean)
+        return meas
+
+    # ------------------------------------------------------------------ the loop's Plant
+    def start(self) -> Measurement:
+        """The measurement at t = 0 (reset, settling again, only if the plant has moved)."""
+        if not self._fresh:
+            self.reset()
+        return self.measure()
+
+    def sample(self, measurement: Measurement, scene: bool) -> dict[str, Any]:
+        """The twin's own fields of a sample: the nips, the buckle, the constraint residual
+        A(p) pdot and the side-by-side; the sheet's 3-D section only for a scene."""
+        nips, side = measurement.nips, self.side
+        return {
+            "normal_force_n": nips.normal_force_n,
+            "slip_along_m_s": nips.slip_along_m_s,
+            "slip_across_m_s": nips.slip_across_m_s,
+            "slip_ratio": nips.slip_ratio,
+            "sliding": nips.sliding,
+            "friction_force_n": nips.friction_force_n,
+            "traction_along_n": nips.traction_along_n,
+            "traction_across_n": nips.traction_across_n,
+            "lost_contact": nips.lost_contact,
+            "buckle_height_m": measurement.buckle_height_m,
+            "constraint_residual": side.model.constraints(measurement.p) @ measurement.pdot,
+            "analytic_p": side.analytic.copy(),
+            "reconstruction_p": side.reconstruction.copy(),
+            **({"section": self.sheet.section()} if scene else {}),
+        }
+
+    def finish(self, rows: dict[str, list[Any]], wall_s: float) -> TwinRecord:
+        """The run's `TwinRecord` from the rows' twin fields."""
+        names = [f.name for f in fields(TwinRecord) if f.name not in ("real_time_factor", "creep")]
+        arrays = {k: np.array(rows.get(k, [])) for k in names}
+        arrays["sliding"] = arrays["sliding"].astype(bool)
+        arrays["lost_contact"] = arrays["lost_contact"].astype(bool)
+        samples = len(rows.get("normal_force_n", []))
+        simulated = max(samples - 1, 0) * self.scenario.simulation.control_period_s
+        return TwinRecord(
+            **arrays,
+            real_time_factor=simulated / wall_s if wall_s > 0 else math.inf,
+            creep=self.creep_report(),
+        )
 
     def _contact_velocities(self) -> tuple[FloatArray, FloatArray]:
         """Each nip's contact point (2, 3) and the sheet's velocity there as the wheel side

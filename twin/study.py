@@ -205,24 +205,19 @@ def _steer_targets(case: Case, t: float) -> tuple[float, float]:
 
 def _open_loop(scenario: Scenario, case: Case) -> dict[str, Any]:
     """Hold a manoeuvre's wheel targets (u = 0) for the scenario's duration; the twin against
-    the no-slip kinematics driven by its own wheels (`twin.loop.SideBySide`)."""
-    from twin.loop import SideBySide
+    the no-slip kinematics driven by its own wheels (`twin.side_by_side.SideBySide`)."""
     from twin.plant_mujoco import MujocoPlant
 
     plant = MujocoPlant(scenario)
-    model = scenario.model(scenario.simulation.controller_convention)
     w = scenario.initial.speed_m_s / scenario.mechanism.wheel_radius_m
     period = scenario.simulation.control_period_s
-    meas = plant.measure()
-    side = SideBySide(model, meas, period)
+    meas = plant.start()
     div = np.zeros(4)
     slip, sliding, traction = [], [], []
     for _ in range(round(scenario.duration_s / period)):
         plant.hold(np.array([w, w]), np.array(_steer_targets(case, meas.time_s)))
-        plant.step(np.zeros(4), period)
-        meas = plant.measure()
-        side.advance(meas, plant.period_mean)
-        div = np.maximum(div, np.abs(meas.p[:4] - side.analytic))
+        meas = plant.step(np.zeros(4), period)
+        div = np.maximum(div, np.abs(meas.p[:4] - plant.side.analytic))
         slip.append(meas.nips.slip_ratio)  # the plant's one definition: |v_slip| / (r |th_dot|)
         sliding.append(meas.nips.sliding)
         traction.append(meas.nips.friction_force_n)
