@@ -59,11 +59,17 @@ def test_dsc_start(paper: Scenario) -> None:
     ctl = build_controller(paper)
     plant = AnalyticPlant(paper.model())
     x0 = closed_loop_initial_state(paper, plant, ctl)
+    # z(0) against the hand-worked phibar(0) of test_first_command_against_hand_computation
+    # (not against the law's own output): wheels unsteered, rolling at w = V / r.
+    r, w = 0.02, 25.0
+    x, y, phi = -0.012, 0.010, math.radians(10.0)
+    v1, v3, v4 = 900.0 * (0.0 - x), 900.0 * (0.0 - phi), 90000.0 * 5e-6
+    phibar = np.array([(v1 + y * v3) / (r * w), (v1 + y * v3 + v4) / (r * w)])
+    np.testing.assert_allclose(x0[16:], phibar, rtol=1e-12)
     cmd = ctl.evaluate(0.0, x0[:8], x0[8:16], x0[16:])
-    np.testing.assert_allclose(cmd.steer_rate_filtered, cmd.steer_rate_unfiltered)
-    np.testing.assert_allclose(cmd.filter_rate, 0.0, atol=1e-9)
-    np.testing.assert_allclose(cmd.surface, x0[16:])
-    np.testing.assert_allclose(cmd.u[2:], 1000.0 * x0[16:], rtol=1e-12)
+    np.testing.assert_allclose(cmd.filter_rate, 0.0, atol=1e-9)  # the filter sits on its input
+    np.testing.assert_allclose(cmd.surface, phibar, rtol=1e-12)  # S(0) = z(0) - 0
+    np.testing.assert_allclose(cmd.u[2:], 1000.0 * phibar, rtol=1e-12)
 
 
 @pytest.mark.parametrize("wheel", [1, 2])
