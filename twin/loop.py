@@ -1,8 +1,8 @@
 """The loop that owns time: controller and plant composed, a run from a scenario to a record.
 
 Any controller (`controllers.interface`: ``reset(observation)``, ``step(observation,
-period_s) -> Command``) runs on either plant, sampled every `simulation.control_period_s` with
-its command held:
+period_s) -> Command``) runs on any `Plant` through one loop, `run_loop`, sampled every
+`simulation.control_period_s` with its command held:
 
 - `run_analytic`: the analytic plant (`twin.plant_analytic.SampledPlant`, with or without the
   linear creep law). With ``[analytic] loop = "continuous"`` and the paper's controller, the
@@ -157,8 +157,7 @@ def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = T
     raise: the result carries it, with the trajectory up to the last good sample, so that
     every sink can still write what happened. `step_s` (continuous loop only) overrides
     `analytic.step_s`. The built-in controllers run sampled in compiled code (`fast`, equal
-    to the generic Python loop to round-off, tested); any other controller through
-    `run_sampled`.
+    to `run_loop` to round-off, tested); any other controller through `run_loop`.
     """
     controller = build_controller(scenario)
     if scenario.analytic.loop == "continuous":
