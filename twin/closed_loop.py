@@ -193,7 +193,7 @@ N_PAPER_SIGNALS, N_ROBUST_SIGNALS = 12, 13
 @numba.njit(cache=True)
 def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
     """A built-in law on the sampled analytic plant, compiled: exactly the arithmetic of
-    `twin.loop.run_sampled` with the Python controller (`controllers.paper.sampled_law`,
+    `twin.loop.run_loop` with the Python controller (`controllers.paper.sampled_law`,
     `controllers.creep_robust.robust_update`, `twin.plant_analytic.sampled_advance`).
 
     Returns (p (n+1, 8), pdot (n+1, 8), u (n+1, 4), signals (n+1, k), status, samples done,
