@@ -44,8 +44,7 @@ def _hold(
     period = scenario.simulation.control_period_s
     rows = []
     for _ in range(round(0.06 / period)):
-        plant.step(np.zeros(4), period)
-        rows.append(plant.measure())
+        rows.append(plant.step(np.zeros(4), period))
     t = np.array([m.time_s for m in rows])
     return t, np.array([m.p for m in rows]), np.array([m.pdot for m in rows])
 

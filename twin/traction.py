@@ -86,8 +86,7 @@ def traction_curve(
         for i in range(MAX_STEP_FACTOR * steps):
             plant.sheet.apply_load(np.array(force))
             try:
-                plant.step(np.zeros(4), period)
-                m = plant.measure()
+                m = plant.step(np.zeros(4), period)
             except SimulationError:  # sliding past the cone, the sheet has left the nips
                 sliding.append(np.array([True, True]))
                 break
