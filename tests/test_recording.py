@@ -214,12 +214,19 @@ def test_sigkill_leaves_every_chunk_readable(tmp_path: Path) -> None:
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 @pytest.mark.slow
 def test_a_stopping_signal_closes_the_recording_validly(tmp_path: Path, signum: int) -> None:
-    """The run stops at the next sample, finishes the file, and says why."""
+    """The run stops at the next sample, finishes the file, writes the outputs of what it had
+    (summary, trajectory, figures: `completed: false`, the signal named) and exits 1."""
     proc = _start_twin_run(tmp_path)
     mcap = tmp_path / "paper.mcap"
     _wait_for_bytes(mcap, 300_000, proc)
     proc.send_signal(signum)
-    assert proc.wait(timeout=30) == 1
+    assert proc.wait(timeout=60) == 1
     rec = read_recording(mcap)
     assert rec.complete and rec.summary is not None and rec.summary["completed"] is False
     assert f"stopped by signal {int(signum)}" in json.dumps(rec.summary)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["completed"] is False and f"stopped by signal {int(signum)}" in summary["error"]
+    samples = len(rec.messages["/sheet/state"])
+    with np.load(tmp_path / "trajectory.npz") as data:
+        assert 0 < data["time_s"].shape[0] == samples < 2001
+    assert (tmp_path / "fig8.png").stat().st_size > 1000

@@ -356,14 +356,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _traction(scenario, args.direction, args.out)
     # Imported here so that `twin scenarios` and bad input answer without loading matplotlib.
     from twin.loop import analytic_rows, run_analytic, run_mujoco
-    from twin.record import McapRecorder, read_recording, record_signals
+    from twin.record import McapRecorder, read_recording
     from twin.report import write_outputs
     from twin.rerun_view import write_rrd
+    from twin.stop import stop_on_signals
 
     mcap_path = args.out / f"{scenario.name}.mcap"
     try:
         with (
-            record_signals(),
+            stop_on_signals(),
             McapRecorder.for_scenario(mcap_path, scenario, args.plant) as recorder,
         ):
             if args.plant == "analytic":
@@ -378,7 +379,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"twin: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except TwinError as exc:  # Interrupted (SIGINT/SIGTERM) included
+    except TwinError as exc:
         print(f"twin: run failed: {exc} (recording so far, closed: {mcap_path})", file=sys.stderr)
         return EXIT_FAILED
     print_table(summary)

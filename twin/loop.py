@@ -35,6 +35,7 @@ from twin.errors import ConfigError, SimulationError
 from twin.integrate import check_step
 from twin.model import BuckleConvention
 from twin.plant_analytic import N_STATE, AnalyticPlant, SampledPlant, flat_section
+from twin.stop import check_stop
 from twin.trajectory import RunResult, Trajectory, TwinRecord
 
 FloatArray = NDArray[np.float64]
@@ -287,6 +288,7 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     try:
         guarded.reset(Observation(meas.time_s, meas.p, meas.pdot))
         for i in range(n_steps + 1):
+            check_stop(meas.time_s)  # SIGINT / SIGTERM: the run ends here, recorded so far
             u, signals = guarded.step(Observation(meas.time_s, meas.p, meas.pdot), period)
             row = {
                 "time_s": meas.time_s, "p": meas.p, "pdot": meas.pdot, "u": u,

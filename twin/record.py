@@ -7,8 +7,8 @@ topics carry the signals, `/tf` (foxglove.FrameTransforms) and `/scene`
 Plot panels show a run without setup. Chunked (64 KiB), zstd-compressed, indexed, with CRCs.
 
 Crash safety: `McapRecorder` is a context manager that finishes the file on any exception;
-under `record_signals`, SIGINT and SIGTERM stop the run at the next sample with
-`Interrupted`, so that they do too. A process
+SIGINT and SIGTERM end the run at the next sample (`twin.stop`), which then writes its
+outputs and closes the file like any failed run. A process
 killed outright leaves its chunks so far; `read_recording` reads every message up to the last
 complete chunk of such a file and says it was incomplete.
 """
@@ -18,14 +18,10 @@ from __future__ import annotations
 import json
 import math
 import platform
-import signal
 import subprocess
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from types import FrameType
 from typing import IO, Any
 
 import numpy as np
@@ -265,8 +261,6 @@ class McapRecorder:
     def write(self, row: dict[str, Any]) -> None:
         """One sample: the keys of a loop row (`time_s`, `p`, `pdot`, `u`, ...; twin rows also
         `normal_force_n`, ..., `section`)."""
-        if _stop["signum"] is not None:
-            raise Interrupted(f"stopped by signal {_stop['signum']}")
         t_ns = round(float(row["time_s"]) * 1e9)
         p, pdot = np.asarray(row["p"], dtype=float), np.asarray(row["pdot"], dtype=float)
         ref, ref_rate = row["reference"], row["reference_rate"]
@@ -365,33 +359,6 @@ class McapRecorder:
         self._writer.finish()
         self._file.close()
         self.closed = True
-
-
-class Interrupted(TwinError):
-    """The run was asked to stop (SIGINT or SIGTERM); raised at the next sample."""
-
-
-#: The signal received inside `record_signals`, if any. The handler only notes it: raising
-#: from the handler could land in the middle of the MCAP writer's own bookkeeping (a signal
-#: handler runs between any two bytecodes) and leave a chunk half-written.
-_stop: dict[str, int | None] = {"signum": None}
-
-
-@contextmanager
-def record_signals() -> Iterator[None]:
-    """Within the block, SIGINT and SIGTERM make the next `McapRecorder.write` raise
-    `Interrupted`, so the run stops at a sample boundary and the file is finished."""
-
-    def note(signum: int, frame: FrameType | None) -> None:
-        _stop["signum"] = signum
-
-    _stop["signum"] = None
-    previous = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 # ------------------------------------------------------------------------------- reader
