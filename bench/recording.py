@@ -15,7 +15,7 @@ from typing import Any
 
 from twin.config import load_scenario
 from twin.loop import run_mujoco
-from twin.record import McapRecorder, read_recording
+from twin.recording import McapRecorder, read_recording
 from twin.rerun_view import write_rrd
 
 

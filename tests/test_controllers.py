@@ -21,7 +21,7 @@ from twin.config import Scenario, load_scenario
 from twin.errors import ConfigError
 from twin.loop import run_analytic, run_mujoco
 from twin.model import NipModel
-from twin.record import read_recording
+from twin.recording import read_recording
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "docs" / "examples"

@@ -65,7 +65,7 @@ def test_controllers_reach_only_the_model_and_the_errors() -> None:
 
 def test_plants_and_sinks_never_reach_a_controller() -> None:
     """Transitively: a plant or a sink that imports a module that imports a controller fails."""
-    sinks = ("twin.summary", "twin.figures", "twin.report", "twin.record", "twin.rerun_view")
+    sinks = ("twin.summary", "twin.figures", "twin.report", "twin.recording", "twin.rerun_view")
     modules = [m for m in GRAPH if m.startswith("twin.plant") or m in sinks] + ["twin.config"]
     for module in modules:
         reached = _reachable(GRAPH, module)
@@ -86,7 +86,13 @@ def test_model_is_free_of_simulators_and_sinks() -> None:
 
 def test_sinks_only_consume_records() -> None:
     """Summary, figures, reports and recorders read records, never a plant or the loop."""
-    for module in ("twin.summary", "twin.figures", "twin.report", "twin.record", "twin.rerun_view"):
+    for module in (
+        "twin.summary",
+        "twin.figures",
+        "twin.report",
+        "twin.recording",
+        "twin.rerun_view",
+    ):
         reached = _reachable(GRAPH, module)
         assert not any(n.startswith(("twin.plant", "twin.loop", "mujoco")) for n in reached), (
             module,

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from twin.cli import main
-from twin.record import RecordingError, read_recording
+from twin.recording import RecordingError, read_recording
 
 RERUN = Path(sys.executable).with_name("rerun")
 
@@ -74,7 +74,7 @@ def test_twin_recording_has_every_channel_and_is_deterministic(
                                                  "right_wheel"}  # fmt: skip
     # Every field the scene and frames send is declared in their schema (Foxglove reads the
     # schema; the hand-written one once omitted five entity fields).
-    from twin.record import FOXGLOVE_SCHEMAS
+    from twin.recording import FOXGLOVE_SCHEMAS
 
     entity = FOXGLOVE_SCHEMAS["foxglove.SceneUpdate"]["entities"]["items"]["properties"]
     for message in rec.messages["/scene"]:
@@ -97,7 +97,7 @@ def test_non_finite_values_are_written_as_json_null(tmp_path: Path, paper_text: 
     message) and read back as NaN."""
     from twin.config import parse_scenario
     from twin.loop import analytic_rows, run_analytic
-    from twin.record import McapRecorder
+    from twin.recording import McapRecorder
 
     scenario = parse_scenario(paper_text.replace("duration_s = 0.4", "duration_s = 0.002"))
     rows = list(analytic_rows(run_analytic(scenario)))

@@ -175,7 +175,7 @@ def _twin_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from twin.record import RecordingError, read_recording
+    from twin.recording import RecordingError, read_recording
     from twin.rerun_view import write_rrd
 
     try:
@@ -260,7 +260,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _info(path: Path) -> int:
-    from twin.record import RecordingError, read_recording
+    from twin.recording import RecordingError, read_recording
 
     try:
         rec = read_recording(path)
@@ -356,7 +356,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _traction(scenario, args.direction, args.out)
     # Imported here so that `twin scenarios` and bad input answer without loading matplotlib.
     from twin.loop import analytic_rows, run_analytic, run_mujoco
-    from twin.record import McapRecorder, read_recording
+    from twin.recording import McapRecorder, read_recording
     from twin.report import write_outputs
     from twin.rerun_view import write_rrd
     from twin.stop import stop_on_signals

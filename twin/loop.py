@@ -261,7 +261,7 @@ class Plant(Protocol):
 
 
 class RowSink(Protocol):
-    """A consumer of a run's samples as they happen (e.g. `twin.record.McapRecorder`)."""
+    """A consumer of a run's samples as they happen (e.g. `twin.recording.McapRecorder`)."""
 
     def write(self, row: dict[str, Any]) -> None: ...
 

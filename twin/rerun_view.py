@@ -1,4 +1,4 @@
-"""The Rerun replay of a recording: built from the MCAP archive alone (`twin.record`), so a
+"""The Rerun replay of a recording: built from the MCAP archive alone (`twin.recording`), so a
 replay later shows exactly what `twin run` showed.
 
 One timeline, `sim_time` (simulation seconds). Static geometry (platen, nip axes) is logged
@@ -19,7 +19,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from twin.record import Recording
+from twin.recording import Recording
 
 TIMELINE = "sim_time"
 #: Slip arrows: 1 mm/s of slip draws 20 mm long.

@@ -232,7 +232,7 @@ def _open_loop(scenario: Scenario, case: Case) -> dict[str, Any]:
 
 def _closed_loop(scenario: Scenario, mcap: Path | None) -> dict[str, Any]:
     from twin.loop import run_mujoco
-    from twin.record import McapRecorder
+    from twin.recording import McapRecorder
     from twin.summary import summarise, summarise_twin
 
     if mcap is None:

@@ -1,17 +1,4 @@
-"""The archive: every run to MCAP, and MCAP back to arrays (a sink: it only consumes rows).
-
-One message per topic per sample; message times are simulation time in nanoseconds, so the
-same run gives a byte-identical file. JSON messages with JSON schemas: the `nipstwin.*`
-topics carry the signals, `/tf` (foxglove.FrameTransforms) and `/scene`
-(foxglove.SceneUpdate) the 3-D scene, in Foxglove's well-known schemas so that its 3-D and
-Plot panels show a run without setup. Chunked (64 KiB), zstd-compressed, indexed, with CRCs.
-
-Crash safety: `McapRecorder` is a context manager that finishes the file on any exception;
-SIGINT and SIGTERM end the run at the next sample (`twin.stop`), which then writes its
-outputs and closes the file like any failed run. A process
-killed outright leaves its chunks so far; `read_recording` reads every message up to the last
-complete chunk of such a file and says it was incomplete.
-"""
+"""`McapRecorder`: one run written to MCAP as it happens, deterministic and crash-safe."""
 
 from __future__ import annotations
 
@@ -19,128 +6,32 @@ import json
 import math
 import platform
 import subprocess
-from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from twin import __version__
 from twin.config import Scenario
-from twin.errors import TwinError
+from twin.recording.schema import (
+    _TEMPLATES,
+    CHUNK_BYTES,
+    CONTROLLER_SCHEMA,
+    CONTROLLER_TOPIC,
+    FOXGLOVE_SCHEMAS,
+    LIBRARY,
+    SCENE_PERIOD_S,
+    TOPICS,
+    TWIN_ONLY,
+    _schema,
+    _signal_schema,
+    _template,
+    controller_fields,
+)
 
 FloatArray = np.ndarray
-CHUNK_BYTES = 64 * 1024
-#: The 3-D scene (/tf, /scene) is written at 1 kHz, the signals at every sample: encoding the
-#: scene at the twin's 5 kHz doubled the run time.
-SCENE_PERIOD_S = 1e-3
-LIBRARY = f"nipstwin {__version__}"
-
-
-class RecordingError(TwinError):
-    """A recording file is missing, not MCAP, or unreadable."""
-
-
-# ------------------------------------------------------------------------------ schemas
-def _numbers(*names: str) -> dict[str, Any]:
-    return {n: {"type": "number"} for n in names}
-
-
-def _pairs(*names: str) -> dict[str, Any]:
-    return {n: {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
-            for n in names}  # fmt: skip
-
-
-def _schema(title: str, properties: dict[str, Any]) -> bytes:
-    return json.dumps(
-        {"title": title, "type": "object", "properties": properties}, sort_keys=True
-    ).encode()
-
-
-_VEC3 = {"type": "object", "properties": _numbers("x", "y", "z")}
-_QUAT = {"type": "object", "properties": _numbers("x", "y", "z", "w")}
-_TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
-_POSE = {"type": "object", "properties": {"position": _VEC3, "orientation": _QUAT}}
-_COLOR = {"type": "object", "properties": _numbers("r", "g", "b", "a")}
-FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = {
-    "foxglove.FrameTransforms": {
-        "transforms": {"type": "array", "items": {"type": "object", "properties": {
-            "timestamp": _TIME, "parent_frame_id": {"type": "string"},
-            "child_frame_id": {"type": "string"}, "translation": _VEC3, "rotation": _QUAT}}},
-    },
-    "foxglove.SceneUpdate": {
-        "deletions": {"type": "array"},
-        "entities": {"type": "array", "items": {"type": "object", "properties": {
-            "timestamp": _TIME, "frame_id": {"type": "string"}, "id": {"type": "string"},
-            "lifetime": _TIME, "frame_locked": {"type": "boolean"},
-            "metadata": {"type": "array"}, "lines": {"type": "array"},
-            "spheres": {"type": "array"}, "arrows": {"type": "array"},
-            "cubes": {"type": "array"}, "cylinders": {"type": "array"},
-            "triangles": {"type": "array"}, "texts": {"type": "array"},
-            "models": {"type": "array"}}}},
-    },
-}  # fmt: skip
-
-#: topic -> (schema name, {field: shape}); shape () is a number, (2,) a pair per nip.
-TOPICS: dict[str, tuple[str, dict[str, tuple[int, ...]]]] = {
-    "/sheet/state": ("nipstwin.SheetState", {
-        "x_m": (), "y_m": (), "phi_rad": (), "delta_m": (),
-        "xdot_m_s": (), "ydot_m_s": (), "phidot_rad_s": (), "deltadot_m_s": ()}),
-    "/reference": ("nipstwin.Reference", {
-        "x_m": (), "y_m": (), "phi_rad": (), "delta_m": (),
-        "xdot_m_s": (), "ydot_m_s": (), "phidot_rad_s": (), "deltadot_m_s": ()}),
-    "/wheels": ("nipstwin.Wheels", {
-        "roll_rad": (2,), "steer_rad": (2,), "roll_rate_rad_s": (2,), "steer_rate_rad_s": (2,)}),
-    "/nips": ("nipstwin.NipContacts", {
-        "normal_force_n": (2,), "slip_along_m_s": (2,), "slip_across_m_s": (2,),
-        "slip_ratio": (2,), "sliding": (2,), "lost_contact": (2,),
-        "traction_along_n": (2,), "traction_across_n": (2,)}),
-    "/sheet/buckle": ("nipstwin.Buckle", {"delta_m": (), "height_m": ()}),
-    "/analytic": ("nipstwin.AnalyticSideBySide", {
-        "x_m": (), "y_m": (), "phi_rad": (), "delta_m": (),
-        "divergence": (4,), "reconstruction_residual": (4,), "constraint_residual_m_s": (4,)}),
-}  # fmt: skip
-TWIN_ONLY = ("/nips", "/sheet/buckle", "/analytic")
-#: The controller's topic: u and the signals its controller names (scalars or 1-D), laid out
-#: from the first sample (`McapRecorder.write`); a signal arrives under its own name.
-CONTROLLER_TOPIC, CONTROLLER_SCHEMA = "/controller", "nipstwin.Controller"
-
-
-def _template(fields: dict[str, tuple[int, ...]]) -> tuple[str, list[str]]:
-    """A %-template of a topic's JSON message with its keys sorted."""
-    keys = sorted(fields)
-    parts = []
-    for key in keys:
-        shape = fields[key]
-        slot = "%r" if shape == () else "[" + ",".join(["%r"] * shape[0]) + "]"
-        parts.append(f'"{key}":{slot}')
-    return "{" + ",".join(parts) + "}", keys
-
-
-_TEMPLATES = {topic: _template(fields) for topic, (_, fields) in TOPICS.items()}
-
-
-def controller_fields(signals: dict[str, Any]) -> dict[str, tuple[int, ...]]:
-    """The /controller message's fields for a controller's signals; u is the command."""
-    if "u" in signals:
-        raise RecordingError("a controller signal may not be called 'u' (the command's name)")
-    return {"u": (4,), **{k: np.shape(v) for k, v in signals.items()}}
-
-
-def _signal_schema(name: str, fields: dict[str, tuple[int, ...]]) -> bytes:
-    props: dict[str, Any] = {}
-    for key, shape in fields.items():
-        props[key] = (
-            {"type": "number"} if shape == ()
-            else {"type": "array", "items": {"type": "number"}, "minItems": shape[0],
-                  "maxItems": shape[0]}
-        )  # fmt: skip
-    return _schema(name, props)
 
 
 def _time(t_ns: int) -> dict[str, int]:
@@ -175,7 +66,6 @@ def versions() -> dict[str, str]:
     return out
 
 
-# ------------------------------------------------------------------------------- writer
 class McapRecorder:
     """Writes one run as it happens: `write(row)` per sample, `close(summary)` at the end."""
 
@@ -359,63 +249,3 @@ class McapRecorder:
         self._writer.finish()
         self._file.close()
         self.closed = True
-
-
-# ------------------------------------------------------------------------------- reader
-@dataclass
-class Recording:
-    """An MCAP file read back: per topic, the message times (ns) and the decoded messages."""
-
-    path: Path
-    complete: bool
-    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-    times_ns: dict[str, list[int]] = field(default_factory=dict)
-    messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
-    error: str | None = None
-
-    def column(self, topic: str, key: str) -> FloatArray:
-        """(n,) or (n, k) array of one field of a topic."""
-        return np.array([m[key] for m in self.messages.get(topic, [])], dtype=float)
-
-    def time_s(self, topic: str) -> FloatArray:
-        return np.array(self.times_ns.get(topic, []), dtype=np.int64) * 1e-9
-
-    @property
-    def summary(self) -> dict[str, Any] | None:
-        text = self.metadata.get("summary", {}).get("json")
-        return None if text is None else dict(json.loads(text))
-
-
-def read_recording(path: Path) -> Recording:
-    """Every message of an MCAP file, with CRCs checked; a file cut short (a killed process)
-    yields what its complete chunks hold, with `complete = False` and the reason."""
-    path = Path(path)
-    if not path.is_file():
-        raise RecordingError(f"no recording at {str(path)!r}")
-    with path.open("rb") as f:
-        magic = f.read(8)
-        if magic != b"\x89MCAP0\r\n":
-            raise RecordingError(
-                f"{str(path)!r} is not an MCAP file (its first bytes are {magic!r})"
-            )
-        f.seek(0)
-        rec = Recording(path=path, complete=False)
-        topics: dict[int, str] = {}
-        try:
-            for record in StreamReader(f, validate_crcs=True).records:
-                if isinstance(record, Channel):
-                    topics[record.id] = record.topic
-                elif isinstance(record, Message):
-                    topic = topics[record.channel_id]
-                    rec.times_ns.setdefault(topic, []).append(record.log_time)
-                    rec.messages.setdefault(topic, []).append(json.loads(record.data))
-                elif isinstance(record, Metadata):
-                    rec.metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Schema):
-                    pass
-            rec.complete = "summary" in rec.metadata
-        except (McapError, EOFError, ValueError, KeyError) as exc:
-            rec.error = f"{type(exc).__name__}: {exc}"
-    if not rec.messages and rec.error is not None:
-        raise RecordingError(f"{str(path)!r} holds no readable message ({rec.error})")
-    return rec

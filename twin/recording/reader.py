@@ -1,0 +1,76 @@
+"""`read_recording`: an MCAP file back to its messages, however it ended."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from twin.recording.schema import RecordingError
+
+FloatArray = np.ndarray
+
+
+@dataclass
+class Recording:
+    """An MCAP file read back: per topic, the message times (ns) and the decoded messages."""
+
+    path: Path
+    complete: bool
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    times_ns: dict[str, list[int]] = field(default_factory=dict)
+    messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    error: str | None = None
+
+    def column(self, topic: str, key: str) -> FloatArray:
+        """(n,) or (n, k) array of one field of a topic."""
+        return np.array([m[key] for m in self.messages.get(topic, [])], dtype=float)
+
+    def time_s(self, topic: str) -> FloatArray:
+        return np.array(self.times_ns.get(topic, []), dtype=np.int64) * 1e-9
+
+    @property
+    def summary(self) -> dict[str, Any] | None:
+        text = self.metadata.get("summary", {}).get("json")
+        return None if text is None else dict(json.loads(text))
+
+
+def read_recording(path: Path) -> Recording:
+    """Every message of an MCAP file, with CRCs checked; a file cut short (a killed process)
+    yields what its complete chunks hold, with `complete = False` and the reason."""
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(f"no recording at {str(path)!r}")
+    with path.open("rb") as f:
+        magic = f.read(8)
+        if magic != b"\x89MCAP0\r\n":
+            raise RecordingError(
+                f"{str(path)!r} is not an MCAP file (its first bytes are {magic!r})"
+            )
+        f.seek(0)
+        rec = Recording(path=path, complete=False)
+        topics: dict[int, str] = {}
+        try:
+            for record in StreamReader(f, validate_crcs=True).records:
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message):
+                    topic = topics[record.channel_id]
+                    rec.times_ns.setdefault(topic, []).append(record.log_time)
+                    rec.messages.setdefault(topic, []).append(json.loads(record.data))
+                elif isinstance(record, Metadata):
+                    rec.metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Schema):
+                    pass
+            rec.complete = "summary" in rec.metadata
+        except (McapError, EOFError, ValueError, KeyError) as exc:
+            rec.error = f"{type(exc).__name__}: {exc}"
+    if not rec.messages and rec.error is not None:
+        raise RecordingError(f"{str(path)!r} holds no readable message ({rec.error})")
+    return rec
