@@ -66,8 +66,8 @@ class CreepMode(enum.Enum):
 
 
 class SheetKind(enum.Enum):
-    STRIPS = "strips"  # rigid strips hinged along the travel direction (twin/mjcf.py)
-    SHELL = "shell"  # a flexcomp dim=2 shell with elastic2d bending and stretching
+    STRIPS = "strips"  # rigid strips hinged along the travel direction (twin/sheets/strips.py)
+    SHELL = "shell"  # a flexcomp dim=2 shell, elastic2d bending and stretching (sheets/shell.py)
 
 
 @dataclass(frozen=True)

@@ -94,7 +94,7 @@ class NipRows:
     """The efc rows of the wheel-sheet contacts, re-found after every `mj_step1`."""
 
     def __init__(self, model: mujoco.MjModel, scenario: Scenario, ids: ModelIds,
-                 sheet_touches: Callable[[Any, Any], NDArray[np.bool_]]) -> None:  # fmt: skip
+                 sheet_touches: Callable[[Any], NDArray[np.bool_]]) -> None:  # fmt: skip
         self.model = model
         self.physical = scenario.contact.creep is CreepMode.PHYSICAL
         self.k_along, self.k_across = scenario.contact.creep_coefficients_n()
@@ -102,7 +102,7 @@ class NipRows:
         self._wheel_geoms = np.array([n.wheel_geom for n in ids.nips])
         self._steer_qpos = [n.steer_qpos for n in ids.nips]
         self._roll_dof = [n.roll_dof for n in ids.nips]
-        self._touches = sheet_touches  # callable(pairs, contact) -> (ncon,) bool
+        self._touches = sheet_touches  # callable(d.contact) -> (ncon,) bool
         self._nv = model.nv
         #: (nip index, first efc row, the 2 x 2 map from the contact's friction rows to
         #: (along, across), identity once the rows are rotated) of each wheel-sheet contact.
@@ -136,7 +136,7 @@ class NipRows:
         if d.ncon == 0:
             return
         pairs = d.contact.geom  # (ncon, 2)
-        on_sheet = self._touches(pairs, d.contact)
+        on_sheet = self._touches(d.contact)
         jac = d.efc_J.reshape(-1, self._nv) if d.nefc and rotate else None
         h = self.model.opt.timestep
         b_max = 1.0 / h

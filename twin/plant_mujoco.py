@@ -9,9 +9,9 @@ rates phi_k_ref, phi_k_dot_ref (PD servos), with u held over the period. The gai
 scenario's `[actuation]` section; models/README.md gives their time constants.
 
 Measurement (in SI, per control period), `Measurement`:
-- x, y, phi: the sheet's reference point C (`twin.mjcf.reference_point_local`), rigid with the
-  flat part left of nip 1 (the root strip; for the shell a rigid fit of that part): x = 0
-  when C is midway between the nips (ERRATA conventions).
+- x, y, phi: the sheet's reference point C (`twin.sheets.layout.reference_point_local`),
+  rigid with the flat part left of nip 1 (the root strip; for the shell a rigid fit of that
+  part): x = 0 when C is midway between the nips (ERRATA conventions).
 - delta: the material length of sheet between the two nip contact points minus their
   straight-line distance; its rate from the material velocities at the contacts along the
   line joining them (material in at nip 1, out at nip 2); the buckle height is the highest
@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.config import Scenario, SheetKind, check_period
+from twin.config import Scenario, check_period
 from twin.errors import ConfigError, SimulationError
 from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y
@@ -48,7 +48,7 @@ from twin.nips import (
     auto_impratio,
     reach_n,
 )
-from twin.sheets import ShellSheet, StripSheet
+from twin.sheets import ShellSheet, StripSheet, sheet_model
 from twin.side_by_side import SideBySide
 from twin.trajectory import TwinRecord
 
@@ -113,8 +113,9 @@ class MujocoPlant:
         self.model = compile_model(scenario)
         self.data = mujoco.MjData(self.model)
         self.ids = ModelIds.resolve(self.model)
-        sheet_kind = StripSheet if scenario.sheet.kind is SheetKind.STRIPS else ShellSheet
-        self.sheet: StripSheet | ShellSheet = sheet_kind(self.model, self.data, scenario)
+        self.sheet: StripSheet | ShellSheet = sheet_model(scenario.sheet.kind)(
+            self.model, self.data, scenario
+        )
         self.nips = NipRows(self.model, scenario, self.ids, self.sheet.touches)
         self._roll_dofs = [n.roll_dof for n in self.ids.nips]
         self._vel6 = np.zeros(6)
