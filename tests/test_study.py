@@ -65,3 +65,23 @@ def test_quick_study_writes_its_report(tmp_path: Path, capsys: pytest.CaptureFix
     # Every closed-loop case (4) and every controllers case (4) leaves its recording.
     assert len(list((tmp_path / "cases").glob("*.mcap"))) == 8
     assert "holds in" in capsys.readouterr().out
+
+
+def test_the_study_resumes_through_the_sweep_engine(tmp_path: Path) -> None:
+    """One family, twice into one directory: the second run runs no case (the journal holds
+    them all) and reports the same rows, in the catalogue's order."""
+    from twin.study import noslip_study
+
+    calls: list[str] = []
+    first = noslip_study(tmp_path, quick=True, workers=1, families=["traction"],
+                         progress=lambda i, n, name: calls.append(name))  # fmt: skip
+    assert [r["name"] for r in first] == [
+        "traction-along-typical", "traction-across-typical", "traction-along-solver"
+    ] and len(calls) == 3  # fmt: skip
+    calls.clear()
+    again = noslip_study(tmp_path, quick=True, workers=1, families=["traction"],
+                         progress=lambda i, n, name: calls.append(name))  # fmt: skip
+    assert calls == [] and [r["name"] for r in again] == [r["name"] for r in first]
+    assert (tmp_path / "report.md").is_file() and len(
+        (tmp_path / "cases.jsonl").read_text().splitlines()
+    ) == 3

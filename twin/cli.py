@@ -90,6 +90,9 @@ def _parser() -> argparse.ArgumentParser:
             "--family", action="append", choices=registered.families,
             help="only these families of cases (repeatable; default all)",
         )  # fmt: skip
+        one.add_argument(
+            "--ray", metavar="ADDRESS", help="run on a Ray cluster ('auto', an address, or 'local')"
+        )
     return parser
 
 
@@ -214,7 +217,7 @@ def _study(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     rows = study.run(
         args.out, quick=args.quick, workers=args.workers, progress=print_progress,
-        families=args.family,
+        families=args.family, ray_address=args.ray,
     )  # fmt: skip
     print(f"  {len(rows)} cases in {time.perf_counter() - start:.0f} s: {study.headline(rows)}")
     print(f"  report: {args.out / 'report.md'}")

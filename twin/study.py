@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import sys
 import time
 from collections.abc import Callable
@@ -373,20 +372,34 @@ def noslip_study(
     workers: int = 2,
     progress: Callable[[int, int, str], None] | None = None,
     families: list[str] | None = None,
+    ray_address: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every case (in `workers` processes), or those of `families`; write results.json,
-    report.md and the figures."""
+    """Run every case, or those of `families`, through the sweep engine's pool
+    (`twin.sweep.map_tasks`: local processes or Ray); write results.json, report.md and the
+    figures. Resumable: each finished case is journalled (`cases.jsonl`) and a rerun into
+    the same directory runs only the cases the journal lacks."""
     from twin.report import json_safe
+    from twin.sweep import map_tasks
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    todo = [c for c in cases(quick) if families is None or c.family in families]
-    rows: list[dict[str, Any]] = []
-    context = multiprocessing.get_context("spawn")  # numba and MuJoCo are not fork-safe
-    with context.Pool(workers) as pool:
-        for i, row in enumerate(pool.imap(_work, [(c, out_dir) for c in todo]), start=1):
-            rows.append(row)
+    wanted = [c for c in cases(quick) if families is None or c.family in families]
+    journal = out_dir / "cases.jsonl"
+    done: dict[str, dict[str, Any]] = {}
+    if journal.exists():
+        for line in journal.read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                done[row["name"]] = row
+    todo = [c for c in wanted if c.name not in done]
+    with journal.open("a") as f:
+        results = map_tasks(_work, [(c, out_dir) for c in todo], workers, ray_address)
+        for i, row in enumerate(results, start=1):
+            f.write(json.dumps(json_safe(row), sort_keys=True) + "\n")
+            f.flush()
+            done[row["name"]] = row
             if progress is not None:
                 progress(i, len(todo), row["name"])
+    rows = [done[c.name] for c in wanted]  # in the catalogue's order, however they finished
     (out_dir / "results.json").write_text(json.dumps(json_safe(rows), indent=2) + "\n")
     write_report(rows, out_dir, quick)
     return rows

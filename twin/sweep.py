@@ -281,17 +281,28 @@ def run_one(task: tuple[str, str, dict[str, Any], dict[str, float], str]) -> dic
 
 
 # ----------------------------------------------------------------------------- backends
-def _local(tasks: list[Any], workers: int) -> Iterator[dict[str, Any]]:
+def map_tasks(fn: Callable[[Any], dict[str, Any]], tasks: list[Any], workers: int = 2,
+              ray_address: str | None = None) -> Iterator[dict[str, Any]]:  # fmt: skip
+    """The one process pool of the project: `fn` over `tasks` on `workers` local processes
+    (spawned: numba and MuJoCo are not fork-safe) or on a Ray cluster; results as they come,
+    in any order. `fn` must be picklable (a module-level function). Sweeps and studies run
+    through it."""
+    if ray_address:
+        return _ray(fn, tasks, ray_address)
+    return _local(fn, tasks, workers)
+
+
+def _local(fn: Callable[[Any], dict[str, Any]], tasks: list[Any],
+           workers: int) -> Iterator[dict[str, Any]]:  # fmt: skip
     if workers == 1 or len(tasks) <= 1:  # a pool's start (~2 s) is not worth one run
-        yield from map(run_one, tasks)
+        yield from map(fn, tasks)
         return
     with multiprocessing.get_context("spawn").Pool(workers) as pool:
-        yield from pool.imap_unordered(
-            run_one, tasks, chunksize=max(1, len(tasks) // (workers * 20))
-        )
+        yield from pool.imap_unordered(fn, tasks, chunksize=max(1, len(tasks) // (workers * 20)))
 
 
-def _ray(tasks: list[Any], address: str) -> Iterator[dict[str, Any]]:
+def _ray(fn: Callable[[Any], dict[str, Any]], tasks: list[Any],
+         address: str) -> Iterator[dict[str, Any]]:  # fmt: skip
     try:
         import ray
     except ImportError as exc:
@@ -305,7 +316,7 @@ def _ray(tasks: list[Any], address: str) -> Iterator[dict[str, Any]]:
             ignore_reinit_error=True,
             log_to_driver=False,
         )
-    remote = ray.remote(run_one)
+    remote = ray.remote(fn)
     pending = [remote.remote(t) for t in tasks]
     try:
         while pending:
@@ -341,9 +352,7 @@ def execute(
         if k not in done
     ]
     todo = list({t[0]: t for t in todo}.values())  # the same run once
-    source: Iterable[dict[str, Any]] = (
-        _ray(todo, ray_address) if ray_address else _local(todo, workers)
-    )
+    source: Iterable[dict[str, Any]] = map_tasks(run_one, todo, workers, ray_address)
     with journal.open("a") as f:
         for i, row in enumerate(source, start=1):
             f.write(json.dumps(row, sort_keys=True) + "\n")
