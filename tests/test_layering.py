@@ -105,3 +105,19 @@ def test_every_module_has_a_docstring() -> None:
         for path in (ROOT / package).rglob("*.py"):
             tree = ast.parse(path.read_text(encoding="utf-8"))
             assert ast.get_docstring(tree), path
+
+
+def test_the_wheel_lists_every_package() -> None:
+    """pyproject.toml lists the packages (models/ is mapped onto twin.models): a package of
+    the source tree missing there would be missing from the wheel (`make wheel-check`)."""
+    import tomllib
+
+    listed = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    found = {
+        ".".join(init.parent.relative_to(ROOT).parts)
+        for package in ("twin", "controllers")
+        for init in (ROOT / package).rglob("__init__.py")
+    }
+    assert found | {"twin.models"} == listed, found ^ listed
