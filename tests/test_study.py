@@ -85,3 +85,21 @@ def test_the_study_resumes_through_the_sweep_engine(tmp_path: Path) -> None:
     assert (tmp_path / "report.md").is_file() and len(
         (tmp_path / "cases.jsonl").read_text().splitlines()
     ) == 3
+
+
+def test_a_journalled_case_of_another_scenario_is_run_again(tmp_path: Path) -> None:
+    """The journal keys each case by the case and its scenario text: a row whose key no longer
+    matches (the base scenario changed) is not reused."""
+    import json as _json
+
+    from twin.study import noslip_study
+
+    noslip_study(tmp_path, quick=True, workers=1, families=["traction"])
+    journal = tmp_path / "cases.jsonl"
+    rows = [_json.loads(line) for line in journal.read_text().splitlines()]
+    rows[0]["key"] = "stale"
+    journal.write_text("".join(_json.dumps(r) + "\n" for r in rows))
+    calls: list[str] = []
+    noslip_study(tmp_path, quick=True, workers=1, families=["traction"],
+                 progress=lambda i, n, name: calls.append(name))  # fmt: skip
+    assert calls == [rows[0]["name"]]

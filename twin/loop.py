@@ -202,10 +202,7 @@ def _run_sampled_fast(
 def fast_error(status: int, time_s: float, plant: SampledPlant) -> SimulationError:
     """The error of a compiled loop's status, worded as the generic loop words it."""
     if status >= PLANT_STATUS:
-        try:
-            plant._raise(status - PLANT_STATUS, time_s)
-        except SimulationError as exc:
-            return exc
+        return plant.error(status - PLANT_STATUS, time_s)
     wheel = 1 if status == WHEEL1_SINGULAR else 2
     return singular_error(wheel, f"th{wheel}dot reached zero or crossed it", time_s)
 

@@ -372,19 +372,23 @@ class SampledPlant:
         return Measurement(time_s, p, pdot, self._slip.reshape(2, 2).copy())
 
     def _raise(self, status: int, time_s: float) -> None:
+        raise self.error(status, time_s)
+
+    def error(self, status: int, time_s: float) -> SimulationError:
+        """The error of a plant status (`sampled_rates`: a sliding nip, a collapse, ...)."""
         if status in (NIP1_SLIDES, NIP2_SLIDES):
             cone = self.creep.cone_n if self.creep else math.nan
-            raise SimulationError(
+            return SimulationError(
                 f"nip {status} slides: the traction it must supply exceeds the cone mu N = "
                 f"{cone:.3g} N (the analytic creep law holds only inside the cone; the twin "
                 f"resolves sliding)",
                 time_s=time_s,
             )
         if status == COLLAPSED:
-            raise SimulationError(
+            return SimulationError(
                 "delta reached -2b: the sheet between the nips has no length left", time_s=time_s
             )
-        raise SimulationError("the analytic plant's state became non-finite", time_s=time_s)
+        return SimulationError("the analytic plant's state became non-finite", time_s=time_s)
 
 
 def flat_section(p: FloatArray, width_m: float) -> FloatArray:

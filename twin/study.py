@@ -29,6 +29,7 @@ Every closed-loop case leaves its MCAP recording.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import sys
@@ -366,6 +367,13 @@ def _work(args: tuple[Case, Path]) -> dict[str, Any]:
     return run_case(*args)
 
 
+def case_key(case: Case) -> str:
+    """What a case's result depends on: the case and the scenario text it runs (so that a
+    changed base scenario is not resumed from an old journal)."""
+    text = repr(case) + scenario_for(case).source_text
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def noslip_study(
     out_dir: Path,
     quick: bool = False,
@@ -390,10 +398,14 @@ def noslip_study(
             if line.strip():
                 row = json.loads(line)
                 done[row["name"]] = row
+    keys = {c.name: case_key(c) for c in wanted}
+    # A journalled row counts only for the same case on the same scenario (its key).
+    done = {name: row for name, row in done.items() if row.get("key") == keys.get(name)}
     todo = [c for c in wanted if c.name not in done]
     with journal.open("a") as f:
         results = map_tasks(_work, [(c, out_dir) for c in todo], workers, ray_address)
         for i, row in enumerate(results, start=1):
+            row["key"] = keys[row["name"]]
             f.write(json.dumps(json_safe(row), sort_keys=True) + "\n")
             f.flush()
             done[row["name"]] = row
