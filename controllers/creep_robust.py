@@ -42,16 +42,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
+from msgspec import Meta
 from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 from controllers.interface import Observation
-from controllers.paper import PaperController
-from twin.errors import ConfigError
+from controllers.paper import Gains4, PaperController, PaperGains
 from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, X, Y, g_entries
+from twin.schema import Finite, NonNegative, Positive
 
 FloatArray = NDArray[np.float64]
 
@@ -91,40 +92,30 @@ def robust_update(params, robust, t, p, pdot, filtered, integral, period):
     return a[0], a[1], a[2], a[3], damping, w[0], w[1], w[2], w[3]
 
 
+class CreepRobustParameters(PaperGains, frozen=True):
+    """`[controller]` of the creep-robust law: the paper's gains with the buckle loop above the
+    ruck's dynamics, and the creep-damping observer's own parameters."""
+
+    k: Gains4 = (60.0, 60.0, 60.0, 3000.0)
+    q: Gains4 = (900.0, 900.0, 900.0, 2.25e6)
+    ki: Annotated[tuple[NonNegative, ...], Meta(min_length=4, max_length=4)] = (0.0,) * 4
+    observer_s: Positive = 2e-3
+    ruck_exponent: Finite = -2.0 / 7.0
+    max_damping_per_s: NonNegative = 5000.0
+
+
 class CreepRobustController(PaperController):
     """The paper's law with a buckle loop above the ruck's dynamics, the creep's damping loss
     given back, and (optional) integral action."""
 
     kind = "creep-robust"
-    DEFAULTS: ClassVar[dict[str, tuple[float, ...]]] = {
-        **PaperController.DEFAULTS,
-        "k": (60.0, 60.0, 60.0, 3000.0),
-        "q": (900.0, 900.0, 900.0, 2.25e6),
-    }
-    ROBUST_DEFAULTS: ClassVar[dict[str, Any]] = {
-        "ki": (0.0, 0.0, 0.0, 0.0),
-        "observer_s": 2e-3,
-        "ruck_exponent": -2.0 / 7.0,
-        "max_damping_per_s": 5000.0,
-    }
+    Parameters: ClassVar[type[PaperGains]] = CreepRobustParameters
 
-    def extra_parameters(self) -> tuple[str, ...]:
-        return tuple(self.ROBUST_DEFAULTS)
-
-    def _take_parameters(self, params: dict[str, Any]) -> None:
-        d = self.ROBUST_DEFAULTS
-        ki = params.pop("ki", d["ki"])
-        if not isinstance(ki, list | tuple) or len(ki) != 4:
-            raise ConfigError(f"controller.ki must be a list of 4 numbers, got {ki!r}")
-        gains = [_number(f"controller.ki[{i}]", v, 0.0) for i, v in enumerate(ki)]
-        tau = _number("controller.observer_s", params.pop("observer_s", d["observer_s"]), 0.0,
-                      strict=True)  # fmt: skip
-        exponent = _number("controller.ruck_exponent",
-                           params.pop("ruck_exponent", d["ruck_exponent"]), None)  # fmt: skip
-        most = _number("controller.max_damping_per_s",
-                       params.pop("max_damping_per_s", d["max_damping_per_s"]), 0.0)  # fmt: skip
+    def _start(self) -> None:
+        g = self.gains
+        assert isinstance(g, CreepRobustParameters)
         #: (ki1..ki4, observer_s, ruck exponent, max damping): `robust_update`'s parameters.
-        self.robust = (*gains, tau, exponent, most)
+        self.robust = (*g.ki, g.observer_s, g.ruck_exponent, g.max_damping_per_s)
         self._filtered = np.zeros(4)
         self._integral = np.zeros(4)
         self._extra = (0.0,) * 9
@@ -150,13 +141,3 @@ class CreepRobustController(PaperController):
             "damping_added": np.array(self._extra[4]),
             "error_integral": self._integral.copy(),
         }
-
-
-def _number(key: str, value: Any, low: float | None, strict: bool = False) -> float:
-    """A finite number, >= low (> low if strict), or a ConfigError naming the key."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{key} must be a number, got {value!r}")
-    if not math.isfinite(value) or (low is not None and (value <= low if strict else value < low)):
-        bound = "" if low is None else f" {'>' if strict else '>='} {low:g}"
-        raise ConfigError(f"{key} must be a finite number{bound}, got {value!r}")
-    return float(value)

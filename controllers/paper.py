@@ -30,14 +30,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
+from msgspec import Meta
 from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
 from controllers.interface import Command, Observation
-from controllers.registry import reject_unknown
 from twin.errors import ConfigError, SimulationError, SingularControlError
 from twin.model import (
     DELTA,
@@ -55,6 +55,7 @@ from twin.model import (
     m_entries,
     n_inverse_entries,
 )  # fmt: skip
+from twin.schema import Positive, Table, convert
 
 FloatArray = NDArray[np.float64]
 
@@ -64,35 +65,20 @@ FloatArray = NDArray[np.float64]
 MIN_ROLLING_SPEED_M_S = 1e-9
 
 
-def _positive_tuple(name: str, values: Sequence[float], length: int) -> tuple[float, ...]:
-    if not isinstance(values, list | tuple | np.ndarray):
-        raise ConfigError(f"{name} must be a list of {length} numbers, got {values!r}")
-    values = tuple(values)
-    if len(values) != length:
-        raise ConfigError(f"{name} must have {length} entries, got {len(values)}: {values!r}")
-    for i, value in enumerate(values):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{name}[{i}] must be a number, got {value!r}")
-        if not (math.isfinite(value) and value > 0.0):
-            raise ConfigError(f"{name}[{i}] must be a finite number > 0, got {value!r}")
-    return tuple(float(v) for v in values)
+#: Lists of 4 (one per output) and 2 (one per steering channel) finite gains > 0.
+Gains4 = Annotated[tuple[Positive, ...], Meta(min_length=4, max_length=4)]
+Gains2 = Annotated[tuple[Positive, ...], Meta(min_length=2, max_length=2)]
 
 
-@dataclass(frozen=True)
-class PaperGains:
-    """Gains of Sec. IV: k (damping), q (stiffness) per output (x, y, phi, delta); tau_s (DSC
-    filter time constants) and c (surface gains C1, C2) per steering channel."""
+class PaperGains(Table, frozen=True):
+    """`[controller]` of the paper's law: the gains of Sec. IV. k (damping), q (stiffness) per
+    output (x, y, phi, delta); tau_s (DSC filter time constants) and c (surface gains C1, C2)
+    per steering channel."""
 
-    k: tuple[float, ...] = (60.0, 60.0, 60.0, 600.0)
-    q: tuple[float, ...] = (900.0, 900.0, 900.0, 90000.0)
-    tau_s: tuple[float, ...] = (1e-4, 1e-4)
-    c: tuple[float, ...] = (1000.0, 1000.0)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "k", _positive_tuple("controller.k", self.k, 4))
-        object.__setattr__(self, "q", _positive_tuple("controller.q", self.q, 4))
-        object.__setattr__(self, "tau_s", _positive_tuple("controller.tau_s", self.tau_s, 2))
-        object.__setattr__(self, "c", _positive_tuple("controller.c", self.c, 2))
+    k: Gains4 = (60.0, 60.0, 60.0, 600.0)
+    q: Gains4 = (900.0, 900.0, 900.0, 90000.0)
+    tau_s: Gains2 = (1e-4, 1e-4)
+    c: Gains2 = (1000.0, 1000.0)
 
 
 @dataclass(frozen=True)
@@ -206,30 +192,21 @@ class PaperController:
     """Feedback linearisation + DSC on the outputs (x, y, phi, delta), Sec. III."""
 
     kind = "paper"
-    #: The parameters of `[controller]` and their defaults (the paper's Sec. IV gains).
-    DEFAULTS: ClassVar[dict[str, tuple[float, ...]]] = {
-        "k": (60.0, 60.0, 60.0, 600.0),
-        "q": (900.0, 900.0, 900.0, 90000.0),
-        "tau_s": (1e-4, 1e-4),
-        "c": (1000.0, 1000.0),
-    }
+    #: The declaration of `[controller]`'s other keys, with their defaults.
+    Parameters: ClassVar[type[PaperGains]] = PaperGains
 
     def __init__(self, model: NipModel, reference: Reference, **params: Any) -> None:
-        gains = {k: params.pop(k, v) for k, v in self.DEFAULTS.items()}
-        self._take_parameters(params)
-        reject_unknown(self.kind, params, [*self.DEFAULTS, *self.extra_parameters()])
         self.model = model
-        self.gains = PaperGains(**gains)
+        self.gains = convert(params, self.Parameters, "controller")
         self.reference = reference
         self.z = np.zeros(2)
         self._speeds = (0.0, 0.0)
+        self._start()
 
-    # Subclasses (controllers.creep_robust) add parameters and terms on v through these hooks.
-    def extra_parameters(self) -> tuple[str, ...]:
-        return ()
-
-    def _take_parameters(self, params: dict[str, Any]) -> None:
-        """Pop and validate the subclass's own parameters from `params`."""
+    # Subclasses (controllers.creep_robust) add parameters (`Parameters`), state and terms on v
+    # through these hooks.
+    def _start(self) -> None:
+        """Set up the subclass's own state from `self.gains`."""
 
     def check_rolling(self, t: Num, w1: Num, w2: Num) -> None:
         """Raise `SingularControlError` (or `SimulationError` for nan) unless both wheels roll."""

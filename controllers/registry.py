@@ -66,12 +66,3 @@ def build(kind: str, model: NipModel, reference: Reference,
             f"controller {kind!r} could not be built from [controller] parameters "
             f"{sorted(params)}: {type(exc).__name__}: {exc}"
         ) from exc
-
-
-def reject_unknown(kind: str, unknown: Mapping[str, Any], allowed: list[str]) -> None:
-    """For built-ins: a key of `[controller]` that is not a parameter names itself."""
-    if unknown:
-        raise ConfigError(
-            f"unknown key(s) {['controller.' + k for k in sorted(unknown)]} for controller "
-            f"{kind!r}; its parameters: {sorted(allowed)}"
-        )

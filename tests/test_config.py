@@ -37,32 +37,41 @@ def test_load_by_path(tmp_path: Path, paper_text: str) -> None:
     [
         (
             "wheel_radius_m = 0.020 => wheel_radius_m = 0.0",
-            r"mechanism\.wheel_radius_m must be > 0, got 0\.0",
+            r"mechanism\.wheel_radius_m must be a number > 0\.0, got 0\.0",
         ),
         ("wheel_radius_m = 0.020 => wheel_radius_m = -0.02", r"mechanism\.wheel_radius_m.*-0\.02"),
         (
             'nip_half_span_m = 0.100 => nip_half_span_m = "wide"',
-            r"mechanism\.nip_half_span_m must be a number, got str 'wide'",
+            r"mechanism\.nip_half_span_m must be a number, got 'wide'",
         ),
         (
             "speed_m_s = 0.5             # wheels => speed_m_s = 0.0 #",
-            r"initial\.speed_m_s must be > 0",
+            r"initial\.speed_m_s must be a number > 0\.0, got 0\.0",
         ),
         (
             "y0_m = 0.0\nspeed_m_s = 0.5 => y0_m = 0.0\nspeed_m_s = -0.5",
-            r"reference\.speed_m_s must be > 0, got -0\.5",
+            r"reference\.speed_m_s must be a number > 0\.0, got -0\.5",
         ),
-        ("phi_deg = 10.0 => phi_deg = 95.0", r"initial\.phi_deg must lie in \(-90, 90\)"),
+        (
+            "phi_deg = 10.0 => phi_deg = 95.0",
+            r"initial\.phi_deg must be a number < 90\.0, got 95\.0",
+        ),
         ("delta_m = 0.0 => delta_m = -0.3", r"initial\.delta_m must be > -2"),
-        ("duration_s = 0.4 => duration_s = -1", r"duration_s must be > 0, got -1"),
+        ("duration_s = 0.4 => duration_s = -1", r"duration_s must be a number > 0\.0, got -1"),
         (
             'duration_s = 0.4 => duration_s = 0.4\ncolour = "red"',
-            r"unknown key\(s\) in \[\]: \['colour'\]",
+            r"unknown key colour; allowed: \['actuation', 'analytic'",
         ),
-        ("x_m = -0.012 => x_m = -0.012\nz_m = 0.0", r"unknown key\(s\) in \[initial\]: \['z_m'\]"),
-        ("x_m = -0.012 => xx_m = -0.012", r"unknown key\(s\) in \[initial\]"),
+        (
+            "x_m = -0.012 => x_m = -0.012\nz_m = 0.0",
+            r"unknown key initial\.z_m; allowed: \['delta_m', 'phi_deg'",
+        ),
+        ("x_m = -0.012 => xx_m = -0.012", r"unknown key initial\.xx_m"),
         ("y_m = 0.010\n => \n", r"missing key initial\.y_m"),
-        ("[controller] => [analytic]\nstep_s = 0.0\n[controller]", r"analytic\.step_s must be > 0"),
+        (
+            "[controller] => [analytic]\nstep_s = 0.0\n[controller]",
+            r"analytic\.step_s must be a number > 0\.0, got 0\.0",
+        ),
         (
             '[controller] => [analytic]\nbuckle_convention = "up"\n[controller]',
             r"analytic\.buckle_convention must be one of \['paper', 'material'\], got 'up'",
@@ -79,18 +88,21 @@ def test_bad_values_are_named(paper_text: str, old_new: str, match: str) -> None
     [
         (
             "k = [60.0, 60.0, 60.0, 600.0] => k = [60.0, 60.0, 0.0, 600.0]",
-            r"controller 'paper': controller\.k\[2\] must be a finite number > 0, got 0\.0",
+            r"controller 'paper': controller\.k\[2\] must be a number > 0\.0, got 0\.0",
         ),
         (
             "q = [900.0, 900.0, 900.0, 90000.0] => q = [900.0]",
-            r"controller\.q must have 4 entries",
+            r"controller\.q must be a list of 4 entries, got \[900\.0\]",
         ),
-        ("tau_s = [1e-4, 1e-4] => tau_s = 1e-4", r"controller\.tau_s must be a list of 2"),
+        ("tau_s = [1e-4, 1e-4] => tau_s = 1e-4", r"controller\.tau_s must be a list, got 0\.0001"),
         (
             "c = [1000.0, 1000.0] => c = [1000.0, true]",
             r"controller\.c\[1\] must be a number, got True",
         ),
-        ("c = [1000.0, 1000.0] => cc = [1000.0, 1000.0]", r"unknown key\(s\) \['controller\.cc'\]"),
+        (
+            "c = [1000.0, 1000.0] => cc = [1000.0, 1000.0]",
+            r"unknown key controller\.cc; allowed: \['c', 'k', 'q', 'tau_s'\]",
+        ),
         (
             'kind = "paper" => kind = "pid"',
             r"neither a built-in controller \['creep-robust', 'paper'\]",

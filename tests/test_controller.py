@@ -15,6 +15,7 @@ from twin.errors import ConfigError, SingularControlError
 from twin.loop import build_controller, closed_loop_initial_state
 from twin.model import NipModel
 from twin.plant_analytic import AnalyticPlant
+from twin.schema import convert
 
 
 def test_first_command_against_hand_computation(paper: Scenario) -> None:
@@ -137,14 +138,14 @@ def test_batched_law_equals_per_sample(paper: Scenario) -> None:
     ("field", "value", "match"),
     [
         ("k", (60.0, 60.0, -1.0, 600.0), r"controller\.k\[2\].*> 0"),
-        ("q", (900.0, 900.0, 900.0), r"controller\.q must have 4"),
+        ("q", (900.0, 900.0, 900.0), r"controller\.q must be a list of 4 entries"),
         ("tau_s", (0.0, 1e-4), r"controller\.tau_s\[0\]"),
         ("c", (1000.0, math.inf), r"controller\.c\[1\]"),
     ],
 )
 def test_gains_are_validated(field: str, value: tuple[float, ...], match: str) -> None:
     with pytest.raises(ConfigError, match=match):
-        PaperGains(**{field: value})
+        convert({field: list(value)}, PaperGains, "controller")
 
 
 def test_reference_is_validated() -> None:

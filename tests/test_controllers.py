@@ -145,13 +145,16 @@ def test_a_faulty_controller_stops_the_twin_too(tmp_path: Path, paper_text: str)
     [
         (
             'kind = "paper"\nkk = [1.0]',
-            r"unknown key\(s\) \['controller\.kk'\] for controller 'paper'",
+            r"controller 'paper': unknown key controller\.kk; allowed: \['c', 'k', 'q', 'tau_s'\]",
         ),
         (
             'kind = "creep-robust"\nobserver_s = 0.0',
-            r"controller\.observer_s must be a finite number > 0",
+            r"controller\.observer_s must be a number > 0\.0, got 0\.0",
         ),
-        ('kind = "creep-robust"\nki = [1.0, 2.0]', r"controller\.ki must be a list of 4 numbers"),
+        (
+            'kind = "creep-robust"\nki = [1.0, 2.0]',
+            r"controller\.ki must be a list of 4 entries, got \[1\.0, 2\.0\]",
+        ),
         (
             'kind = "steer_to_centre:SteerToCentre"\nspeed = 1.0',
             r"controller 'steer_to_centre:SteerToCentre' could not be built.*TypeError",

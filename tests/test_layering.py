@@ -52,12 +52,13 @@ def test_controllers_never_reach_mujoco() -> None:
 
 
 #: Of the twin package, what a controller may reach (directly or through other modules).
-CONTROLLER_MAY_REACH = {"twin", "twin.model", "twin.errors"}
+#: The model, the errors, and the typed tables a controller declares its parameters with.
+CONTROLLER_MAY_REACH = {"twin", "twin.model", "twin.errors", "twin.schema"}
 
 
-def test_controllers_reach_only_the_model_and_the_errors() -> None:
+def test_controllers_reach_only_the_model_the_errors_and_the_schema() -> None:
     """Controllers reach neither a plant, the loop, the config nor any sink: of `twin`, only
-    the analytic model and the errors, transitively."""
+    the analytic model, the errors and the schema, transitively."""
     for module in [m for m in GRAPH if m.startswith("controllers")]:
         reached = {n for n in _reachable(GRAPH, module) if n.split(".")[0] == "twin"}
         assert reached <= CONTROLLER_MAY_REACH, (module, reached - CONTROLLER_MAY_REACH)

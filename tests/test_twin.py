@@ -3,10 +3,10 @@ the paper's scenario closed-loop against its targets (these run in CI)."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
+import msgspec
 import mujoco
 import numpy as np
 import pytest
@@ -77,7 +77,7 @@ def test_every_name_resolves_and_a_missing_one_is_named(paper: Scenario) -> None
     assert ids.nips[0].wheel_geom != ids.nips[1].wheel_geom
     sheet = StripSheet(model, mujoco.MjData(model), paper)
     assert len(sheet.bodies) == paper.sheet.n_strips
-    more = dataclasses.replace(paper, sheet=dataclasses.replace(paper.sheet, n_strips=31))
+    more = msgspec.structs.replace(paper, sheet=msgspec.structs.replace(paper.sheet, n_strips=31))
     with pytest.raises(ModelError, match="body 'sheet_30'"):
         StripSheet(model, mujoco.MjData(model), more)
 

@@ -52,7 +52,7 @@ def build_controller(scenario: Scenario, convention: BuckleConvention | None = N
     """The scenario's controller on the analytic model of the given (or `[analytic]`)
     convention; a bad kind or parameter is a `ConfigError` naming it."""
     return build(
-        scenario.controller_kind, scenario.model(convention), scenario.reference,
+        scenario.controller_kind, scenario.model(convention), scenario.reference.trajectory(),
         scenario.controller_params,
     )  # fmt: skip
 
@@ -190,7 +190,7 @@ def _run_sampled_fast(
     if status != OK:
         error = fast_error(status, t_fail, plant)
     time_s = np.arange(len(p), dtype=float) * period
-    reference = scenario.reference
+    reference = scenario.reference.trajectory()
     trajectory = Trajectory(
         time_s=time_s, p=p, pdot=pdot, u=u, reference=reference.at(time_s),
         reference_rate=np.broadcast_to(reference.rates(), (len(time_s), 4)).copy(),
@@ -276,7 +276,8 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     period = scenario.simulation.control_period_s
     n_steps = n_steps_for(scenario.duration_s, period)
     guarded = GuardedController(controller, scenario.controller_kind)
-    reference, rate = scenario.reference, np.array(scenario.reference.rates())
+    reference = scenario.reference.trajectory()
+    rate = np.array(reference.rates())
     rows: dict[str, list[Any]] = {}
     signal_rows: list[dict[str, Any]] = []
     error: SimulationError | None = None

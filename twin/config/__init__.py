@@ -1,0 +1,45 @@
+"""Scenario configuration: the declared sections (`twin.config.scenario`) and the overrides
+that studies and sweeps apply to them (`twin.config.overrides`)."""
+
+from twin.config.overrides import OverrideKey, with_overrides
+from twin.config.scenario import (
+    PHYSICAL_CREEP_INTEGRATORS,
+    SCENARIO_PACKAGE,
+    ActuationConfig,
+    AnalyticSettings,
+    ContactConfig,
+    CreepMode,
+    InitialState,
+    Mechanism,
+    ReferenceSection,
+    Scenario,
+    SheetConfig,
+    SheetKind,
+    SimulationConfig,
+    check_period,
+    load_scenario,
+    parse_scenario,
+    shipped_scenarios,
+)
+
+__all__ = [
+    "PHYSICAL_CREEP_INTEGRATORS",
+    "SCENARIO_PACKAGE",
+    "ActuationConfig",
+    "AnalyticSettings",
+    "ContactConfig",
+    "CreepMode",
+    "InitialState",
+    "Mechanism",
+    "OverrideKey",
+    "ReferenceSection",
+    "Scenario",
+    "SheetConfig",
+    "SheetKind",
+    "SimulationConfig",
+    "check_period",
+    "load_scenario",
+    "parse_scenario",
+    "shipped_scenarios",
+    "with_overrides",
+]

@@ -1,0 +1,347 @@
+"""Scenarios: TOML files checked into typed, frozen tables, one per concern.
+
+Each section of a scenario is declared once below, as a `twin.schema.Table`: its keys, their
+types and bounds, and their defaults. `parse_scenario` checks the whole file against the
+declarations (`twin.schema.convert`: unknown keys, missing keys, wrong types and out-of-range
+values raise `ConfigError` naming the key and the value), then the rules that tie keys of
+different sections together (`_cross_checks`). Degrees appear only here (``phi_deg``);
+everything past this module reads SI (`InitialState.phi_rad`, `ReferenceSection.trajectory()`).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+from msgspec import Meta
+
+from twin.errors import ConfigError
+from twin.model import BuckleConvention, NipModel, Reference
+from twin.schema import AngleDeg, Finite, NonNegative, Positive, Table, Text, convert
+
+#: Scenarios shipped with the package, loadable by name.
+SCENARIO_PACKAGE = "twin.scenarios"
+
+
+class Mechanism(Table, frozen=True):
+    nip_half_span_m: Positive  # b: the nips are 2b apart
+    wheel_radius_m: Positive  # r
+
+
+class InitialState(Table, frozen=True):
+    """Sheet state at t = 0 with both nips gripping it; wheels unsteered, rolling at V/r."""
+
+    x_m: Finite
+    y_m: Finite
+    phi_deg: AngleDeg
+    delta_m: Finite
+    speed_m_s: Positive
+
+    @property
+    def phi_rad(self) -> float:
+        return math.radians(self.phi_deg)
+
+
+class ReferenceSection(Table, frozen=True):
+    """`[reference]`: x_d, phi_d, delta_d constant; y_d(t) = y0_m + speed_m_s * t."""
+
+    x_m: Finite
+    y0_m: Finite
+    speed_m_s: Positive
+    phi_deg: AngleDeg
+    delta_m: Finite
+
+    def trajectory(self) -> Reference:
+        """The reference in SI, as the loop, the controllers and the summary use it."""
+        return Reference(
+            x_m=self.x_m,
+            y0_m=self.y0_m,
+            speed_m_s=self.speed_m_s,
+            phi_rad=math.radians(self.phi_deg),
+            delta_m=self.delta_m,
+        )
+
+
+class AnalyticSettings(Table, frozen=True):
+    """How the analytic plant is built and integrated (optional `[analytic]` section)."""
+
+    #: RK4 step: 2.5 tau, inside RK4's stability bound; figures converged to 2.3e-6 (README).
+    step_s: Positive = 2.5e-4
+    buckle_convention: BuckleConvention = BuckleConvention.PAPER
+    #: "sampled": the controller runs every `simulation.control_period_s` with its command held,
+    #: as on the twin (any controller); "continuous": the paper's own simulation, the paper's
+    #: law inside the ODE with its DSC filter (only `controller.kind = "paper"`).
+    loop: Literal["sampled", "continuous"] = "sampled"
+    #: "none": the paper's no-slip model; "linear": each nip creeps by the twin's law (slip =
+    #: traction / K inside the cone mu N, `twin.plant_analytic.CreepLaw`), sampled loop only.
+    creep: Literal["none", "linear"] = "none"
+
+
+class CreepMode(enum.Enum):
+    PHYSICAL = "physical"  # F = K x creepage up to mu N, K stated (rolling-contact theory)
+    SOLVER = "solver"  # MuJoCo's own soft friction (its creep is a solver artefact)
+
+
+class SheetKind(enum.Enum):
+    STRIPS = "strips"  # rigid strips hinged along the travel direction (twin/sheets/strips.py)
+    SHELL = "shell"  # a flexcomp dim=2 shell, elastic2d bending and stretching (sheets/shell.py)
+
+
+class SheetConfig(Table, frozen=True):
+    """The paper sheet (optional `[sheet]`). Default: A4 fed long edge first."""
+
+    kind: SheetKind = SheetKind.STRIPS
+    width_m: Positive = 0.297  # across the nips (x)
+    length_m: Positive = 0.210  # along travel (y)
+    grammage_g_m2: Positive = 80.0
+    thickness_m: Positive = 1e-4
+    youngs_modulus_pa: Positive = 4e9
+    poisson_ratio: Annotated[float, Meta(ge=0.0, lt=0.5)] = 0.3
+    #: The twin's sheet starts buckled by this much (excess length between the nips, m), settled
+    #: into the heavy-elastica ruck that gravity makes of it, with the nips sticking (the
+    #: sheet is naturally flat). A flat sheet on the platen cannot start a buckle without
+    #: sliding: a small ruck pushes the nips apart hardest (2.1 N at 1.1 um, 1.39 N at 5 um;
+    #: models/README.md, "The initial buckle"). The analytic plant starts from initial.delta_m.
+    initial_buckle_m: NonNegative = 5e-6
+    n_strips: Annotated[int, Meta(ge=4, le=400)] = 30
+    #: Shell only: vertex rows along travel (the columns across are n_strips + 1).
+    shell_rows: Annotated[int, Meta(ge=2, le=400)] = 11
+    #: The sheet's reference point C (x, y, phi of the paper) is the material point on the
+    #: sheet's centre line this far behind its leading edge, rigid with the flat part left of
+    #: nip 1; x = 0 puts it midway between the nips.
+    reference_from_leading_edge_m: NonNegative = 0.05
+    #: Hinge damping as a fraction of hinge stiffness (s): paper's internal and air damping,
+    #: about 0.6 of critical for the chain's fastest strip mode (~1.2 krad/s).
+    hinge_damping_s: NonNegative = 1e-3
+
+
+class ContactConfig(Table, frozen=True):
+    """Nip contact (optional `[contact]`)."""
+
+    wheel_friction: Positive = 1.0  # wheel-paper Coulomb coefficient
+    nip_force_n: Positive = 2.0  # downward load on each wheel
+    platen_drag_n: NonNegative = 0.0  # drag of platen and baffles on the sheet, opposing motion
+    idler_radius_m: Positive = 0.005  # the frictionless ball idler under each nip
+    #: Soft-contact time constant of the nips and the platen; MuJoCo needs >= 2 timesteps.
+    contact_timeconst_s: Positive = 2e-4
+    #: How a nip creeps: "physical", the linear rolling-contact law F = K x creepage up to the
+    #: cone mu N (twin/nips.py maps it onto MuJoCo's friction rows); "solver", MuJoCo's own
+    #: soft friction, kept as the comparison (models/README.md, "Nip creep").
+    creep: CreepMode = CreepMode.PHYSICAL
+    #: K of one nip, N per unit creepage, along and across the wheel's heading. None: a typical
+    #: rubber roller (twin.contact_theory.TYPICAL_ROLLER) at this scenario's nip_force_n.
+    creep_coefficient_along_n: Positive | None = None
+    creep_coefficient_across_n: Positive | None = None
+    #: The twin's wheels at t = 0: "unsteered" (the paper's start), or "rolling-equilibrium":
+    #: toed in by asin(F / K_across) so that the rolling nips hold the settled ruck against
+    #: their creep (unsteered, a creeping nip drains it within a fraction of a millisecond at
+    #: a rubber roller's K; models/README.md, "The initial buckle").
+    start: Literal["unsteered", "rolling-equilibrium"] = "unsteered"
+
+    @property
+    def cone_n(self) -> float:
+        """mu N: the most tangential force one nip can carry before it slides."""
+        return self.wheel_friction * self.nip_force_n
+
+    def creep_coefficients_n(self) -> tuple[float, float]:
+        """(K_along, K_across) of one nip: the scenario's, or the typical roller's at its load."""
+        from twin.contact_theory import TYPICAL_ROLLER
+
+        along, across = TYPICAL_ROLLER.creep_coefficients_n(self.nip_force_n)
+        return (
+            along if self.creep_coefficient_along_n is None else self.creep_coefficient_along_n,
+            across if self.creep_coefficient_across_n is None else self.creep_coefficient_across_n,
+        )
+
+
+class SimulationConfig(Table, frozen=True):
+    """MuJoCo settings (optional `[simulation]`); chosen by measurement, models/README.md."""
+
+    timestep_s: Positive = 1e-4
+    control_period_s: Positive = 2e-4
+    #: implicitfast: MuJoCo 4's "discrete" integrator recomputes the constraint impedance inside
+    #: mj_step2, which would overwrite the physical creep law's friction-row damping.
+    integrator: Literal["discrete", "implicitfast", "implicit", "Euler", "RK4"] = "implicitfast"
+    cone: Literal["elliptic", "pyramidal"] = "elliptic"
+    #: None: 100 for solver creep (keeps its creep small); for physical creep the smallest
+    #: value >= 1 that lets the mapping reach the scenario's K (twin/nips.py, `auto_impratio`).
+    impratio: Annotated[float, Meta(ge=1.0, le=1.7976931348623157e308)] | None = None
+    solver: Literal["Newton", "CG", "PGS"] = "Newton"
+    iterations: Annotated[int, Meta(ge=1, le=10000)] = 50
+    tolerance: Positive = 1e-10
+    #: MuJoCo's no-slip post-pass (0 = off; measured to change nothing here, README).
+    noslip_iterations: Annotated[int, Meta(ge=0, le=1000)] = 0
+    #: The buckle-rate sign of the model inside the twin's controller and of its analytic
+    #: side-by-side: "material", the sign the twin measures (toe-in buckles the sheet);
+    #: "paper" runs the controller exactly as printed.
+    controller_convention: BuckleConvention = BuckleConvention.MATERIAL
+
+
+class ActuationConfig(Table, frozen=True):
+    """Servo gains mapping the paper's inputs onto MuJoCo actuators (optional `[actuation]`)."""
+
+    drive_kv: Positive = 0.05  # N m s/rad: rolling-rate servo (time constant ~0.14 ms)
+    steer_kp: Positive = 20.0  # N m/rad: steering position servo (natural frequency ~1.7 krad/s)
+    steer_kv: Positive = 0.02  # N m s/rad: steering rate servo (damping ratio ~0.85)
+
+
+class Scenario(Table, frozen=True):
+    """A whole scenario file. `[controller]` holds `kind` (a built-in name or "module:Class",
+    `controllers.registry`) and the controller's own parameters, which the controller checks
+    when it is built."""
+
+    name: Text
+    duration_s: Positive
+    mechanism: Mechanism
+    initial: InitialState
+    reference: ReferenceSection
+    controller: dict[str, Any]
+    analytic: AnalyticSettings = msgspec.field(default_factory=AnalyticSettings)
+    sheet: SheetConfig = msgspec.field(default_factory=SheetConfig)
+    contact: ContactConfig = msgspec.field(default_factory=ContactConfig)
+    simulation: SimulationConfig = msgspec.field(default_factory=SimulationConfig)
+    actuation: ActuationConfig = msgspec.field(default_factory=ActuationConfig)
+    #: The TOML text it was read from (recorded with every run); not a key of the file.
+    source_text: str = ""
+
+    @property
+    def controller_kind(self) -> str:
+        return str(self.controller["kind"])
+
+    @property
+    def controller_params(self) -> dict[str, Any]:
+        """The `[controller]` keys other than kind: the controller's constructor arguments."""
+        return {k: v for k, v in self.controller.items() if k != "kind"}
+
+    def model(self, convention: BuckleConvention | None = None) -> NipModel:
+        """The analytic model: the `[analytic]` convention unless another is named."""
+        return NipModel(
+            self.mechanism.nip_half_span_m,
+            self.mechanism.wheel_radius_m,
+            self.analytic.buckle_convention if convention is None else convention,
+        )
+
+
+#: Integrators under which MuJoCo keeps the friction rows' reference damping that the physical
+#: creep law sets (measured, twin/nips.py).
+PHYSICAL_CREEP_INTEGRATORS = ("implicitfast", "Euler")
+
+
+def check_period(control_period_s: float, timestep_s: float) -> int:
+    """The number of physics steps per control period; it must be a whole number."""
+    n = round(control_period_s / timestep_s)
+    if n < 1 or abs(n * timestep_s - control_period_s) > 1e-9 * control_period_s:
+        raise ConfigError(
+            f"simulation.control_period_s = {control_period_s!r} must be an integer multiple "
+            f"of simulation.timestep_s = {timestep_s!r}"
+        )
+    return int(n)
+
+
+def _cross_checks(s: Scenario) -> None:
+    """The rules that tie keys of different sections together."""
+    sim, contact, sheet, ana = s.simulation, s.contact, s.sheet, s.analytic
+    kind = s.controller.get("kind")
+    if not isinstance(kind, str) or not kind:
+        raise ConfigError(
+            "missing key controller.kind (a built-in controller, e.g. 'paper', or 'module:Class')"
+            if kind is None
+            else f"controller.kind must be a non-empty string, got {kind!r}"
+        )
+    check_period(sim.control_period_s, sim.timestep_s)
+    if sheet.kind is SheetKind.SHELL and (
+        contact.creep is CreepMode.PHYSICAL or sim.integrator != "discrete"
+    ):
+        raise ConfigError(
+            f"sheet.kind = 'shell' needs contact.creep = 'solver' and simulation.integrator = "
+            f"'discrete' (got {contact.creep.value!r}, {sim.integrator!r}): MuJoCo 4 integrates "
+            f"flex elasticity only under 'discrete' (or explicitly), and the shell's sparse "
+            f"constraint Jacobian cannot carry the physical creep law (twin/nips.py)"
+        )
+    if contact.creep is CreepMode.PHYSICAL:
+        if sim.integrator not in PHYSICAL_CREEP_INTEGRATORS:
+            raise ConfigError(
+                f"simulation.integrator = {sim.integrator!r} cannot run contact.creep = "
+                f"'physical': use one of {list(PHYSICAL_CREEP_INTEGRATORS)} (MuJoCo 4's "
+                f"{sim.integrator!r} recomputes the friction rows' damping, which carries the "
+                f"creep law), or contact.creep = 'solver'"
+            )
+        if sim.cone != "elliptic":
+            raise ConfigError(
+                f"simulation.cone = {sim.cone!r} cannot run contact.creep = 'physical': the "
+                f"creep law is mapped onto elliptic friction rows"
+            )
+    if contact.contact_timeconst_s < 2.0 * sim.timestep_s:
+        raise ConfigError(
+            f"contact.contact_timeconst_s = {contact.contact_timeconst_s!r} must be at least "
+            f"2 * simulation.timestep_s = {2.0 * sim.timestep_s!r} (MuJoCo's soft contacts are "
+            f"unstable below that)"
+        )
+    if not sheet.reference_from_leading_edge_m < sheet.length_m:
+        raise ConfigError(
+            f"sheet.reference_from_leading_edge_m = {sheet.reference_from_leading_edge_m!r} "
+            f"must be less than sheet.length_m = {sheet.length_m!r}"
+        )
+    b = s.mechanism.nip_half_span_m
+    if not sheet.width_m > 2.0 * b:
+        raise ConfigError(
+            f"sheet.width_m = {sheet.width_m!r} must exceed the nip span 2 * nip_half_span_m = "
+            f"{2.0 * b!r}: both nips must grip it"
+        )
+    if ana.creep == "linear" and ana.loop != "sampled":
+        raise ConfigError(
+            "analytic.creep = 'linear' needs analytic.loop = 'sampled' (the continuous closed "
+            "loop is the paper's own no-slip simulation)"
+        )
+    for section in ("initial", "reference"):
+        delta = getattr(s, section).delta_m
+        if not delta > -2.0 * b:
+            raise ConfigError(
+                f"{section}.delta_m must be > -2 * nip_half_span_m = {-2.0 * b!r} (the paper "
+                f"between the nips cannot be shorter than nothing), got {delta!r}"
+            )
+    if ana.step_s > s.duration_s:
+        raise ConfigError(f"analytic.step_s = {ana.step_s!r} exceeds duration_s = {s.duration_s!r}")
+
+
+def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
+    """Check TOML text into a `Scenario`; `origin` names the source in error messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{origin}: not valid TOML: {exc}") from exc
+    try:
+        if "source_text" in data:  # a field of the object, not a key of the file
+            raise ConfigError("unknown key source_text")
+        scenario = convert({**data, "source_text": text}, Scenario)
+        _cross_checks(scenario)
+    except ConfigError as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
+    return scenario
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    files = resources.files(SCENARIO_PACKAGE).iterdir()
+    return sorted(f.name[: -len(".toml")] for f in files if f.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a shipped scenario by name (e.g. ``paper``) or a TOML file by path."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ConfigError(f"scenario file {str(path)!r} does not exist")
+        return parse_scenario(path.read_text(encoding="utf-8"), origin=str(path))
+    name = str(name_or_path)
+    if name not in shipped_scenarios():
+        raise ConfigError(
+            f"unknown scenario {name!r}: not a file, and not one of {shipped_scenarios()}"
+        )
+    text = resources.files(SCENARIO_PACKAGE).joinpath(f"{name}.toml").read_text("utf-8")
+    return parse_scenario(text, origin=f"scenario {name!r}")

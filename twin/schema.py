@@ -1,0 +1,165 @@
+"""Typed tables: the one mechanism that turns parsed TOML into typed, frozen objects.
+
+Every table the twin reads (scenario sections, sweep specs, controller parameters) is declared
+once as a `msgspec.Struct`: its fields, their types, their bounds (`Annotated[..., Meta(...)]`)
+and their defaults, in one place. `convert(data, Kind, where)` checks a table against its
+declaration and raises `ConfigError` naming the key, the value and what is allowed, whatever
+went wrong: an unknown key, a missing key, a wrong type (an integer stays an integer, a boolean
+is not a number), a value out of bounds, NaN or infinity.
+
+msgspec (not pydantic) because it does exactly this with types kept, is strict by default, and
+costs 35 ms to import and microseconds per table: a 10k-run sweep validates each run's scenario.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Annotated, Any, TypeVar
+
+import msgspec
+from msgspec import Meta
+
+from twin.errors import ConfigError
+
+T = TypeVar("T")
+
+_BIG = 1.7976931348623157e308  # the largest float: bounds at +-_BIG refuse inf and nan
+#: A finite float (any sign).
+Finite = Annotated[float, Meta(ge=-_BIG, le=_BIG)]
+#: A finite float > 0.
+Positive = Annotated[float, Meta(gt=0.0, le=_BIG)]
+#: A finite float >= 0.
+NonNegative = Annotated[float, Meta(ge=0.0, le=_BIG)]
+#: An angle in degrees, strictly inside (-90, 90).
+AngleDeg = Annotated[float, Meta(gt=-90.0, lt=90.0)]
+#: A non-empty string.
+Text = Annotated[str, Meta(min_length=1)]
+
+
+class Table(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Base of every declared table: frozen, unknown keys refused, fields by keyword."""
+
+
+def _at(data: Any, path: list[str | int]) -> Any:
+    """The raw value at `path` in `data`, or a marker when it is not there."""
+    for step in path:
+        try:
+            data = data[step]
+        except (KeyError, IndexError, TypeError):
+            return _MISSING
+    return data
+
+
+_MISSING = object()
+
+
+def _split(path: str) -> list[str | int]:
+    """ "$.sheet.width_m" or "$.vary[2].key" -> ["sheet", "width_m"] / ["vary", 2, "key"]."""
+    steps: list[str | int] = []
+    for name, index in re.findall(r"\.([^.\[]+)|\[(\d+)\]", path):
+        steps.append(int(index) if index else name)
+    return steps
+
+
+def _dotted(prefix: str, steps: list[str | int]) -> str:
+    text = prefix
+    for step in steps:
+        text = f"{text}[{step}]" if isinstance(step, int) else (f"{text}.{step}" if text else step)
+    return text
+
+
+def _type_at(kind: type, steps: list[str | int]) -> Any:
+    """The declared type (msgspec.inspect) at `steps` inside `kind`; None when unknown."""
+    info: Any = msgspec.inspect.type_info(kind)
+    for step in [*steps, None]:
+        while isinstance(info, msgspec.inspect.UnionType):  # X | None: the non-None side
+            rest = [t for t in info.types if not isinstance(t, msgspec.inspect.NoneType)]
+            if len(rest) != 1:
+                return None
+            info = rest[0]
+        if step is None:
+            return info
+        if isinstance(info, msgspec.inspect.StructType):
+            match = [f for f in info.fields if f.encode_name == step]
+            if not match:
+                return None
+            info = match[0].type
+        elif isinstance(info, msgspec.inspect.ListType | msgspec.inspect.TupleType):
+            info = getattr(info, "item_type", None)
+        elif isinstance(info, msgspec.inspect.DictType):
+            info = info.value_type
+        else:
+            return None
+    return info
+
+
+_NOUNS = {"float": "a number", "int": "an integer", "str": "a string", "bool": "a boolean",
+          "array": "a list", "object": "a table", "null": "absent"}  # fmt: skip
+
+
+def _phrase(message: str, declared: Any) -> str:
+    """msgspec's "Expected `float` > 0.0, got `str`" as "must be a number > 0.0"."""
+    if message.startswith("Invalid enum value"):
+        if isinstance(declared, msgspec.inspect.EnumType):
+            return f"must be one of {[m.value for m in declared.cls]}"
+        if isinstance(declared, msgspec.inspect.LiteralType):
+            return f"must be one of {list(declared.values)}"
+        return "is not one of the allowed values"
+    exact = getattr(declared, "min_length", None)
+    if message.startswith("Expected `array` of length") and exact == getattr(
+        declared, "max_length", None
+    ):
+        return f"must be a list of {exact} entries"
+    message = re.sub(r", got `[^`]+`$", "", message)
+    message = re.sub(r"`([^`|]+)( \| [^`]+)?`",
+                     lambda m: " or ".join(_NOUNS.get(w, w) for w in m.group(0)[1:-1].split(" | ")),
+                     message)  # fmt: skip
+    return "must be " + message.removeprefix("Expected ")
+
+
+def describe(exc: msgspec.ValidationError, data: Any, kind: type, prefix: str = "") -> str:
+    """msgspec's message as the twin words it: the dotted key first, then what is wrong, then
+    the value as written ("sheet.n_strips: expected `int`, got `float` (15.0)")."""
+    text = str(exc)
+    message, _, path = text.rpartition(" - at `")
+    if not message:
+        message, path = text, "$`"
+    steps = _split(path.rstrip("`"))
+    unknown = re.fullmatch(r"Object contains unknown field `(.+)`", message)
+    if unknown:
+        declared = _type_at(kind, steps)
+        fields = (
+            sorted(f.encode_name for f in declared.fields)
+            if isinstance(declared, msgspec.inspect.StructType)
+            else None
+        )
+        key = _dotted(_dotted(prefix, steps), [unknown.group(1)])
+        return f"unknown key {key}" + (f"; allowed: {fields}" if fields is not None else "")
+    missing = re.fullmatch(r"Object missing required field `(.+)`", message)
+    if missing:
+        return f"missing key {_dotted(_dotted(prefix, steps), [missing.group(1)])}"
+    key = _dotted(prefix, steps) or "the table"
+    value = _at(data, steps)
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{key} must be finite, got {value!r}"
+    phrase = _phrase(message, _type_at(kind, steps))
+    if value is _MISSING or isinstance(value, dict):
+        return f"{key} {phrase}"
+    return f"{key} {phrase}, got {value!r}"
+
+
+def convert(data: Any, kind: type[T], prefix: str = "") -> T:
+    """`data` (a parsed table) as a `kind`, or `ConfigError` naming the key and the value;
+    `prefix` is the table's own dotted name in messages ("controller")."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"[{prefix or 'table'}] must be a table, got {data!r}")
+    try:
+        return msgspec.convert(data, kind)
+    except msgspec.ValidationError as exc:
+        raise ConfigError(describe(exc, data, kind, prefix)) from None
+
+
+def to_builtins(value: Any) -> Any:
+    """A table (or any Struct) as plain dicts, lists and scalars (enums as their values)."""
+    return msgspec.to_builtins(value)
