@@ -43,15 +43,15 @@ def test_paper_claims_hold(paper_run) -> None:  # type: ignore[no-untyped-def]
     """Sec. IV-V: delta is never negative and its peak stays below 6 um; the sheet reaches
     (x, phi, delta) = (0, 0, 5 um) on y_d(0.4 s) = 200 mm."""
     s = summarise(paper_run.trajectory)
-    assert not s["buckle"]["stretched"]
-    assert s["buckle"]["min_m"] > STRETCH_THRESHOLD_M
-    assert 5e-6 < s["buckle"]["peak_m"] < 6e-6
-    assert abs(s["final_error"]["x_m"]) < 5e-6
-    assert abs(s["final_error"]["y_m"]) < 5e-6
-    assert abs(s["final_error"]["phi_rad"]) < 1e-4
-    assert abs(s["final_error"]["delta_m"]) < 1e-9
+    assert not s.buckle.stretched
+    assert s.buckle.min_m > STRETCH_THRESHOLD_M
+    assert 5e-6 < s.buckle.peak_m < 6e-6
+    assert abs(s.final_error.x_m) < 5e-6
+    assert abs(s.final_error.y_m) < 5e-6
+    assert abs(s.final_error.phi_rad) < 1e-4
+    assert abs(s.final_error.delta_m) < 1e-9
     assert paper_run.trajectory.p[-1, 1] == pytest.approx(0.2, abs=1e-5)
-    assert s["valid"] and not s["warnings"]
+    assert s.valid and not s.warnings
     # Fig. 6-7: steering returns to zero and the wheel speeds become equal.
     tr = paper_run.trajectory
     assert np.abs(tr.p[-1, 6:8]).max() < 1e-3
@@ -111,10 +111,10 @@ def test_agrees_with_bdf_reference(continuous: Scenario) -> None:
     )  # fmt: skip
     ref = trajectory_from_states(ctl, sol.t, sol.y.T)  # type: ignore[arg-type]
     s_ours, s_ref = summarise(ours), summarise(ref)
-    assert s_ours["buckle"]["peak_m"] == pytest.approx(s_ref["buckle"]["peak_m"], rel=1e-5)
+    assert s_ours.buckle.peak_m == pytest.approx(s_ref.buckle.peak_m, rel=1e-5)
     for key in ("x", "y", "phi", "delta"):
-        assert s_ours["settling_time_s"][key] == pytest.approx(
-            s_ref["settling_time_s"][key], rel=1e-5
+        assert getattr(s_ours.settling_time_s, key) == pytest.approx(
+            getattr(s_ref.settling_time_s, key), rel=1e-5
         )
 
 
@@ -122,7 +122,7 @@ def test_paper_x10_variant(paper_text: str) -> None:
     x10 = load_scenario("paper-x10")
     assert x10.initial.x_m == -0.010
     s = summarise(run_analytic(x10).trajectory)
-    assert not s["buckle"]["stretched"] and s["buckle"]["peak_m"] < 6e-6
+    assert not s.buckle.stretched and s.buckle.peak_m < 6e-6
 
 
 def test_identical_runs_give_identical_trajectories(paper: Scenario) -> None:
@@ -140,7 +140,7 @@ def test_material_convention_runs_consistently(paper_text: str) -> None:
     )
     assert sc.analytic.buckle_convention is BuckleConvention.MATERIAL
     s = summarise(run_analytic(sc).trajectory)
-    assert abs(s["final_error"]["delta_m"]) < 1e-9 and not s["buckle"]["stretched"]
+    assert abs(s.final_error.delta_m) < 1e-9 and not s.buckle.stretched
 
 
 def test_failure_half_way_keeps_trajectory(paper_text: str) -> None:
@@ -165,9 +165,9 @@ def test_failure_half_way_keeps_trajectory(paper_text: str) -> None:
 def test_steering_past_90_deg_is_flagged(paper_text: str) -> None:
     sc = with_changes(paper_text, x="x_m = -0.012 => x_m = -0.200")
     s = summarise(run_analytic(sc).trajectory)
-    assert s["steer_peak_rad"][1] > math.pi / 2
-    assert not s["valid"]
-    assert any("wheel 2 steered past 90 deg" in w for w in s["warnings"])
+    assert s.steer_peak_rad[1] > math.pi / 2
+    assert not s.valid
+    assert any("wheel 2 steered past 90 deg" in w for w in s.warnings)
 
 
 def test_unstable_step_is_rejected(continuous: Scenario) -> None:

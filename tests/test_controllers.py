@@ -112,7 +112,7 @@ def test_a_faulty_controller_stops_the_run_naming_it(
 
     assert re.search(rf"controller 'faulty:Faulty': {problem}.*\(at t = 0\.002 s\)", done.stderr)
     rec = read_recording(out / "paper.mcap")
-    assert rec.complete and rec.summary is not None and rec.summary["completed"] is False
+    assert rec.complete and rec.summary is not None and rec.summary.completed is False
     assert len(rec.messages["/sheet/state"]) == 10
     assert "faulty:Faulty" in json.loads((out / "summary.json").read_text())["error"]
 

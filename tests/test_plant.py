@@ -69,9 +69,9 @@ def test_paper_controller_on_material_plant_loses_the_buckle(paper: Scenario) ->
     assert info.value.time_s is not None and info.value.time_s < 0.05
     states = info.value.partial_states  # type: ignore[attr-defined]
     s = summarise(trajectory_from_states(ctl, np.arange(len(states)) * 2.5e-4, states))
-    assert s["buckle"]["stretched"] and s["buckle"]["min_m"] < -0.1
-    assert s["buckle"]["peak_m"] <= 0.0  # delta never rose above its initial 0
-    assert s["steer_peak_rad"][1] > math.radians(85.0)
+    assert s.buckle.stretched and s.buckle.min_m < -0.1
+    assert s.buckle.peak_m <= 0.0  # delta never rose above its initial 0
+    assert s.steer_peak_rad[1] > math.radians(85.0)
 
 
 # --------------------------------------------------------------- the analytic creep law

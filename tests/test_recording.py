@@ -46,7 +46,7 @@ def test_mcap_round_trip_equals_the_trajectory(analytic_run: Path) -> None:
         np.testing.assert_array_equal(rec.column("/wheels", "steer_rad"), tr["p"][:, 6:8])
     assert "toml" in rec.metadata["scenario"] and rec.metadata["run"]["plant"] == "analytic"
     assert set(rec.metadata["versions"]) >= {"nipstwin", "mujoco", "numpy", "python"}
-    assert rec.summary is not None and rec.summary["buckle"]["peak_m"] < 6e-6
+    assert rec.summary is not None and rec.summary.buckle.peak_m < 6e-6
 
 
 @pytest.mark.slow
@@ -105,7 +105,7 @@ def test_non_finite_values_are_written_as_json_null(tmp_path: Path, paper_text: 
     with McapRecorder.for_scenario(path, scenario, "analytic") as recorder:
         for row in rows:
             recorder.write({**row, "signals": {"gain": math.nan, "pair": [1.0, math.inf]}})
-        recorder.close({"completed": True})
+        recorder.close(None)
     from mcap.reader import make_reader
 
     def strict(constant: str) -> None:
@@ -172,7 +172,7 @@ def test_a_run_that_fails_half_way_leaves_a_closed_recording(
     assert _run(["run", str(path), "--plant", "analytic", "--out", str(tmp_path / "out")]) == 1
     rec = read_recording(tmp_path / "out" / "paper.mcap")
     assert rec.complete and rec.summary is not None
-    assert rec.summary["completed"] is False and "wheel 2" in rec.summary["error"]
+    assert rec.summary.completed is False and "wheel 2" in (rec.summary.error or "")
     assert 0 < len(rec.messages["/sheet/state"]) < 2001
 
 
@@ -222,8 +222,8 @@ def test_a_stopping_signal_closes_the_recording_validly(tmp_path: Path, signum: 
     proc.send_signal(signum)
     assert proc.wait(timeout=60) == 1
     rec = read_recording(mcap)
-    assert rec.complete and rec.summary is not None and rec.summary["completed"] is False
-    assert f"stopped by signal {int(signum)}" in json.dumps(rec.summary)
+    assert rec.complete and rec.summary is not None and rec.summary.completed is False
+    assert f"stopped by signal {int(signum)}" in (rec.summary.error or "")
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["completed"] is False and f"stopped by signal {int(signum)}" in summary["error"]
     samples = len(rec.messages["/sheet/state"])

@@ -132,9 +132,15 @@ def test_bad_specs_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str])
         ConfigError, match=r"vary\[0\]\.key: key nowhere\.x: 'nowhere' is not a table"
     ):
         parse_spec(SMALL.replace('"initial.x_m"', '"nowhere.x"'))
-    with pytest.raises(ConfigError, match="distribution must be one of"):
+    with pytest.raises(
+        ConfigError,
+        match=r"vary\[1\]\.distribution must be one of \['normal', 'truncnormal', 'uniform'\], "
+        r"got 'cauchy'",
+    ):
         parse_spec(SMALL.replace('"truncnormal"', '"cauchy"'))
-    with pytest.raises(ConfigError, match="unknown criterion 'speed'"):
+    with pytest.raises(
+        ConfigError, match=r"unknown key criteria\.speed; allowed: \['final_error_delta_max_m'"
+    ):
         parse_spec(SMALL + "speed = 1\n")
     assert main(["sweep", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 2
     assert "does not exist" in capsys.readouterr().err
@@ -213,5 +219,9 @@ def test_an_integer_key_can_be_swept(tmp_path: Path) -> None:
     assert spec.vary[0].grid == (15, 30) and isinstance(spec.vary[0].grid[0], int)
     rows = sweep(spec, tmp_path, workers=1)["rows"]
     assert len(rows) == 2 and all(r["error"] is None for r in rows), rows
-    with pytest.raises(ConfigError, match=r"vary\[0\]\.grid entries must be numbers"):
+    with pytest.raises(
+        ConfigError,
+        match=r"vary\[0\]\.grid\[0\] must be a boolean or an integer or a number or a string, "
+        r"got \[1\.0\]",
+    ):
         parse_spec(SMALL.replace("grid = [-0.05, 0.0, 0.05]", "grid = [[1.0], 2.0]"))

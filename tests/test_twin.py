@@ -180,15 +180,15 @@ def test_paper_scenario_meets_the_twin_targets(paper_twin) -> None:  # type: ign
     |delta - delta_d| <= 1 um, and delta never below -1 um once the buckle has formed."""
     tr = paper_twin.trajectory
     s = summarise(tr)
-    assert abs(s["final_error"]["x_m"]) <= 20e-6
-    assert abs(s["final_error"]["phi_rad"]) <= 1e-4
-    assert abs(s["final_error"]["delta_m"]) <= 1e-6
+    assert abs(s.final_error.x_m) <= 20e-6
+    assert abs(s.final_error.phi_rad) <= 1e-4
+    assert abs(s.final_error.delta_m) <= 1e-6
     formed = int(np.argmax(tr.p[:, DELTA] > tr.p[0, DELTA] + 0.5e-6))
     assert formed > 0 and tr.p[formed:, DELTA].min() >= -1e-6
     twin = summarise_twin(tr, paper_twin.twin, paper_twin.scenario.contact.cone_n)
     for nip in ("nip1", "nip2"):
-        assert twin["slip"][nip]["max_ratio"] < 0.05
-        assert twin["slip"][nip]["sliding_fraction"] < 0.1
+        assert twin.slip[nip].max_ratio < 0.05
+        assert twin.slip[nip].sliding_fraction < 0.1
 
 
 @pytest.mark.slow
@@ -202,18 +202,18 @@ def test_paper_controller_loses_the_buckle_on_physical_creep(paper: Scenario) ->
     assert result.completed, result.error
     s = summarise(result.trajectory)
     twin = summarise_twin(result.trajectory, result.twin, paper.contact.cone_n)
-    assert twin["traction_at_start"]["fraction_of_cone"] <= 0.8
-    assert twin["creep"]["mode"] == "physical" and twin["creep"]["saturated_fraction"] == 0.0
-    assert abs(s["final_error"]["x_m"]) > 100e-6
-    assert abs(s["final_error"]["delta_m"]) > 4e-6
-    assert min(twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")) > 0.3
+    assert twin.traction_at_start.fraction_of_cone <= 0.8
+    assert twin.creep["mode"] == "physical" and twin.creep["saturated_fraction"] == 0.0
+    assert abs(s.final_error.x_m) > 100e-6
+    assert abs(s.final_error.delta_m) > 4e-6
+    assert min(twin.slip[n].sliding_fraction for n in ("nip1", "nip2")) > 0.3
     # Every micrometre the twin departs from the no-slip kinematics (here millimetres) is
     # accounted for by the measured slip, to the step's first-order error in x (5.4 um at
     # h = 1e-4 s, 2.7 um at 5e-5 s: tested slow) and within 1 um / 0.02 mrad otherwise.
-    div, res = twin["model_divergence"], twin["slip_reconstruction_residual"]
-    assert div["x_m"] > 1e-3 and div["delta_m"] > 1e-3
-    assert res["x_m"] < 10e-6 and res["y_m"] < 1e-6 and res["delta_m"] < 1e-6
-    assert res["phi_rad"] < 2e-5
+    div, res = twin.model_divergence, twin.slip_reconstruction_residual
+    assert div.x_m > 1e-3 and div.delta_m > 1e-3
+    assert res.x_m < 10e-6 and res.y_m < 1e-6 and res.delta_m < 1e-6
+    assert res.phi_rad < 2e-5
 
 
 @pytest.mark.slow
@@ -226,7 +226,7 @@ def test_the_reconstruction_residual_is_the_steps_first_order_error(paper: Scena
                                  "contact.contact_timeconst_s": 2 * h})  # fmt: skip
         result = run_mujoco(fine)
         twin = summarise_twin(result.trajectory, result.twin, paper.contact.cone_n)
-        residual.append(twin["slip_reconstruction_residual"]["x_m"])
+        residual.append(twin.slip_reconstruction_residual.x_m)
     assert residual[1] / residual[0] == pytest.approx(0.5, rel=0.1)
 
 
@@ -243,9 +243,9 @@ def test_the_papers_controller_holds_a_stiff_nip_from_rolling_equilibrium(paper:
     for start in ("unsteered", "rolling-equilibrium"):
         result = run_mujoco(variant(paper, **stiff, **{"contact.start": start}))
         errors[start] = summarise(result.trajectory)["final_error"]
-    assert abs(errors["unsteered"]["delta_m"]) > 4e-6
+    assert abs(errors["unsteered"].delta_m) > 4e-6
     e = errors["rolling-equilibrium"]
-    assert abs(e["x_m"]) <= 20e-6 and abs(e["phi_rad"]) <= 1e-4 and abs(e["delta_m"]) <= 1e-6
+    assert abs(e.x_m) <= 20e-6 and abs(e.phi_rad) <= 1e-4 and abs(e.delta_m) <= 1e-6
 
 
 @pytest.mark.slow
@@ -259,9 +259,9 @@ def test_paper_controller_as_printed_on_the_twin(paper: Scenario) -> None:
     tr = result.trajectory
     s, twin = summarise(tr), summarise_twin(tr, result.twin, result.scenario.contact.cone_n)
     assert tr.p[:, DELTA].max() < tr.p[0, DELTA] + 0.5e-6  # never buckles beyond its curl
-    assert abs(s["final_error"]["delta_m"]) > 4e-6
-    assert min(twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")) > 0.1
-    assert abs(s["final_error"]["x_m"]) > 20e-6 or abs(s["final_error"]["phi_rad"]) > 1e-4
+    assert abs(s.final_error.delta_m) > 4e-6
+    assert min(twin.slip[n].sliding_fraction for n in ("nip1", "nip2")) > 0.1
+    assert abs(s.final_error.x_m) > 20e-6 or abs(s.final_error.phi_rad) > 1e-4
     assert tr.p[-1, PHI1] < 0.0 < tr.p[-1, PHI2]  # toe-out
 
 
@@ -313,7 +313,7 @@ def test_shell_validates_the_strips_on_the_paper_scenario(paper: Scenario, paper
     result = run_mujoco(shell)
     assert result.completed, result.error
     a, b = summarise(result.trajectory), summarise(paper_twin.trajectory)
-    assert abs(a["final_error"]["x_m"] - b["final_error"]["x_m"]) < 0.5e-6
-    assert abs(a["final_error"]["phi_rad"] - b["final_error"]["phi_rad"]) < 1e-5
-    assert abs(a["final_error"]["delta_m"] - b["final_error"]["delta_m"]) < 0.5e-6
-    assert abs(a["final_error"]["x_m"]) <= 20e-6 and abs(a["final_error"]["delta_m"]) <= 1e-6
+    assert abs(a.final_error.x_m - b.final_error.x_m) < 0.5e-6
+    assert abs(a.final_error.phi_rad - b.final_error.phi_rad) < 1e-5
+    assert abs(a.final_error.delta_m - b.final_error.delta_m) < 0.5e-6
+    assert abs(a.final_error.x_m) <= 20e-6 and abs(a.final_error.delta_m) <= 1e-6

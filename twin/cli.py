@@ -24,6 +24,7 @@ from twin.config import (
 )
 from twin.errors import ConfigError, TwinError
 from twin.study import STUDIES
+from twin.summary import Summary
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -102,29 +103,29 @@ def _fmt(value: Any, scale: float = 1.0, unit: str = "", digits: int = 4) -> str
     return f"{value * scale:.{digits}g} {unit}".rstrip()
 
 
-def print_table(summary: dict[str, Any]) -> None:
-    b, st, fe = summary["buckle"], summary["settling_time_s"], summary["final_error"]
+def print_table(summary: Summary) -> None:
+    b, st, fe = summary.buckle, summary.settling_time_s, summary.final_error
     rows = [
-        ("scenario / plant", f"{summary['scenario']} / {summary['plant']}"),
-        ("simulated", _fmt(summary["duration_s"], unit="s")),
-        ("peak buckle", f"{_fmt(b['peak_m'], 1e6, 'um')} at {_fmt(b['peak_time_s'], unit='s')}"),
-        ("min buckle (t > 0)", _fmt(b["min_m"], 1e6, "um")),
-        ("stretched", str(b["stretched"])),
+        ("scenario / plant", f"{summary.scenario} / {summary.plant}"),
+        ("simulated", _fmt(summary.duration_s, unit="s")),
+        ("peak buckle", f"{_fmt(b.peak_m, 1e6, 'um')} at {_fmt(b.peak_time_s, unit='s')}"),
+        ("min buckle (t > 0)", _fmt(b.min_m, 1e6, "um")),
+        ("stretched", str(b.stretched)),
         ("settling x, y, phi, delta",
-         ", ".join(_fmt(st[k], 1e3, "ms") for k in ("x", "y", "phi", "delta"))),
-        ("final error x, y", f"{_fmt(fe['x_m'], 1e6, 'um')}, {_fmt(fe['y_m'], 1e6, 'um')}"),
+         ", ".join(_fmt(v, 1e3, "ms") for v in (st.x, st.y, st.phi, st.delta))),
+        ("final error x, y", f"{_fmt(fe.x_m, 1e6, 'um')}, {_fmt(fe.y_m, 1e6, 'um')}"),
         ("final error phi, delta",
-         f"{_fmt(fe['phi_rad'], 1e3, 'mrad')}, {_fmt(fe['delta_m'], 1e6, 'um')}"),
+         f"{_fmt(fe.phi_rad, 1e3, 'mrad')}, {_fmt(fe.delta_m, 1e6, 'um')}"),
         ("peak steer 1, 2",
-         ", ".join(_fmt(math.degrees(v), unit="deg") for v in summary["steer_peak_rad"])),
-        ("valid", str(summary["valid"])),
+         ", ".join(_fmt(math.degrees(v), unit="deg") for v in summary.steer_peak_rad)),
+        ("valid", str(summary.valid)),
         *_twin_rows(summary),
-        ("wall time", _fmt(summary["wall_time_s"], unit="s", digits=3)),
+        ("wall time", _fmt(summary.wall_time_s, unit="s", digits=3)),
     ]  # fmt: skip
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
-    for warning in summary["warnings"]:
+    for warning in summary.warnings:
         print(f"  warning: {warning}")
 
 
@@ -154,26 +155,28 @@ def _export(scenario: Scenario, path: Path) -> int:
     return EXIT_OK
 
 
-def _twin_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
-    if "slip" not in summary:
+def _twin_rows(summary: Summary) -> list[tuple[str, str]]:
+    if summary.slip is None or summary.model_divergence is None:
         return []
-    s1, s2 = summary["slip"]["nip1"], summary["slip"]["nip2"]
-    div, res = summary["model_divergence"], summary["slip_reconstruction_residual"]
-    creep, start = summary["creep"], summary["traction_at_start"]
-    law = (f"physical, K {_fmt(creep['coefficient_along_n'])} / "
-           f"{_fmt(creep['coefficient_across_n'])} N" if creep["mode"] == "physical"
+    s1, s2 = summary.slip["nip1"], summary.slip["nip2"]
+    div, res = summary.model_divergence, summary.slip_reconstruction_residual
+    creep, start = summary.creep or {}, summary.traction_at_start
+    law = (f"physical, K {_fmt(creep.get('coefficient_along_n'))} / "
+           f"{_fmt(creep.get('coefficient_across_n'))} N" if creep.get("mode") == "physical"
            else "solver (MuJoCo's own friction)")  # fmt: skip
     return [
         ("nip creep", law),
-        ("traction at t = 0", f"{_fmt(start['fraction_of_cone'], 100, '%')} of mu N"),
-        ("max slip ratio 1, 2", f"{_fmt(s1['max_ratio'])}, {_fmt(s2['max_ratio'])}"),
-        ("sliding 1, 2", f"{s1['sliding_fraction']:.1%}, {s2['sliding_fraction']:.1%}"),
+        ("traction at t = 0",
+         f"{_fmt(start.fraction_of_cone if start else None, 100, '%')} of mu N"),
+        ("max slip ratio 1, 2", f"{_fmt(s1.max_ratio)}, {_fmt(s2.max_ratio)}"),
+        ("sliding 1, 2", f"{s1.sliding_fraction:.1%}, {s2.sliding_fraction:.1%}"),
         ("twin - no-slip x, phi",
-         f"{_fmt(div['x_m'], 1e6, 'um')}, {_fmt(div['phi_rad'], 1e3, 'mrad')}"),
-        ("twin - no-slip delta", _fmt(div["delta_m"], 1e6, "um")),
+         f"{_fmt(div.x_m, 1e6, 'um')}, {_fmt(div.phi_rad, 1e3, 'mrad')}"),
+        ("twin - no-slip delta", _fmt(div.delta_m, 1e6, "um")),
         ("unexplained by slip x, delta",
-         f"{_fmt(res['x_m'], 1e6, 'um')}, {_fmt(res['delta_m'], 1e6, 'um')}"),
-        ("real-time factor", _fmt(summary["real_time_factor"], digits=3)),
+         f"{_fmt(res.x_m if res else None, 1e6, 'um')}, "
+         f"{_fmt(res.delta_m if res else None, 1e6, 'um')}"),
+        ("real-time factor", _fmt(summary.real_time_factor, digits=3)),
     ]  # fmt: skip
 
 
@@ -286,7 +289,7 @@ def _info(path: Path) -> int:
     if summary is None:
         print("  summary     (none: the run did not finish)")
     else:
-        print_table({**summary, "wall_time_s": None, "real_time_factor": None})
+        print_table(summary)
     return EXIT_OK
 
 

@@ -85,8 +85,10 @@ def _type_at(kind: type, steps: list[str | int]) -> Any:
             if not match:
                 return None
             info = match[0].type
-        elif isinstance(info, msgspec.inspect.ListType | msgspec.inspect.TupleType):
-            info = getattr(info, "item_type", None)
+        elif isinstance(info, msgspec.inspect.ListType | msgspec.inspect.VarTupleType):
+            info = info.item_type
+        elif isinstance(info, msgspec.inspect.TupleType) and isinstance(step, int):
+            info = info.item_types[step] if step < len(info.item_types) else None
         elif isinstance(info, msgspec.inspect.DictType):
             info = info.value_type
         else:
@@ -160,6 +162,37 @@ def convert(data: Any, kind: type[T], prefix: str = "") -> T:
         raise ConfigError(describe(exc, data, kind, prefix)) from None
 
 
+def nulls_as_nan(data: Any, kind: type) -> Any:
+    """`data` with null read as NaN wherever `kind` declares a plain float (JSON has no NaN:
+    an undefined figure is written as null)."""
+
+    def walk(value: Any, info: Any) -> Any:
+        if value is None and isinstance(info, msgspec.inspect.FloatType):
+            return math.nan
+        if isinstance(info, msgspec.inspect.UnionType):
+            structs = [t for t in info.types if isinstance(t, msgspec.inspect.StructType)]
+            info = structs[0] if len(structs) == 1 else info
+        if isinstance(value, dict) and isinstance(info, msgspec.inspect.StructType):
+            types = {f.encode_name: f.type for f in info.fields}
+            return {k: walk(v, types.get(k)) for k, v in value.items()}
+        if isinstance(value, dict) and isinstance(info, msgspec.inspect.DictType):
+            return {k: walk(v, info.value_type) for k, v in value.items()}
+        if isinstance(value, list) and hasattr(info, "item_type"):
+            return [walk(v, info.item_type) for v in value]
+        if isinstance(value, list) and isinstance(info, msgspec.inspect.TupleType):
+            return [walk(v, t) for v, t in zip(value, info.item_types, strict=False)]
+        return value
+
+    return walk(data, msgspec.inspect.type_info(kind))
+
+
 def to_builtins(value: Any) -> Any:
     """A table (or any Struct) as plain dicts, lists and scalars (enums as their values)."""
     return msgspec.to_builtins(value)
+
+
+def json_text(value: Any, indent: int | None = 2) -> str:
+    """JSON of plain data or tables, keys sorted, NaN and infinity as null (JSON has neither:
+    an undefined figure, a nip that let go). `indent=None`: one line (a journal's)."""
+    data = msgspec.json.encode(value, order="sorted")
+    return (data if indent is None else msgspec.json.format(data, indent=indent)).decode()

@@ -43,6 +43,7 @@ import numpy as np
 
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.errors import SimulationError, TwinError
+from twin.schema import json_text, to_builtins
 
 #: Tolerances of "the no-slip assumption holds" over a pass.
 DIVERGENCE_TOL_M = 10e-6
@@ -233,38 +234,34 @@ def _open_loop(scenario: Scenario, case: Case) -> dict[str, Any]:
 def _closed_loop(scenario: Scenario, mcap: Path | None) -> dict[str, Any]:
     from twin.loop import run_mujoco
     from twin.recording import McapRecorder
-    from twin.summary import summarise, summarise_twin
+    from twin.report import run_summary
 
     if mcap is None:
         result = run_mujoco(scenario)
     else:
         with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
             result = run_mujoco(scenario, sinks=[recorder])
-            recorder.close({**summarise(result.trajectory), "completed": result.completed})
-    if result.twin is None:  # run_mujoco always measures the twin
+            recorder.close(run_summary(result))
+    s = run_summary(result)
+    if s.slip is None or s.model_divergence is None or s.traction_at_start is None:
         raise TwinError(f"case {scenario.name!r}: the run has no twin record")
-    s = summarise(result.trajectory)
-    twin = summarise_twin(result.trajectory, result.twin, scenario.contact.cone_n)
-    e = s["final_error"]
-    div = twin["model_divergence"]
+    e, div = s.final_error, s.model_divergence
     return {
-        "final_error": e,
-        "divergence": div,
-        "reconstruction_residual": twin["slip_reconstruction_residual"],
-        "sliding_fraction": float(
-            np.mean([twin["slip"][n]["sliding_fraction"] for n in ("nip1", "nip2")])
-        ),
-        "traction_at_start": twin["traction_at_start"]["fraction_of_cone"],
-        "buckle_min_m": s["buckle"]["min_m"],
-        "creep_law": twin["creep"],
+        "final_error": to_builtins(e),
+        "divergence": to_builtins(div),
+        "reconstruction_residual": to_builtins(s.slip_reconstruction_residual),
+        "sliding_fraction": float(np.mean([nip.sliding_fraction for nip in s.slip.values()])),
+        "traction_at_start": s.traction_at_start.fraction_of_cone,
+        "buckle_min_m": s.buckle.min_m,
+        "creep_law": s.creep,
         "meets_targets": bool(
-            abs(e["x_m"]) <= TARGET_X_M
-            and abs(e["phi_rad"]) <= TARGET_PHI_RAD
-            and abs(e["delta_m"]) <= TARGET_DELTA_M
-            and s["buckle"]["min_m"] > -1e-6
+            abs(e.x_m) <= TARGET_X_M
+            and abs(e.phi_rad) <= TARGET_PHI_RAD
+            and abs(e.delta_m) <= TARGET_DELTA_M
+            and s.buckle.min_m > -1e-6
             and result.completed
         ),
-        "holds": _holds(np.array([div["x_m"], div["y_m"], div["phi_rad"], div["delta_m"]])),
+        "holds": _holds(np.array([div.x_m, div.y_m, div.phi_rad, div.delta_m])),
         "completed": result.completed,
     }
 
@@ -386,7 +383,6 @@ def noslip_study(
     (`twin.sweep.map_tasks`: local processes or Ray); write results.json, report.md and the
     figures. Resumable: each finished case is journalled (`cases.jsonl`) and a rerun into
     the same directory runs only the cases the journal lacks."""
-    from twin.report import json_safe
     from twin.sweep import map_tasks
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -406,13 +402,13 @@ def noslip_study(
         results = map_tasks(_work, [(c, out_dir) for c in todo], workers, ray_address)
         for i, row in enumerate(results, start=1):
             row["key"] = keys[row["name"]]
-            f.write(json.dumps(json_safe(row), sort_keys=True) + "\n")
+            f.write(json_text(row, indent=None) + "\n")
             f.flush()
             done[row["name"]] = row
             if progress is not None:
                 progress(i, len(todo), row["name"])
     rows = [done[c.name] for c in wanted]  # in the catalogue's order, however they finished
-    (out_dir / "results.json").write_text(json.dumps(json_safe(rows), indent=2) + "\n")
+    (out_dir / "results.json").write_text(json_text(rows) + "\n")
     write_report(rows, out_dir, quick)
     return rows
 

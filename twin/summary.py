@@ -1,5 +1,9 @@
 """Headline figures of a run (the `summary.json` contents), computed from a `Trajectory`.
 
+`Summary` is their declaration: every consumer (the command line, sweeps, studies, the
+recording) reads its typed fields, and `summary.json` is its encoding (NaN, an undefined figure,
+as null). The MuJoCo twin's own figures (`TwinFigures`) are absent on the analytic plant.
+
 Crossing times and the peak buckle are refined between samples with cubic Hermite
 interpolation (the trajectory holds each signal's derivative), so the figures converge with
 the integrator at its own order instead of being limited by the sampling grid.
@@ -10,10 +14,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import msgspec
 import numpy as np
 from numpy.typing import NDArray
 
 from twin.model import DELTA, PHI1, PHI2, TH1, TH2
+from twin.schema import Table, convert, nulls_as_nan
 from twin.trajectory import Trajectory, TwinRecord
 
 FloatArray = NDArray[np.float64]
@@ -85,7 +91,138 @@ def peak(t: FloatArray, f: FloatArray, df: FloatArray) -> tuple[float, float]:
     return best_f, best_t
 
 
-def summarise(trajectory: Trajectory) -> dict[str, Any]:
+class Buckle(Table, frozen=True):
+    peak_m: float
+    peak_time_s: float
+    min_m: float  # after t = 0
+    final_m: float
+    stretched: bool
+
+
+class PerOutput(Table, frozen=True):
+    """Settling times (s) of x, y, phi, delta; None: still outside its band at the end."""
+
+    x: float | None
+    y: float | None
+    phi: float | None
+    delta: float | None
+
+
+class Pose(Table, frozen=True):
+    """One figure per output, in SI."""
+
+    x_m: float
+    y_m: float
+    phi_rad: float
+    delta_m: float
+
+    @classmethod
+    def of(cls, values: FloatArray) -> Pose:
+        return cls(x_m=float(values[0]), y_m=float(values[1]),
+                   phi_rad=float(values[2]), delta_m=float(values[3]))  # fmt: skip
+
+
+class Range(Table, frozen=True):
+    min: float
+    max: float
+
+
+class WheelRange(Table, frozen=True):
+    """Per wheel (1, 2)."""
+
+    min: tuple[float, float]
+    max: tuple[float, float]
+
+
+class Figures(Table, frozen=True):
+    """The figures every plant reports."""
+
+    buckle: Buckle
+    settling_time_s: PerOutput
+    final_error: Pose
+    steer_peak_rad: tuple[float, float]
+    wheel_speed_rad_s: WheelRange
+    valid: bool
+    warnings: tuple[str, ...]
+
+
+class NipSlip(Table, frozen=True):
+    """Slip of one nip, measured at its contact point."""
+
+    max_speed_m_s: float
+    rms_speed_m_s: float
+    max_along_m_s: float
+    max_across_m_s: float
+    max_ratio: float
+    sliding_fraction: float
+    lost_contact_fraction: float
+    normal_force_n: Range
+    traction_max_n: float
+
+
+class TractionAtStart(Table, frozen=True):
+    force_n: tuple[float, float]
+    mu_n: float
+    fraction_of_cone: float
+
+
+class TwinFigures(Table, frozen=True):
+    """The MuJoCo twin's own figures."""
+
+    twin_warnings: tuple[str, ...]
+    slip: dict[str, NipSlip]  # "nip1", "nip2"
+    traction_at_start: TractionAtStart
+    model_divergence: Pose
+    slip_reconstruction_residual: Pose
+    constraint_residual_max_m_s: tuple[float, ...]
+    buckle_height_peak_m: float
+    creep: dict[str, Any]  # the creep law as the run applied it (`MujocoPlant.creep_report`)
+    real_time_factor: float
+
+
+class Summary(Table, frozen=True, kw_only=True, omit_defaults=True):
+    """`summary.json`: what ran, how far, and its figures. The twin's fields are None (and
+    absent from the file) on the analytic plant."""
+
+    scenario: str
+    plant: str
+    duration_s: float
+    requested_duration_s: float
+    completed: bool
+    sheet: str | None
+    error: str | None
+    buckle_convention: str
+    step_s: float | None
+    buckle: Buckle
+    settling_time_s: PerOutput
+    final_error: Pose
+    steer_peak_rad: tuple[float, float]
+    wheel_speed_rad_s: WheelRange
+    slip: dict[str, NipSlip] | None = None
+    traction_at_start: TractionAtStart | None = None
+    model_divergence: Pose | None = None
+    slip_reconstruction_residual: Pose | None = None
+    constraint_residual_max_m_s: tuple[float, ...] | None = None
+    buckle_height_peak_m: float | None = None
+    creep: dict[str, Any] | None = None
+    real_time_factor: float | None = None
+    valid: bool
+    warnings: tuple[str, ...]
+    wall_time_s: float | None = None
+
+    def encode(self) -> bytes:
+        """The JSON of summary.json (keys in declaration order; NaN as null)."""
+        return msgspec.json.format(msgspec.json.encode(self), indent=2) + b"\n"
+
+    @classmethod
+    def decode(cls, data: bytes | str | dict[str, Any]) -> Summary:
+        """A summary read back (summary.json, a recording's metadata); a null figure reads as
+        NaN. Raises `ConfigError` naming the field that does not fit."""
+        raw = msgspec.json.decode(data) if isinstance(data, bytes | str) else data
+        return convert(nulls_as_nan(raw, cls), cls, "summary")
+
+
+def summarise(trajectory: Trajectory) -> Figures:
     """The figures every plant reports: buckle, settling, final errors, steering, speeds."""
     tr = trajectory
     t = tr.time_s
@@ -115,57 +252,47 @@ def summarise(trajectory: Trajectory) -> dict[str, Any]:
     stretched = bool(np.min(delta) < STRETCH_THRESHOLD_M)
     if stretched:
         warnings.append(f"the sheet was stretched: min delta = {np.min(delta):.3g} m")
-    return {
-        "buckle": {
-            "peak_m": peak_m,
-            "peak_time_s": peak_t,
-            "min_m": float(np.min(after_start)),
-            "final_m": float(delta[-1]),
-            "stretched": stretched,
-        },
-        "settling_time_s": settling,
-        "final_error": {
-            "x_m": float(err[-1, 0]),
-            "y_m": float(err[-1, 1]),
-            "phi_rad": float(err[-1, 2]),
-            "delta_m": float(err[-1, 3]),
-        },
-        "steer_peak_rad": [float(v) for v in steer_peak],
-        "wheel_speed_rad_s": {
-            "min": [float(v) for v in wheel_speed.min(axis=0)],
-            "max": [float(v) for v in wheel_speed.max(axis=0)],
-        },
-        "valid": not any(s > STEER_LIMIT_RAD for s in steer_peak),
-        "warnings": warnings,
-    }
+    return Figures(
+        buckle=Buckle(
+            peak_m=peak_m,
+            peak_time_s=peak_t,
+            min_m=float(np.min(after_start)),
+            final_m=float(delta[-1]),
+            stretched=stretched,
+        ),
+        settling_time_s=PerOutput(**{k: None if math.isnan(v) else v for k, v in settling.items()}),
+        final_error=Pose.of(err[-1]),
+        steer_peak_rad=(float(steer_peak[0]), float(steer_peak[1])),
+        wheel_speed_rad_s=WheelRange(
+            min=tuple(float(v) for v in wheel_speed.min(axis=0)),  # type: ignore[arg-type]
+            max=tuple(float(v) for v in wheel_speed.max(axis=0)),  # type: ignore[arg-type]
+        ),
+        valid=not any(s > STEER_LIMIT_RAD for s in steer_peak),
+        warnings=tuple(warnings),
+    )
 
 
-def _xyzd(values: FloatArray) -> dict[str, float]:
-    return {"x_m": float(values[0]), "y_m": float(values[1]),
-            "phi_rad": float(values[2]), "delta_m": float(values[3])}  # fmt: skip
-
-
-def summarise_twin(trajectory: Trajectory, twin: TwinRecord, mu_n: float) -> dict[str, Any]:
+def summarise_twin(trajectory: Trajectory, twin: TwinRecord, mu_n: float) -> TwinFigures:
     """The MuJoCo twin's extra figures: slip per nip (at the contact point), traction against
     the cone mu N, model divergence and its reconstruction from the measured slip, creep law,
     real-time factor."""
     speed = np.hypot(twin.slip_along_m_s, twin.slip_across_m_s)  # (n, 2)
     slip = {}
     for k in range(2):
-        slip[f"nip{k + 1}"] = {
-            "max_speed_m_s": float(speed[:, k].max()),
-            "rms_speed_m_s": float(np.sqrt(np.mean(speed[:, k] ** 2))),
-            "max_along_m_s": float(np.abs(twin.slip_along_m_s[:, k]).max()),
-            "max_across_m_s": float(np.abs(twin.slip_across_m_s[:, k]).max()),
-            "max_ratio": float(twin.slip_ratio[:, k].max()),
-            "sliding_fraction": float(twin.sliding[:, k].mean()),
-            "lost_contact_fraction": float(twin.lost_contact[:, k].mean()),
-            "normal_force_n": {
-                "min": float(twin.normal_force_n[:, k].min()),
-                "max": float(twin.normal_force_n[:, k].max()),
-            },
-            "traction_max_n": float(twin.friction_force_n[:, k].max()),
-        }
+        slip[f"nip{k + 1}"] = NipSlip(
+            max_speed_m_s=float(speed[:, k].max()),
+            rms_speed_m_s=float(np.sqrt(np.mean(speed[:, k] ** 2))),
+            max_along_m_s=float(np.abs(twin.slip_along_m_s[:, k]).max()),
+            max_across_m_s=float(np.abs(twin.slip_across_m_s[:, k]).max()),
+            max_ratio=float(twin.slip_ratio[:, k].max()),
+            sliding_fraction=float(twin.sliding[:, k].mean()),
+            lost_contact_fraction=float(twin.lost_contact[:, k].mean()),
+            normal_force_n=Range(
+                min=float(twin.normal_force_n[:, k].min()),
+                max=float(twin.normal_force_n[:, k].max()),
+            ),
+            traction_max_n=float(twin.friction_force_n[:, k].max()),
+        )
     start = twin.friction_force_n[0]
     warnings = []
     if start.max() > 0.8 * mu_n:
@@ -174,20 +301,22 @@ def summarise_twin(trajectory: Trajectory, twin: TwinRecord, mu_n: float) -> dic
             f"{start.max() / mu_n:.0%} of the cone mu N = {mu_n:.3g} N: the run does not start "
             "sticking (raise the nip force or the initial buckle, models/README.md)"
         )
-    return {
-        "twin_warnings": warnings,
-        "slip": slip,
-        "traction_at_start": {
-            "force_n": [float(v) for v in start],
-            "mu_n": mu_n,
-            "fraction_of_cone": float(start.max() / mu_n),
-        },
-        "model_divergence": _xyzd(np.abs(trajectory.p[:, :4] - twin.analytic_p).max(axis=0)),
-        "slip_reconstruction_residual": _xyzd(
+    return TwinFigures(
+        twin_warnings=tuple(warnings),
+        slip=slip,
+        traction_at_start=TractionAtStart(
+            force_n=(float(start[0]), float(start[1])),
+            mu_n=mu_n,
+            fraction_of_cone=float(start.max() / mu_n),
+        ),
+        model_divergence=Pose.of(np.abs(trajectory.p[:, :4] - twin.analytic_p).max(axis=0)),
+        slip_reconstruction_residual=Pose.of(
             np.abs(trajectory.p[:, :4] - twin.reconstruction_p).max(axis=0)
         ),
-        "constraint_residual_max_m_s": [float(v) for v in np.abs(twin.constraint_residual).max(0)],
-        "buckle_height_peak_m": float(twin.buckle_height_m.max()),
-        "creep": twin.creep,
-        "real_time_factor": twin.real_time_factor,
-    }
+        constraint_residual_max_m_s=tuple(
+            float(v) for v in np.abs(twin.constraint_residual).max(0)
+        ),
+        buckle_height_peak_m=float(twin.buckle_height_m.max()),
+        creep=twin.creep,
+        real_time_factor=twin.real_time_factor,
+    )

@@ -22,192 +22,177 @@ import tomllib
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
+import msgspec
 import numpy as np
+from msgspec import Meta
 
 from twin.config import OverrideKey, load_scenario, parse_scenario, with_overrides
 from twin.errors import ConfigError, TwinError
+from twin.schema import Finite, Positive, Table, Text, convert, to_builtins
+from twin.summary import Figures
 
-DISTRIBUTIONS = ("uniform", "normal", "truncnormal")
-CRITERIA = {
-    "no_stretch": bool,
-    "peak_buckle_max_m": float,
-    "steer_max_deg": float,
-    "final_error_x_max_m": float,
-    "final_error_phi_max_rad": float,
-    "final_error_delta_max_m": float,
+#: What a grid may hold: a value as the scenario's key takes it (an integer stays an integer,
+#: sheet.n_strips must be one), checked against the base scenario when the spec is read.
+GridValue = bool | int | float | str
+
+
+class Vary(Table, frozen=True):
+    """One varied key: a `grid` of values, or a seeded random `distribution` ("uniform": low,
+    high; "normal": mean, std; "truncnormal": mean, std, low, high)."""
+
+    key: Text  # a key of the scenario, as overrides name it ("section.name", "section.k[i]")
+    grid: Annotated[tuple[GridValue, ...], Meta(min_length=1)] | None = None
+    distribution: Literal["uniform", "normal", "truncnormal"] | None = None
+    low: Finite | None = None
+    high: Finite | None = None
+    mean: Finite | None = None
+    std: Positive | None = None
+
+    def draw(self, rng: np.random.Generator) -> float:
+        """One seeded draw of the distribution (checked by `_check_vary`: its keys are set)."""
+        low, high = _given(self.low), _given(self.high)
+        mean, std = _given(self.mean), _given(self.std)
+        if self.distribution == "uniform":
+            return float(rng.uniform(low, high))
+        if self.distribution == "normal":
+            return float(rng.normal(mean, std))
+        for _ in range(10_000):  # truncated normal by rejection, bounded
+            x = rng.normal(mean, std)
+            if low <= x <= high:
+                break
+        return float(np.clip(x, low, high))
+
+
+def _given(value: float | None) -> float:
+    return math.nan if value is None else value
+
+
+#: The keys each distribution needs.
+DISTRIBUTION_KEYS = {
+    "uniform": ("low", "high"),
+    "normal": ("mean", "std"),
+    "truncnormal": ("mean", "std", "low", "high"),
 }
 
 
-def _grid_value(value: Any, where: str) -> Any:
-    """A grid entry as written: an integer stays an integer (sheet.n_strips must be one), and
-    a string or a boolean stays what it is for the scenario's own validation to name if it
-    is wrong there; a table or a list is refused here."""
-    if isinstance(value, bool | str | int | float):
-        return value
-    raise ConfigError(f"{where} entries must be numbers, strings or booleans, got {value!r}")
+class Criteria(Table, frozen=True):
+    """Pass/fail of one run (optional `[criteria]`); an absent criterion is not checked."""
+
+    no_stretch: bool = False
+    peak_buckle_max_m: Finite | None = None
+    steer_max_deg: Finite | None = None
+    final_error_x_max_m: Finite | None = None
+    final_error_phi_max_rad: Finite | None = None
+    final_error_delta_max_m: Finite | None = None
+
+    def stated(self) -> dict[str, Any]:
+        """The criteria the spec sets, as written."""
+        return {k: v for k, v in to_builtins(self).items() if v not in (None, False)}
 
 
-@dataclass(frozen=True)
-class Vary:
-    key: str  # "section.name" of the scenario
-    grid: tuple[Any, ...] = ()  # as written: ints stay ints (sheet.n_strips), floats floats
-    distribution: str | None = None
-    low: float = math.nan
-    high: float = math.nan
-    mean: float = math.nan
-    std: float = math.nan
-
-
-@dataclass(frozen=True)
-class Refine:
+class Refine(Table, frozen=True):
     """Bisect the pass/fail boundary along `along` for each grid value of `across`."""
 
-    along: str
-    across: str
-    tolerance: float
+    along: Text
+    across: Text
+    tolerance: Positive
+
+
+class SweepFile(Table, frozen=True):
+    """A sweep spec as written."""
+
+    name: Text
+    base: Text  # a shipped scenario's name or a scenario file's path
+    plant: Literal["analytic", "mujoco"] = "analytic"
+    seed: int = 0
+    samples: Annotated[int, Meta(ge=1)] = 1
+    vary: tuple[Vary, ...] = ()
+    criteria: Criteria = msgspec.field(default_factory=Criteria)
+    refine: Refine | None = None
 
 
 @dataclass(frozen=True)
 class SweepSpec:
+    """A checked sweep spec with its base scenario's text (what every run overrides)."""
+
     name: str
     base_text: str
     plant: str
     seed: int
     samples: int
     vary: tuple[Vary, ...]
-    criteria: dict[str, Any]
+    criteria: Criteria
     refine: Refine | None = None
     source_text: str = field(default="", repr=False)
 
 
-def _need(table: dict[str, Any], key: str, where: str) -> Any:
-    if key not in table:
-        raise ConfigError(f"sweep spec: missing key {where}{key}")
-    return table[key]
+def _check_vary(i: int, v: Vary, base_text: str) -> None:
+    """A varied key must be a key of the base scenario; a grid must hold values or a
+    distribution the keys it needs, each value one that the scenario accepts."""
+    where = f"vary[{i}]"
+    try:
+        OverrideKey.parse(v.key).table(tomllib.loads(base_text), create=False)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.key: {exc}") from None
+    if (v.grid is None) == (v.distribution is None):
+        raise ConfigError(f"{where} needs either grid or distribution (key {v.key!r})")
+    if v.distribution is not None:
+        needed = DISTRIBUTION_KEYS[v.distribution]
+        for name in ("low", "high", "mean", "std"):
+            given = getattr(v, name) is not None
+            if given != (name in needed):
+                state = "missing" if not given else "not used by this distribution"
+                raise ConfigError(f"{where}.{name} is {state} ({v.distribution!r} takes {needed})")
+        if v.low is not None and v.high is not None and not v.low < v.high:
+            raise ConfigError(f"{where}.low must be < high, got {v.low!r}, {v.high!r}")
 
 
 def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
-    """Validate a sweep spec; errors name the key and the value."""
+    """Check a sweep spec against its declaration; errors name the key and the value."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{origin}: not valid TOML: {exc}") from exc
-    allowed = {"name", "base", "plant", "seed", "samples", "vary", "criteria", "refine"}
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise ConfigError(f"{origin}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-    base = load_scenario(str(_need(data, "base", "")))
-    plant = data.get("plant", "analytic")
-    if plant not in ("analytic", "mujoco"):
-        raise ConfigError(f"{origin}: plant must be 'analytic' or 'mujoco', got {plant!r}")
-    seed, samples = data.get("seed", 0), data.get("samples", 1)
-    if not isinstance(seed, int) or isinstance(seed, bool):
-        raise ConfigError(f"{origin}: seed must be an integer, got {seed!r}")
-    if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
-        raise ConfigError(f"{origin}: samples must be an integer >= 1, got {samples!r}")
-    base_data = tomllib.loads(base.source_text)
-    vary = []
-    for i, v in enumerate(data.get("vary", [])):
-        where = f"vary[{i}]."
-        key = str(_need(v, "key", where))
-        try:
-            OverrideKey.parse(key).table(base_data, create=False)
-        except ConfigError as exc:
-            raise ConfigError(f"{origin}: {where}key: {exc}") from None
-        if "grid" in v:
-            grid = v["grid"]
-            if not isinstance(grid, list) or not grid:
-                raise ConfigError(f"{origin}: {where}grid must be a non-empty list, got {grid!r}")
-            vary.append(
-                Vary(key, grid=tuple(_grid_value(g, f"{origin}: {where}grid") for g in grid))
-            )
-            continue
-        dist = _need(v, "distribution", where)
-        if dist not in DISTRIBUTIONS:
-            raise ConfigError(
-                f"{origin}: {where}distribution must be one of {list(DISTRIBUTIONS)}, got {dist!r}"
-            )
-        fields_ = {
-            "uniform": ("low", "high"),
-            "normal": ("mean", "std"),
-            "truncnormal": ("mean", "std", "low", "high"),
-        }[dist]
-        values = {f: float(_need(v, f, where)) for f in fields_}
-        if "std" in values and values["std"] <= 0:
-            raise ConfigError(f"{origin}: {where}std must be > 0, got {values['std']!r}")
-        if "low" in values and not values["low"] < values["high"]:
-            raise ConfigError(
-                f"{origin}: {where}low must be < high, got {values['low']!r}, {values['high']!r}"
-            )
-        vary.append(
-            Vary(
-                key,
-                distribution=dist,
-                low=values.get("low", math.nan),
-                high=values.get("high", math.nan),
-                mean=values.get("mean", math.nan),
-                std=values.get("std", math.nan),
-            )
-        )
-    criteria = dict(data.get("criteria", {}))
-    for key, value in criteria.items():
-        if key not in CRITERIA:
-            raise ConfigError(f"{origin}: unknown criterion {key!r}; allowed: {sorted(CRITERIA)}")
-        if not isinstance(value, CRITERIA[key]) and not (
-            CRITERIA[key] is float and isinstance(value, int)
-        ):
-            raise ConfigError(
-                f"{origin}: criteria.{key} must be {CRITERIA[key].__name__}, got {value!r}"
-            )
-    refine = None
-    if "refine" in data:
-        r = data["refine"]
-        refine = Refine(
-            str(_need(r, "along", "refine.")),
-            str(_need(r, "across", "refine.")),
-            float(_need(r, "tolerance", "refine.")),
-        )
-        grids = {v.key for v in vary if v.grid}
-        if refine.along not in grids or refine.across not in grids:
-            raise ConfigError(f"{origin}: refine.along and refine.across must be grid parameters")
+    try:
+        spec = convert(data, SweepFile)
+        base = load_scenario(spec.base)
+        for i, v in enumerate(spec.vary):
+            _check_vary(i, v, base.source_text)
+        if spec.refine is not None:
+            grids = {v.key for v in spec.vary if v.grid}
+            if spec.refine.along not in grids or spec.refine.across not in grids:
+                raise ConfigError("refine.along and refine.across must be grid parameters")
+    except ConfigError as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
     return SweepSpec(
-        str(_need(data, "name", "")),
+        spec.name,
         base.source_text,
-        plant,
-        seed,
-        samples,
-        tuple(vary),
-        criteria,
-        refine,
+        spec.plant,
+        spec.seed,
+        spec.samples,
+        spec.vary,
+        spec.criteria,
+        spec.refine,
         text,
     )
 
 
 # -------------------------------------------------------------------------------- plan
-def plan(spec: SweepSpec) -> list[dict[str, float]]:
+def plan(spec: SweepSpec) -> list[dict[str, Any]]:
     """The runs' parameters: the grids' product, times `samples` seeded random draws."""
-    grids = [v for v in spec.vary if v.grid]
-    randoms = [v for v in spec.vary if not v.grid]
+    grids = [v for v in spec.vary if v.grid is not None]
+    randoms = [v for v in spec.vary if v.grid is None]
     rng = np.random.default_rng(spec.seed)
     draws: list[dict[str, float]] = []
     for _ in range(spec.samples if randoms else 1):
         draw = {}
         for v in randoms:
-            if v.distribution == "uniform":
-                draw[v.key] = float(rng.uniform(v.low, v.high))
-            elif v.distribution == "normal":
-                draw[v.key] = float(rng.normal(v.mean, v.std))
-            else:  # truncated normal by rejection, bounded
-                for _ in range(10_000):
-                    x = rng.normal(v.mean, v.std)
-                    if v.low <= x <= v.high:
-                        break
-                draw[v.key] = float(np.clip(x, v.low, v.high))
+            draw[v.key] = v.draw(rng)
         draws.append(draw)
-    runs = []
-    for combo in itertools.product(*[v.grid for v in grids]):
+    runs: list[dict[str, Any]] = []
+    for combo in itertools.product(*[v.grid or () for v in grids]):
         for draw in draws:
             runs.append({**dict(zip([v.key for v in grids], combo, strict=True)), **draw})
     return runs
@@ -222,25 +207,25 @@ def run_key(spec: SweepSpec, params: dict[str, float]) -> str:
 
 
 # ------------------------------------------------------------------------------ one run
-def evaluate(criteria: dict[str, Any], s: dict[str, Any]) -> tuple[bool, list[str]]:
-    """Pass/fail of a run's summary against the criteria; the reasons it failed."""
+def evaluate(criteria: Criteria, s: Figures) -> tuple[bool, list[str]]:
+    """Pass/fail of a run's figures against the criteria; the reasons it failed."""
     why = []
-    if criteria.get("no_stretch") and s["buckle"]["stretched"]:
+    if criteria.no_stretch and s.buckle.stretched:
         why.append("stretched")
     checks = (
-        ("peak_buckle_max_m", s["buckle"]["peak_m"], "peak buckle"),
-        ("steer_max_deg", math.degrees(max(s["steer_peak_rad"])), "steering"),
-        ("final_error_x_max_m", abs(s["final_error"]["x_m"]), "final x"),
-        ("final_error_phi_max_rad", abs(s["final_error"]["phi_rad"]), "final phi"),
-        ("final_error_delta_max_m", abs(s["final_error"]["delta_m"]), "final delta"),
+        (criteria.peak_buckle_max_m, s.buckle.peak_m, "peak buckle"),
+        (criteria.steer_max_deg, math.degrees(max(s.steer_peak_rad)), "steering"),
+        (criteria.final_error_x_max_m, abs(s.final_error.x_m), "final x"),
+        (criteria.final_error_phi_max_rad, abs(s.final_error.phi_rad), "final phi"),
+        (criteria.final_error_delta_max_m, abs(s.final_error.delta_m), "final delta"),
     )
-    for key, value, label in checks:
-        if key in criteria and not value <= criteria[key]:
-            why.append(f"{label} {value:.4g} > {criteria[key]}")
+    for bound, value, label in checks:
+        if bound is not None and not value <= bound:
+            why.append(f"{label} {value:.4g} > {bound}")
     return not why, why
 
 
-def run_one(task: tuple[str, str, dict[str, Any], dict[str, float], str]) -> dict[str, Any]:
+def run_one(task: tuple[str, str, Criteria, dict[str, Any], str]) -> dict[str, Any]:
     """One run (picklable, for any backend): (key, plant, criteria, params, base text)."""
     from twin.loop import run_analytic, run_mujoco
     from twin.summary import summarise
@@ -255,18 +240,21 @@ def run_one(task: tuple[str, str, dict[str, Any], dict[str, float], str]) -> dic
         ok, why = evaluate(criteria, s)
         if result.error is not None:
             ok, why = False, [f"run failed: {result.error}", *why]
+        nan = math.nan
         row.update(
             {
                 "completed": result.completed,
-                "peak_buckle_m": s["buckle"]["peak_m"],
-                "min_buckle_m": s["buckle"]["min_m"],
-                "stretched": s["buckle"]["stretched"],
-                "settling_x_s": s["settling_time_s"]["x"],
-                "settling_delta_s": s["settling_time_s"]["delta"],
-                "final_error_x_m": s["final_error"]["x_m"],
-                "final_error_phi_rad": s["final_error"]["phi_rad"],
-                "final_error_delta_m": s["final_error"]["delta_m"],
-                "steer_peak_deg": math.degrees(max(s["steer_peak_rad"])),
+                "peak_buckle_m": s.buckle.peak_m,
+                "min_buckle_m": s.buckle.min_m,
+                "stretched": s.buckle.stretched,
+                "settling_x_s": nan if s.settling_time_s.x is None else s.settling_time_s.x,
+                "settling_delta_s": (
+                    nan if s.settling_time_s.delta is None else s.settling_time_s.delta
+                ),
+                "final_error_x_m": s.final_error.x_m,
+                "final_error_phi_rad": s.final_error.phi_rad,
+                "final_error_delta_m": s.final_error.delta_m,
+                "steer_peak_deg": math.degrees(max(s.steer_peak_rad)),
                 "pass": ok,
                 "fail_reasons": "; ".join(why),
                 "error": None if result.error is None else str(result.error),
@@ -450,7 +438,7 @@ def write_report(
         f"{spec.plant} plant: "
         f"{n_pass} pass, {len(rows) - n_pass} fail ({len(errors)} of them raised).",
         "",
-        "Criteria: " + ", ".join(f"`{k} = {v}`" for k, v in spec.criteria.items()),
+        "Criteria: " + ", ".join(f"`{k} = {v}`" for k, v in spec.criteria.stated().items()),
         "",
         "| failure | runs |",
         "|---|---|",

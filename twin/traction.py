@@ -18,7 +18,6 @@ the heading, against each other). The points lie on the stated law K x creepage 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ import numpy as np
 
 from twin.config import Scenario, parse_scenario, with_overrides
 from twin.errors import ConfigError, SimulationError
+from twin.schema import json_text
 
 DIRECTIONS = ("along", "across")
 #: Load per nip as a fraction of mu N: the linear range, the cone, and past it.
@@ -161,11 +161,9 @@ def write_traction(scenario: Scenario, direction: str, out_dir: Path) -> dict[st
             for p in points
         ],
     }
-    from twin.report import json_safe
-
-    result = json_safe(result)  # a nip that let go has no force or creepage: null
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "traction.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    # A nip that let go has no force or creepage: null in the file.
+    (out_dir / "traction.json").write_text(json_text(result) + "\n", encoding="utf-8")
     _figure(result, out_dir / "traction.png")
     return result
 

@@ -7,12 +7,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from twin.errors import ConfigError
 from twin.recording.schema import RecordingError
+from twin.summary import Summary
 
 FloatArray = np.ndarray
 
@@ -36,9 +39,15 @@ class Recording:
         return np.array(self.times_ns.get(topic, []), dtype=np.int64) * 1e-9
 
     @property
-    def summary(self) -> dict[str, Any] | None:
+    def summary(self) -> Summary | None:
+        """The run's summary, when the run wrote one that reads as a `Summary`."""
         text = self.metadata.get("summary", {}).get("json")
-        return None if text is None else dict(json.loads(text))
+        if text is None or text == "null":
+            return None
+        try:
+            return Summary.decode(text)
+        except (ConfigError, msgspec.DecodeError):
+            return None
 
 
 def read_recording(path: Path) -> Recording:

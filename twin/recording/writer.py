@@ -10,6 +10,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import IO, Any
 
+import msgspec
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
@@ -30,6 +31,8 @@ from twin.recording.schema import (
     _template,
     controller_fields,
 )
+from twin.schema import json_text
+from twin.summary import Summary
 
 FloatArray = np.ndarray
 
@@ -122,7 +125,7 @@ class McapRecorder:
         self, kind: type[BaseException] | None, exc: BaseException | None, tb: object
     ) -> None:
         if not self.closed:
-            self.close({"completed": False, "error": f"{kind.__name__}: {exc}" if kind else None})
+            self.close(None, error=f"{kind.__name__}: {exc}" if kind else None)
 
     def _put(self, topic: str, t_ns: int, message: dict[str, Any]) -> None:
         data = json.dumps(message, sort_keys=True, separators=(",", ":")).encode()
@@ -237,15 +240,20 @@ class McapRecorder:
                 "texts": [], "models": []})  # fmt: skip
         return {"deletions": [], "entities": [sheet, *wheels]}
 
-    def close(self, summary: dict[str, Any] | None) -> None:
-        """Finish the file: the run's summary as metadata (wall-clock figures left out so
-        that the file stays reproducible), then the summary section and footer."""
+    def close(self, summary: Summary | None, error: str | None = None) -> None:
+        """Finish the file: the run's summary as metadata (null when there is none; wall-clock
+        figures left out so that the file stays reproducible), `error` (why a run that wrote
+        no summary stopped) as metadata "failure", then the summary section and footer."""
         if self.closed:
             return
-        clean = {
-            k: v for k, v in (summary or {}).items() if k not in ("wall_time_s", "real_time_factor")
-        }
-        self._writer.add_metadata("summary", {"json": json.dumps(clean, sort_keys=True)})
+        if error is not None:
+            self._writer.add_metadata("failure", {"error": error})
+        clean = (
+            None
+            if summary is None
+            else msgspec.structs.replace(summary, wall_time_s=None, real_time_factor=None)
+        )
+        self._writer.add_metadata("summary", {"json": json_text(clean, indent=None)})
         self._writer.finish()
         self._file.close()
         self.closed = True
