@@ -20,6 +20,7 @@ from twin.model import NipModel, Reference
 BUILTIN = {
     "paper": "controllers.paper:PaperController",
     "creep-robust": "controllers.creep_robust:CreepRobustController",
+    "manoeuvre": "controllers.manoeuvre:Manoeuvre",
 }
 
 

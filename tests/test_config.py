@@ -105,7 +105,7 @@ def test_bad_values_are_named(paper_text: str, old_new: str, match: str) -> None
         ),
         (
             'kind = "paper" => kind = "pid"',
-            r"neither a built-in controller \['creep-robust', 'paper'\]",
+            r"neither a built-in controller \['creep-robust', 'manoeuvre', 'paper'\]",
         ),
         ('kind = "paper" => kind = "no_such_module:Pid"', r"module 'no_such_module' cannot be"),
         ('kind = "paper" => kind = "math:Pid"', r"module 'math' has no class 'Pid'"),

@@ -17,10 +17,10 @@ from controllers import Command, Controller, Observation, Reference
 from controllers.creep_robust import CreepRobustController
 from controllers.paper import PaperController
 from tests.conftest import variant
-from twin.config import Scenario, load_scenario
+from twin.config import Scenario, load_scenario, parse_scenario
 from twin.errors import ConfigError
-from twin.loop import run_analytic, run_mujoco
-from twin.model import NipModel
+from twin.loop import build_controller, run_analytic, run_mujoco
+from twin.model import PHI1, PHI2, TH1, TH2, NipModel
 from twin.recording import read_recording
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -264,3 +264,39 @@ def test_the_paper_controller_loses_the_buckle_where_creep_robust_holds_it(paper
     assert twin.twin.sliding.any(axis=1).mean() > 0.2
     analytic = run_analytic(variant(scenario, **CREEP))
     assert analytic.error is not None and "slides" in str(analytic.error)
+
+
+def _manoeuvre_scenario(paper_text: str, table: str) -> Scenario:
+    """The paper scenario (sheet square and centred) with `[controller]` replaced."""
+    head, _, rest = paper_text.partition("[controller]")
+    tail = rest[rest.index("\n[sheet]") :]
+    text = head.replace("x_m = -0.012", "x_m = 0.0").replace("phi_deg = 10.0", "phi_deg = 0.0")
+    return parse_scenario(text.replace("duration_s = 0.4", "duration_s = 0.05")
+                          + "[controller]\nkind = \"manoeuvre\"\n" + table + tail)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("table", "final_rad"),
+    [
+        ('manoeuvre = "steer"\nsteer_rad = 0.05', 0.05),
+        ('manoeuvre = "steer-rate"\nsteer_rad = 0.2', 0.2),  # 100 periods at 10 rad/s
+        ('manoeuvre = "steer-rate"\nsteer_rad = -0.0301', -0.03),  # 15 periods: whole ones
+        ('manoeuvre = "straight"', 0.0),
+    ],
+)
+def test_manoeuvres_follow_their_programme(paper_text: str, table: str, final_rad: float) -> None:
+    """On the no-slip plant the wheels are pure double integrators of u: both steering
+    angles follow the programme the controller reports, exactly, and end at rest on it."""
+    result = run_analytic(_manoeuvre_scenario(paper_text, table))
+    assert result.error is None
+    tr = result.trajectory
+    programme = tr.signals["steer_programme"]
+    np.testing.assert_allclose(tr.p[1:, [PHI1, PHI2]], programme[:-1], atol=1e-12)
+    np.testing.assert_allclose(tr.p[-1, [PHI1, PHI2]], final_rad, atol=1e-12)
+    np.testing.assert_allclose(tr.pdot[-1, [PHI1, PHI2]], 0.0, atol=1e-9)
+    np.testing.assert_allclose(tr.pdot[:, [TH1, TH2]], 25.0, rtol=1e-12)  # rolling held
+
+
+def test_a_bad_manoeuvre_is_named(paper_text: str) -> None:
+    with pytest.raises(ConfigError, match=r"controller\.manoeuvre must be one of"):
+        build_controller(_manoeuvre_scenario(paper_text, 'manoeuvre = "loop"'))

@@ -195,33 +195,28 @@ def cases(quick: bool) -> list[Case]:
 
 
 # ---------------------------------------------------------------------------- one case
-def _steer_targets(case: Case, t: float) -> tuple[float, float]:
-    if case.manoeuvre == "steer":
-        return case.steer_rad, case.steer_rad
-    if case.manoeuvre == "steer-rate":  # both wheels ramped at the paper's peak rate
-        angle = min(case.steer_rate_rad_s * t, case.steer_rad)
-        return angle, angle
-    return 0.0, 0.0
-
-
 def _open_loop(scenario: Scenario, case: Case) -> dict[str, Any]:
-    """Hold a manoeuvre's wheel targets (u = 0) for the scenario's duration; the twin against
-    the no-slip kinematics driven by its own wheels (`twin.side_by_side.SideBySide`)."""
+    """The manoeuvre (`controllers.manoeuvre`) on the twin through the one loop; the twin
+    against the no-slip kinematics driven by its own wheels (`twin.side_by_side`)."""
+    from controllers.manoeuvre import Manoeuvre
+    from twin.loop import run_loop
     from twin.plant_mujoco import MujocoPlant
 
-    plant = MujocoPlant(scenario)
-    w = scenario.initial.speed_m_s / scenario.mechanism.wheel_radius_m
-    period = scenario.simulation.control_period_s
-    meas = plant.start()
-    div = np.zeros(4)
-    slip, sliding, traction = [], [], []
-    for _ in range(round(scenario.duration_s / period)):
-        plant.hold(np.array([w, w]), np.array(_steer_targets(case, meas.time_s)))
-        meas = plant.step(np.zeros(4), period)
-        div = np.maximum(div, np.abs(meas.p[:4] - plant.side.analytic))
-        slip.append(meas.nips.slip_ratio)  # the plant's one definition: |v_slip| / (r |th_dot|)
-        sliding.append(meas.nips.sliding)
-        traction.append(meas.nips.friction_force_n)
+    controller = Manoeuvre(
+        scenario.model(scenario.simulation.controller_convention),
+        scenario.reference.trajectory(),
+        manoeuvre=case.manoeuvre,
+        steer_rad=case.steer_rad,
+        steer_rate_rad_s=case.steer_rate_rad_s,
+    )
+    result = run_loop(scenario, MujocoPlant(scenario), controller)
+    if result.error is not None:
+        raise result.error
+    twin = result.twin
+    if twin is None:  # the MuJoCo plant always measures the twin
+        raise TwinError(f"case {scenario.name!r}: the run has no twin record")
+    div = np.abs(result.trajectory.p[:, :4] - twin.analytic_p).max(axis=0)
+    slip, sliding, traction = twin.slip_ratio, twin.sliding, twin.friction_force_n
     return {
         "divergence": _xyzd(div),
         "creepage_max": float(np.max(slip)),
