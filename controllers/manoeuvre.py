@@ -1,5 +1,5 @@
 """Open-loop manoeuvres as a controller: the wheels follow a fixed programme, whatever the sheet
-does. The no-slip study (`twin.study`, family "open loop") runs them on the twin to measure
+does. The no-slip study (`twin.studies.noslip`, family "open loop") runs them on the twin to measure
 how far a creeping nip carries the sheet from the no-slip kinematics of its own wheels.
 
 Every manoeuvre keeps both wheels rolling at the rate they start with (u1 = u2 = 0) and

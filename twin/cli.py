@@ -23,7 +23,7 @@ from twin.config import (
     with_overrides,
 )
 from twin.errors import ConfigError, TwinError
-from twin.study import STUDIES
+from twin.studies import STUDIES
 from twin.summary import Summary
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -211,7 +211,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _study(args: argparse.Namespace) -> int:
-    from twin.study import print_progress
+    from twin.studies import print_progress
 
     if args.workers < 1:
         print(f"twin: bad input: --workers must be >= 1, got {args.workers}", file=sys.stderr)
