@@ -281,8 +281,10 @@ class MujocoPlant:
             d.ctrl[nip.steer_torque] = ff[2 + k]
 
     def hold(self, roll_rate_rad_s: FloatArray, steer_rad: FloatArray) -> None:
-        """Open-loop manoeuvres: set the servo targets (rolling rates, steering angles at rest)
-        directly; a following `step` with u = 0 holds them."""
+        """Set the servo targets (rolling rates, steering angles at rest) directly, for rigs
+        that hold the wheels still relative to the sheet (the traction rig, `twin.traction`);
+        a following `step` with u = 0 holds them. A manoeuvre is a controller
+        (`controllers.manoeuvre`), not this."""
         self._targets[:2] = roll_rate_rad_s
         self._targets[2:4] = steer_rad
         self._targets[4:] = 0.0

@@ -9,7 +9,7 @@ Families of cases, each a variation of the shipped `paper` scenario:
   across the heading, of a stiff roller, and of MuJoCo's own friction;
 - **closed loop**: the paper's controller on the paper scenario, over the nips' creep
   coefficient K (20-10000 N, a rubber roller is 20-200 N) and the cone mu N;
-- **open loop** (`MujocoPlant.hold`, 80 ms, sheet square and centred): straight feed against
+- **open loop** (the `manoeuvre` controller, 80 ms, sheet square and centred): straight feed against
   a platen drag at three speeds, constant steer and a steering ramp at the paper's peak rate,
   over K;
 - **comparison**: the same on MuJoCo's own friction (`contact.creep = "solver"`);
