@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -48,29 +49,31 @@ def fig5_position_errors(tr: Trajectory, path: Path, title: str) -> Path:
     return _finish(fig, path)
 
 
-def fig6_steering(tr: Trajectory, path: Path, title: str) -> Path:
+def _per_wheel(tr: Trajectory, values: Any, ylabel: str, title: str, path: Path,
+               zero_line: bool = False) -> Path:  # fmt: skip
+    """Wheel 1 and wheel 2 of one signal ((n, 2) `values`) against time."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(tr.time_s, np.degrees(tr.p[:, PHI1]), label="wheel 1 (phi1)")
-    ax.plot(tr.time_s, np.degrees(tr.p[:, PHI2]), label="wheel 2 (phi2)", ls="--")
-    ax.axhline(0.0, color="k", lw=0.6)
+    for k, (label, style) in enumerate((("wheel 1", "-"), ("wheel 2", "--"))):
+        ax.plot(tr.time_s, values[:, k], label=label, ls=style)
+    if zero_line:
+        ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("steering angle [deg]")
+    ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend()
-    ax.set_title(f"Fig. 6  Wheels' steering angles ({title})")
+    ax.set_title(title)
     return _finish(fig, path)
+
+
+def fig6_steering(tr: Trajectory, path: Path, title: str) -> Path:
+    title = f"Fig. 6  Wheels' steering angles ({title})"
+    return _per_wheel(tr, np.degrees(tr.p[:, [PHI1, PHI2]]), "steering angle phi1, phi2 [deg]",
+                      title, path, zero_line=True)  # fmt: skip
 
 
 def fig7_wheel_speeds(tr: Trajectory, path: Path, title: str) -> Path:
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(tr.time_s, tr.pdot[:, TH1], label="wheel 1 (th1 dot)")
-    ax.plot(tr.time_s, tr.pdot[:, TH2], label="wheel 2 (th2 dot)", ls="--")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("rolling angular velocity [rad/s]")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(f"Fig. 7  Wheels' angular velocities ({title})")
-    return _finish(fig, path)
+    return _per_wheel(tr, tr.pdot[:, [TH1, TH2]], "rolling rate th1 dot, th2 dot [rad/s]",
+                      f"Fig. 7  Wheels' angular velocities ({title})", path)  # fmt: skip
 
 
 def fig8_buckle(tr: Trajectory, path: Path, title: str) -> Path:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import re
+import tomllib
 from typing import Annotated, Any, TypeVar
 
 import msgspec
@@ -149,6 +150,14 @@ def describe(exc: msgspec.ValidationError, data: Any, kind: type, prefix: str = 
     if value is _MISSING or isinstance(value, dict):
         return f"{key} {phrase}"
     return f"{key} {phrase}, got {value!r}"
+
+
+def parse_toml(text: str, origin: str) -> dict[str, Any]:
+    """TOML text as a table, or `ConfigError` naming `origin` and where the syntax broke."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{origin}: not valid TOML: {exc}") from exc
 
 
 def convert(data: Any, kind: type[T], prefix: str = "") -> T:

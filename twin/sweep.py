@@ -30,7 +30,7 @@ from msgspec import Meta
 
 from twin.config import OverrideKey, load_scenario, parse_scenario, with_overrides
 from twin.errors import ConfigError, TwinError
-from twin.schema import Finite, Positive, Table, Text, convert, to_builtins
+from twin.schema import Finite, Positive, Table, Text, convert, parse_toml, to_builtins
 from twin.summary import Figures
 
 #: What a grid may hold: a value as the scenario's key takes it (an integer stays an integer,
@@ -151,10 +151,7 @@ def _check_vary(i: int, v: Vary, base_text: str) -> None:
 
 def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
     """Check a sweep spec against its declaration; errors name the key and the value."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{origin}: not valid TOML: {exc}") from exc
+    data = parse_toml(text, origin)
     try:
         spec = convert(data, SweepFile)
         base = load_scenario(spec.base)

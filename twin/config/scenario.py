@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import enum
 import math
-import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -22,7 +21,7 @@ from msgspec import Meta
 
 from twin.errors import ConfigError
 from twin.model import BuckleConvention, NipModel, Reference
-from twin.schema import AngleDeg, Finite, NonNegative, Positive, Table, Text, convert
+from twin.schema import AngleDeg, Finite, NonNegative, Positive, Table, Text, convert, parse_toml
 
 #: Scenarios shipped with the package, loadable by name.
 SCENARIO_PACKAGE = "twin.scenarios"
@@ -311,10 +310,7 @@ def _cross_checks(s: Scenario) -> None:
 
 def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
     """Check TOML text into a `Scenario`; `origin` names the source in error messages."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{origin}: not valid TOML: {exc}") from exc
+    data = parse_toml(text, origin)
     try:
         if "source_text" in data:  # a field of the object, not a key of the file
             raise ConfigError("unknown key source_text")
