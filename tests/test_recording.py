@@ -183,6 +183,11 @@ def _start_twin_run(out: Path) -> subprocess.Popen[bytes]:
     )  # fmt: skip
 
 
+def _staged(out: Path, proc: subprocess.Popen[bytes]) -> Path:
+    """Where a running `twin run` writes its recording (`twin.outdir`, `McapRecorder`)."""
+    return out / f".staging-{proc.pid}" / "paper.mcap.partial"
+
+
 def _wait_for_bytes(path: Path, size: int, proc: subprocess.Popen[bytes]) -> None:
     deadline = time.monotonic() + 60.0
     while time.monotonic() < deadline:
@@ -199,10 +204,11 @@ def _wait_for_bytes(path: Path, size: int, proc: subprocess.Popen[bytes]) -> Non
 def test_sigkill_leaves_every_chunk_readable(tmp_path: Path) -> None:
     """A real process killed mid-run: every message of its completed chunks can be read."""
     proc = _start_twin_run(tmp_path)
-    mcap = tmp_path / "paper.mcap"
+    mcap = _staged(tmp_path, proc)
     _wait_for_bytes(mcap, 300_000, proc)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
+    assert not (tmp_path / "paper.mcap").exists()  # never published: it is not complete
     rec = read_recording(mcap)
     assert not rec.complete and rec.summary is None
     states = rec.messages["/sheet/state"]
@@ -217,11 +223,10 @@ def test_a_stopping_signal_closes_the_recording_validly(tmp_path: Path, signum: 
     """The run stops at the next sample, finishes the file, writes the outputs of what it had
     (summary, trajectory, figures: `completed: false`, the signal named) and exits 1."""
     proc = _start_twin_run(tmp_path)
-    mcap = tmp_path / "paper.mcap"
-    _wait_for_bytes(mcap, 300_000, proc)
+    _wait_for_bytes(_staged(tmp_path, proc), 300_000, proc)
     proc.send_signal(signum)
     assert proc.wait(timeout=60) == 1
-    rec = read_recording(mcap)
+    rec = read_recording(tmp_path / "paper.mcap")
     assert rec.complete and rec.summary is not None and rec.summary.completed is False
     assert f"stopped by signal {int(signum)}" in (rec.summary.error or "")
     summary = json.loads((tmp_path / "summary.json").read_text())

@@ -1,6 +1,7 @@
 """The `twin` command line: parse, build the config, call the library, print a short summary.
 
-Exit codes: 0 ok, 2 bad input (a `ConfigError`, or a usage error), 1 the run failed.
+Exit codes: 0 ok, 1 the run failed, 2 bad input or environment (a `ConfigError`, a usage
+error, a file-system error, a resource limit), 130 interrupted (Ctrl-C of a sweep or study).
 """
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import os
 import signal
 import sys
 import time
@@ -15,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from twin.budget import BUDGET_GIB, MAX_RUNS, MAX_STEPS, check_run
 from twin.config import (
     Scenario,
     load_scenario,
@@ -23,10 +26,15 @@ from twin.config import (
     with_overrides,
 )
 from twin.errors import ConfigError, TwinError
+from twin.outdir import OutputDir
+from twin.schema import read_text
 from twin.studies import STUDIES
 from twin.summary import Summary
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+FORCE_HELP = "clear --out first if it holds something else (default: refuse it)"
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -43,6 +51,17 @@ def _parser() -> argparse.ArgumentParser:
         help="sheet model of the MuJoCo plant (default: the scenario's)",
     )
     run.add_argument("--out", type=Path, required=True, help="output directory")
+    run.add_argument("--force", action="store_true", help=FORCE_HELP)
+    run.add_argument(
+        "--budget-gib",
+        type=float,
+        default=BUDGET_GIB,
+        help=f"refuse a run whose memory or outputs exceed this (default {BUDGET_GIB})",
+    )
+    run.add_argument(
+        "--max-steps", type=int, default=MAX_STEPS,
+        help=f"refuse a run of more integration steps (default {MAX_STEPS:,})",
+    )  # fmt: skip
     model = sub.add_parser("model", help="the composed MuJoCo model")
     model_sub = model.add_subparsers(dest="model_command", required=True)
     export = model_sub.add_parser("export", help="write the composed MJCF of a scenario")
@@ -61,6 +80,9 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("spec", type=Path, help="sweep spec TOML, or a shipped one by name (envelope)")
     sw.add_argument("--out", type=Path, required=True)
     sw.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
+    sw.add_argument("--force", action="store_true", help=FORCE_HELP)
+    sw.add_argument("--max-runs", type=int, default=MAX_RUNS,
+                    help=f"refuse a sweep of more runs (default {MAX_RUNS:,})")  # fmt: skip
     sw.add_argument(
         "--ray", metavar="ADDRESS", help="run on a Ray cluster ('auto', an address, or 'local')"
     )
@@ -87,6 +109,7 @@ def _parser() -> argparse.ArgumentParser:
         one.add_argument("--quick", action="store_true", help="the ends of every sweep (< 2 min)")
         one.add_argument("--out", type=Path, required=True)
         one.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+        one.add_argument("--force", action="store_true", help=FORCE_HELP)
         one.add_argument(
             "--family", action="append", choices=registered.families,
             help="only these families of cases (repeatable; default all)",
@@ -210,17 +233,28 @@ def _replay(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _workers(requested: int, ray: str | None) -> int:
+    """--workers checked, and capped at this machine's cores (more processes than cores only
+    contend for them) unless the work goes to a Ray cluster."""
+    if requested < 1:
+        raise ConfigError(f"--workers must be >= 1, got {requested}")
+    cores = os.cpu_count() or 1
+    if ray is None and requested > cores:
+        print(f"twin: warning: --workers {requested} capped at this machine's {cores} cores",
+              file=sys.stderr)  # fmt: skip
+        return cores
+    return requested
+
+
 def _study(args: argparse.Namespace) -> int:
     from twin.studies import print_progress
 
-    if args.workers < 1:
-        print(f"twin: bad input: --workers must be >= 1, got {args.workers}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    workers = _workers(args.workers, args.ray)
     study = STUDIES[args.study]
     start = time.perf_counter()
     rows = study.run(
-        args.out, quick=args.quick, workers=args.workers, progress=print_progress,
-        families=args.family, ray_address=args.ray,
+        args.out, quick=args.quick, workers=workers, progress=print_progress,
+        families=args.family, ray_address=args.ray, force=args.force,
     )  # fmt: skip
     print(f"  {len(rows)} cases in {time.perf_counter() - start:.0f} s: {study.headline(rows)}")
     print(f"  report: {args.out / 'report.md'}")
@@ -230,18 +264,13 @@ def _study(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from twin.sweep import parse_spec, sweep
 
-    try:
-        shipped = Path(__file__).resolve().parent / "sweeps" / f"{args.spec}.toml"
-        if not args.spec.is_file() and shipped.is_file():
-            args.spec = shipped  # a shipped spec by name, e.g. `twin sweep envelope`
-        if not args.spec.is_file():
-            raise ConfigError(f"sweep spec {str(args.spec)!r} does not exist")
-        if args.workers < 1:
-            raise ConfigError(f"--workers must be >= 1, got {args.workers}")
-        spec = parse_spec(args.spec.read_text(), origin=str(args.spec))
-    except ConfigError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    shipped = Path(__file__).resolve().parent / "sweeps" / f"{args.spec}.toml"
+    if not args.spec.is_file() and shipped.is_file():
+        args.spec = shipped  # a shipped spec by name, e.g. `twin sweep envelope`
+    if not args.spec.is_file():
+        raise ConfigError(f"sweep spec {str(args.spec)!r} does not exist")
+    workers = _workers(args.workers, args.ray)
+    spec = parse_spec(read_text(args.spec, "sweep spec"), origin=str(args.spec))
 
     def progress(done: int, total: int) -> None:
         sys.stderr.write(f"\r  {done}/{total} runs")
@@ -249,11 +278,8 @@ def _sweep(args: argparse.Namespace) -> int:
             sys.stderr.write("\n")
 
     start = time.perf_counter()
-    try:
-        out = sweep(spec, args.out, workers=args.workers, ray_address=args.ray, progress=progress)
-    except ConfigError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    out = sweep(spec, args.out, workers=workers, ray_address=args.ray, progress=progress,
+                force=args.force, max_runs=args.max_runs)  # fmt: skip
     rows = out["rows"]
     passed = sum(1 for r in rows if r["pass"])
     print(
@@ -332,7 +358,7 @@ def _creep_coefficient(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "scenarios":
         print("\n".join(shipped_scenarios()))
@@ -353,6 +379,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from twin.loop import build_controller
 
             build_controller(scenario)
+            check_run(scenario, args.plant, args.budget_gib, args.max_steps)
     except ConfigError as exc:
         print(f"twin: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -367,33 +394,65 @@ def main(argv: Sequence[str] | None = None) -> int:
     from twin.rerun_view import write_rrd
     from twin.stop import stop_on_signals
 
-    mcap_path = args.out / f"{scenario.name}.mcap"
-    try:
-        with (
-            stop_on_signals(),
-            McapRecorder.for_scenario(mcap_path, scenario, args.plant) as recorder,
-        ):
-            if args.plant == "analytic":
-                result = run_analytic(scenario)
-                for row in analytic_rows(result):
-                    recorder.write(row)
-            else:
-                result = run_mujoco(scenario, sinks=[recorder])
-            summary = write_outputs(result, args.out)
-            recorder.close(summary)
-        write_rrd(read_recording(mcap_path), args.out / f"{scenario.name}.rrd")
-    except ConfigError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except TwinError as exc:
-        print(f"twin: run failed: {exc} (recording so far, closed: {mcap_path})", file=sys.stderr)
-        return EXIT_FAILED
+    with OutputDir(args.out, "run", force=args.force) as out:
+        _warn_leftovers(out)
+        mcap_path = out.staging / f"{scenario.name}.mcap"
+        final = args.out / mcap_path.name
+        try:
+            with (
+                stop_on_signals(),
+                McapRecorder.for_scenario(mcap_path, scenario, args.plant) as recorder,
+            ):
+                if args.plant == "analytic":
+                    result = run_analytic(scenario)
+                    for row in analytic_rows(result):
+                        recorder.write(row)
+                else:
+                    result = run_mujoco(scenario, sinks=[recorder])
+                summary = write_outputs(result, out.staging)
+                recorder.close(summary)
+            write_rrd(read_recording(mcap_path), out.staging / f"{scenario.name}.rrd")
+        except TwinError as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            print(f"twin: run failed: {exc} (recording so far, closed: {final})", file=sys.stderr)
+            return EXIT_FAILED
     print_table(summary)
     print(f"  outputs in {args.out}/")
     if not result.completed:
         print(f"twin: run failed: {result.error}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
+
+
+def _warn_leftovers(out: OutputDir) -> None:
+    for folder in out.leftovers:
+        print(f"twin: warning: {folder} holds what a twin process that was killed had written "
+              "(a recording so far, `twin info` reads it); kept", file=sys.stderr)  # fmt: skip
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command line, with every failure a one-line message and an exit code: 2 bad input
+    or environment (a file-system error, a resource limit), 130 interrupted, 1 a run that
+    failed; never a traceback for any of these."""
+    try:
+        return _main(argv)
+    except ConfigError as exc:
+        print(f"twin: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("twin: interrupted (what was finished is kept; a sweep or study resumes where "
+              "it stopped when run again into the same directory)", file=sys.stderr)  # fmt: skip
+        return EXIT_INTERRUPTED
+    except OSError as exc:
+        where = f" {exc.filename!r}" if exc.filename else ""
+        print(f"twin: file-system error{where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        print("twin: out of memory: the work does not fit this machine (shorten duration_s, "
+              "lengthen simulation.control_period_s, or use a larger one)",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

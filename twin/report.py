@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from twin.config import Scenario
 from twin.figures import paper_figures, twin_figures
 from twin.schema import convert, to_builtins
 from twin.summary import Summary, summarise, summarise_twin
@@ -25,9 +26,11 @@ def run_summary(result: RunResult) -> Summary:
     warnings = [*figures.warnings, *(twin.twin_warnings if twin is not None else ())]
     if result.error is not None:
         warnings.insert(0, f"run failed: {result.error}")
+    warnings += ignored_keys(result.scenario, result.plant)
     tr = result.trajectory
     twin_fields = {} if twin is None else to_builtins(twin)
     twin_fields.pop("twin_warnings", None)
+    twin_fields.pop("twin_valid", None)
     return convert(
         {
             "scenario": result.scenario.name,
@@ -45,13 +48,27 @@ def run_summary(result: RunResult) -> Summary:
             "step_s": float(tr.time_s[1] - tr.time_s[0]) if len(tr) > 1 else None,
             **{k: v for k, v in to_builtins(figures).items() if k not in ("valid", "warnings")},
             **twin_fields,
-            "valid": bool(figures.valid and result.completed),
+            "valid": bool(figures.valid and result.completed and (twin is None or twin.twin_valid)),
             "warnings": warnings,
             "wall_time_s": result.wall_time_s,
         },
         Summary,
         "summary",
     )
+
+
+def ignored_keys(scenario: Scenario, plant: str) -> list[str]:
+    """Warnings for scenario keys the plant does not use although they say something else
+    than what it does use."""
+    out = []
+    if plant == "mujoco" and scenario.initial.delta_m != scenario.sheet.initial_buckle_m:
+        out.append(
+            f"initial.delta_m = {scenario.initial.delta_m:g} m is not used by the mujoco plant: "
+            f"its sheet starts buckled by sheet.initial_buckle_m = "
+            f"{scenario.sheet.initial_buckle_m:g} m (the analytic plant starts from "
+            f"initial.delta_m)"
+        )
+    return out
 
 
 def write_outputs(result: RunResult, out_dir: Path) -> Summary:

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +22,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from twin.recording import Recording
+from twin.recording.schema import TWIN_ONLY
 
 TIMELINE = "sim_time"
 #: Slip arrows: 1 mm/s of slip draws 20 mm long.
@@ -75,18 +78,28 @@ def write_rrd(recording: Recording, path: Path | None, sink: str = "save") -> st
     """Build the Rerun recording of an MCAP recording and send it to `sink`: "save" (to
     `path`), "spawn" (a native viewer) or "serve" (a gRPC server, returned as its URL, for
     the web viewer). The sink is chosen before anything is logged, so it receives it all."""
+    partial = None if path is None else path.with_name(path.name + ".partial")
+    try:
+        return _write(recording, path, sink, partial)
+    finally:  # a replay that failed leaves no partial .rrd behind
+        if partial is not None:
+            partial.unlink(missing_ok=True)
+
+
+def _write(recording: Recording, path: Path | None, sink: str, partial: Path | None) -> str | None:
+    """The recording logged to its sink (`write_rrd`)."""
     run = recording.metadata.get("run", {})
     b, r = float(run.get("nip_half_span_m", "0.1")), float(run.get("wheel_radius_m", "0.02"))
-    twin = "/nips" in recording.messages
+    twin = all(topic in recording.messages for topic in TWIN_ONLY)
     rec = rr.RecordingStream("nipstwin", recording_id=_recording_id(recording))
     url = None
     if sink == "spawn":
-        rec.spawn()
+        rr.spawn(executable_path=viewer_executable(), recording=rec)
     elif sink == "serve":
         url = rec.serve_grpc()
-    elif path is not None:
+    elif path is not None and partial is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(path)
+        rec.save(partial)  # renamed into place once complete: never a partial .rrd at `path`
     else:
         raise ValueError("write_rrd: sink 'save' needs a path")
     rec.send_blueprint(blueprint(twin))
@@ -205,4 +218,14 @@ def write_rrd(recording: Recording, path: Path | None, sink: str = "save") -> st
             for i, name in enumerate(("x_um", "y_um", "phi_urad", "delta_um")):
                 _scalars(rec, f"residual/{name}", t, res[:, i] * 1e6)
     rec.flush()
+    if sink == "save" and path is not None and partial is not None:
+        rec.disconnect()  # closes the file
+        os.replace(partial, path)
     return url
+
+
+def viewer_executable() -> str | None:
+    """The Rerun viewer the package installed beside this interpreter (a virtual
+    environment's bin/, which need not be on PATH); None: look it up on PATH."""
+    beside = Path(sys.executable).parent / "rerun"
+    return str(beside) if beside.is_file() else None

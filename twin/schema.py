@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+from collections.abc import Callable
+from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import msgspec
@@ -68,6 +70,16 @@ def _dotted(prefix: str, steps: list[str | int]) -> str:
     for step in steps:
         text = f"{text}[{step}]" if isinstance(step, int) else (f"{text}.{step}" if text else step)
     return text
+
+
+def within_bounds(kind: type, dotted: str) -> Callable[[float], bool]:
+    """A test of a number against the bounds `kind` declares for the key `dotted`
+    ("sheet.width_m", "controller.k[3]"); keys without declared bounds accept any number."""
+    info = _type_at(kind, _split("$." + dotted))
+    bounds = [(getattr(info, name, None), name) for name in ("gt", "ge", "lt", "le")]
+    tests = {"gt": float.__gt__, "ge": float.__ge__, "lt": float.__lt__, "le": float.__le__}
+    active = [(tests[name], float(bound)) for bound, name in bounds if bound is not None]
+    return lambda x: math.isfinite(x) and all(test(float(x), b) for test, b in active)
 
 
 def _type_at(kind: type, steps: list[str | int]) -> Any:
@@ -150,6 +162,19 @@ def describe(exc: msgspec.ValidationError, data: Any, kind: type, prefix: str = 
     if value is _MISSING or isinstance(value, dict):
         return f"{key} {phrase}"
     return f"{key} {phrase}, got {value!r}"
+
+
+def read_text(path: Path, what: str) -> str:
+    """A UTF-8 text file's contents, or `ConfigError` naming the file and why it cannot be read
+    (missing, a directory, unreadable, not UTF-8)."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: {exc.reason})"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
 
 
 def parse_toml(text: str, origin: str) -> dict[str, Any]:

@@ -29,6 +29,11 @@ SETTLING_FRACTION = 0.02
 #: delta below this is a stretched sheet (the paper: "any negative value for delta will mark
 #: or break the paper"); 1 nm keeps integration round-off from counting as stretch.
 STRETCH_THRESHOLD_M = -1e-9
+#: The twin's run is not valid when a nip slides (traction on its cone) for more than this
+#: fraction of the samples: the paper's no-slip model is then not what ran.
+SLIDING_LIMIT = 0.05
+#: ... or when a nip loses contact with the sheet for more than this fraction of the samples.
+LOST_CONTACT_LIMIT = 0.0
 #: A wheel steered past this is physically meaningless: its contact would have to run
 #: backwards along the sheet.
 STEER_LIMIT_RAD = math.pi / 2.0
@@ -170,6 +175,8 @@ class TwinFigures(Table, frozen=True):
     """The MuJoCo twin's own figures."""
 
     twin_warnings: tuple[str, ...]
+    #: False when a nip slid or lost contact past its limit (SLIDING_LIMIT, LOST_CONTACT_LIMIT).
+    twin_valid: bool
     slip: dict[str, NipSlip]  # "nip1", "nip2"
     traction_at_start: TractionAtStart
     model_divergence: Pose
@@ -267,7 +274,7 @@ def summarise(trajectory: Trajectory) -> Figures:
             min=tuple(float(v) for v in wheel_speed.min(axis=0)),  # type: ignore[arg-type]
             max=tuple(float(v) for v in wheel_speed.max(axis=0)),  # type: ignore[arg-type]
         ),
-        valid=not any(s > STEER_LIMIT_RAD for s in steer_peak),
+        valid=not any(s > STEER_LIMIT_RAD for s in steer_peak) and not stretched,
         warnings=tuple(warnings),
     )
 
@@ -301,8 +308,23 @@ def summarise_twin(trajectory: Trajectory, twin: TwinRecord, mu_n: float) -> Twi
             f"{start.max() / mu_n:.0%} of the cone mu N = {mu_n:.3g} N: the run does not start "
             "sticking (raise the nip force or the initial buckle, models/README.md)"
         )
+    valid = True
+    for name, nip in slip.items():
+        if nip.sliding_fraction > SLIDING_LIMIT:
+            valid = False
+            warnings.append(
+                f"{name} slid {nip.sliding_fraction:.1%} of the run (more than "
+                f"{SLIDING_LIMIT:.0%}): its traction sat on the cone mu N = {mu_n:.3g} N, the "
+                f"no-slip model is not what ran"
+            )
+        if nip.lost_contact_fraction > LOST_CONTACT_LIMIT:
+            valid = False
+            warnings.append(
+                f"{name} lost contact with the sheet {nip.lost_contact_fraction:.1%} of the run"
+            )
     return TwinFigures(
         twin_warnings=tuple(warnings),
+        twin_valid=valid,
         slip=slip,
         traction_at_start=TractionAtStart(
             force_n=(float(start[0]), float(start[1])),

@@ -28,9 +28,21 @@ import msgspec
 import numpy as np
 from msgspec import Meta
 
-from twin.config import OverrideKey, load_scenario, parse_scenario, with_overrides
+from twin.budget import MAX_RUNS, check_runs
+from twin.config import OverrideKey, Scenario, load_scenario, parse_scenario, with_overrides
 from twin.errors import ConfigError, TwinError
-from twin.schema import Finite, Positive, Table, Text, convert, parse_toml, to_builtins
+from twin.outdir import OutputDir, read_journal
+from twin.schema import (
+    Finite,
+    Positive,
+    Table,
+    Text,
+    convert,
+    json_text,
+    parse_toml,
+    to_builtins,
+    within_bounds,
+)
 from twin.summary import Figures
 
 #: What a grid may hold: a value as the scenario's key takes it (an integer stays an integer,
@@ -147,6 +159,25 @@ def _check_vary(i: int, v: Vary, base_text: str) -> None:
                 raise ConfigError(f"{where}.{name} is {state} ({v.distribution!r} takes {needed})")
         if v.low is not None and v.high is not None and not v.low < v.high:
             raise ConfigError(f"{where}.low must be < high, got {v.low!r}, {v.high!r}")
+    # Every value the spec states must be one the scenario accepts: each grid entry, and a
+    # distribution's bounds (or a normal's mean); a draw outside the key's declared bounds is
+    # redrawn (`plan`), one that breaks a rule across keys is a run with its error.
+    stated: list[Any] = (
+        list(v.grid or ())
+        if v.grid is not None
+        else [x for x in (v.low, v.high) if x is not None] or [v.mean]
+    )
+    for j, value in enumerate(stated):
+        what = f"{where}.grid[{j}]" if v.grid is not None else where
+        try:
+            text = with_overrides(base_text, {v.key: value})
+            scenario = parse_scenario(text, origin=f"{v.key} = {value!r}")
+            if v.key.startswith("controller."):
+                from twin.loop import build_controller
+
+                build_controller(scenario)
+        except ConfigError as exc:
+            raise ConfigError(f"{what}: {exc}") from None
 
 
 def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
@@ -177,22 +208,51 @@ def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
 
 
 # -------------------------------------------------------------------------------- plan
+#: A draw outside its key's declared bounds is redrawn; this many refusals in a row for one
+#: key stops the plan (the distribution hardly reaches the valid range).
+MAX_REDRAWS = 1000
+
+
+def run_count(spec: SweepSpec) -> int:
+    """How many runs `plan` makes, without making them."""
+    count = math.prod(len(v.grid) for v in spec.vary if v.grid is not None)
+    return count * (spec.samples if any(v.grid is None for v in spec.vary) else 1)
+
+
 def plan(spec: SweepSpec) -> list[dict[str, Any]]:
     """The runs' parameters: the grids' product, times `samples` seeded random draws."""
+    return plan_and_refusals(spec)[0]
+
+
+def plan_and_refusals(spec: SweepSpec) -> tuple[list[dict[str, Any]], dict[str, int]]:
+    """`plan`, and per random key how many draws fell outside its declared bounds (a normal
+    radius drawn negative) and were drawn again: the stated policy, counted in the report."""
     grids = [v for v in spec.vary if v.grid is not None]
     randoms = [v for v in spec.vary if v.grid is None]
     rng = np.random.default_rng(spec.seed)
+    accepts = {v.key: within_bounds(Scenario, v.key) for v in randoms}
+    refused = dict.fromkeys(accepts, 0)
     draws: list[dict[str, float]] = []
     for _ in range(spec.samples if randoms else 1):
         draw = {}
         for v in randoms:
-            draw[v.key] = v.draw(rng)
+            for _ in range(MAX_REDRAWS):
+                value = v.draw(rng)
+                if accepts[v.key](value):
+                    break
+                refused[v.key] += 1
+            else:
+                raise ConfigError(
+                    f"vary {v.key!r}: {MAX_REDRAWS} draws in a row fell outside the key's "
+                    f"valid range; the distribution hardly reaches it"
+                )
+            draw[v.key] = value
         draws.append(draw)
     runs: list[dict[str, Any]] = []
     for combo in itertools.product(*[v.grid or () for v in grids]):
         for draw in draws:
             runs.append({**dict(zip([v.key for v in grids], combo, strict=True)), **draw})
-    return runs
+    return runs, refused
 
 
 def run_key(spec: SweepSpec, params: dict[str, float]) -> str:
@@ -322,14 +382,8 @@ def execute(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run what the journal does not hold yet; return every row of `params_list` in order."""
-    out_dir.mkdir(parents=True, exist_ok=True)
     journal = out_dir / "runs.jsonl"
-    done = {}
-    if journal.exists():
-        for line in journal.read_text().splitlines():
-            if line.strip():
-                row = json.loads(line)
-                done[row["key"]] = row
+    done = {row["key"]: row for row in read_journal(journal) if "key" in row}
     keys = [run_key(spec, p) for p in params_list]
     todo = [
         (k, spec.plant, spec.criteria, p, spec.base_text)
@@ -391,16 +445,28 @@ def sweep(
     workers: int = 2,
     ray_address: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    force: bool = False,
+    max_runs: int = MAX_RUNS,
 ) -> dict[str, Any]:
-    params = plan(spec)
-    rows = execute(
-        spec, params, out_dir, workers=workers, ray_address=ray_address, progress=progress
-    )
-    boundary = refine_boundary(spec, rows, out_dir, workers=workers, ray_address=ray_address)
-    write_table(rows, out_dir / "results.parquet")
-    (out_dir / "boundary.json").write_text(json.dumps(boundary, indent=2) + "\n")
-    write_report(spec, rows, boundary, out_dir)
-    return {"rows": rows, "boundary": boundary}
+    """Run the spec into `out_dir` (`twin.outdir.OutputDir`: a fresh directory, or one this
+    spec ran into before, which it resumes from its journal `runs.jsonl`)."""
+    check_runs(run_count(spec), max_runs)
+    identity = {"spec": spec_hash(spec)}
+    with OutputDir(out_dir, "sweep", identity, force=force, in_place=("runs.jsonl",)) as out:
+        params, refused = plan_and_refusals(spec)
+        run_kw: dict[str, Any] = {"workers": workers, "ray_address": ray_address}
+        rows = execute(spec, params, out.path, progress=progress, **run_kw)
+        boundary = refine_boundary(spec, rows, out.path, **run_kw)
+        write_table(rows, out.staging / "results.parquet")
+        (out.staging / "boundary.json").write_text(json_text(boundary) + "\n")
+        write_report(spec, rows, boundary, out.staging, refused)
+    return {"rows": rows, "boundary": boundary, "refused_draws": refused}
+
+
+def spec_hash(spec: SweepSpec) -> str:
+    """What a sweep directory's results depend on: the spec and its base scenario's text."""
+    blob = json.dumps({"spec": spec.source_text, "base": spec.base_text}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def write_table(rows: list[dict[str, Any]], path: Path) -> Path:
@@ -413,8 +479,27 @@ def write_table(rows: list[dict[str, Any]], path: Path) -> Path:
     return path
 
 
+def _histogram(ax: Any, values: list[Any], scale: float, label: str) -> None:
+    """A histogram of the finite values (a run that raised has none); values too close
+    together for 40 distinct bins (or a single value) in one bin."""
+    finite = np.array([v for v in values if isinstance(v, int | float) and math.isfinite(v)])
+    ax.set_xlabel(label)
+    ax.set_ylabel("runs")
+    if finite.size == 0:
+        ax.text(0.5, 0.5, "no run has this figure", ha="center", transform=ax.transAxes)
+        return
+    finite = finite * scale
+    spread = float(np.ptp(finite))
+    tiny = spread <= 1e-9 * max(float(np.max(np.abs(finite))), 1e-300)
+    ax.hist(finite, bins=1 if tiny else 40)
+
+
 def write_report(
-    spec: SweepSpec, rows: list[dict[str, Any]], boundary: list[dict[str, Any]], out_dir: Path
+    spec: SweepSpec,
+    rows: list[dict[str, Any]],
+    boundary: list[dict[str, Any]],
+    out_dir: Path,
+    refused: dict[str, int] | None = None,
 ) -> Path:
     import matplotlib
 
@@ -437,6 +522,15 @@ def write_report(
         "",
         "Criteria: " + ", ".join(f"`{k} = {v}`" for k, v in spec.criteria.stated().items()),
         "",
+        *(
+            [
+                "Draws outside a key's valid range, redrawn (the policy): "
+                + ", ".join(f"`{k}` {n}" for k, n in sorted(refused.items())),
+                "",
+            ]
+            if refused and any(refused.values())
+            else []
+        ),
         "| failure | runs |",
         "|---|---|",
         *(f"| {k} | {v} |" for k, v in sorted(reasons.items())),
@@ -465,18 +559,10 @@ def write_report(
         plt.close(fig)
         lines += ["![envelope](envelope.png)", ""]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    peak = [r["peak_buckle_m"] * 1e6 for r in rows if r.get("peak_buckle_m") is not None]
-    settle = [
-        r["settling_x_s"] * 1e3
-        for r in rows
-        if r.get("settling_x_s") is not None and math.isfinite(r["settling_x_s"])
-    ]
-    axes[0].hist(peak, bins=40)
-    axes[0].set_xlabel("peak buckle [um]")
-    axes[1].hist(settle, bins=40)
-    axes[1].set_xlabel("settling time of x [ms]")
-    for ax in axes:
-        ax.set_ylabel("runs")
+    panels = (("peak_buckle_m", 1e6, "peak buckle [um]"),
+              ("settling_x_s", 1e3, "settling time of x [ms]"))  # fmt: skip
+    for ax, (key, scale, label) in zip(axes, panels, strict=True):
+        _histogram(ax, [r.get(key) for r in rows], scale, label)
     fig.tight_layout()
     fig.savefig(out_dir / "histograms.png", dpi=110)
     plt.close(fig)

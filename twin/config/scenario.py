@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -21,7 +22,17 @@ from msgspec import Meta
 
 from twin.errors import ConfigError
 from twin.model import BuckleConvention, NipModel, Reference
-from twin.schema import AngleDeg, Finite, NonNegative, Positive, Table, Text, convert, parse_toml
+from twin.schema import (
+    AngleDeg,
+    Finite,
+    NonNegative,
+    Positive,
+    Table,
+    Text,
+    convert,
+    parse_toml,
+    read_text,
+)
 
 #: Scenarios shipped with the package, loadable by name.
 SCENARIO_PACKAGE = "twin.scenarios"
@@ -245,6 +256,11 @@ def check_period(control_period_s: float, timestep_s: float) -> int:
 def _cross_checks(s: Scenario) -> None:
     """The rules that tie keys of different sections together."""
     sim, contact, sheet, ana = s.simulation, s.contact, s.sheet, s.analytic
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}", s.name):
+        raise ConfigError(
+            f"name must be a file name (it names the run's files): letters, digits and . _ + - "
+            f"only, not starting with '.', at most 100 characters; got {s.name!r}"
+        )
     kind = s.controller.get("kind")
     if not isinstance(kind, str) or not kind:
         raise ConfigError(
@@ -333,7 +349,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
             raise ConfigError(f"scenario file {str(path)!r} does not exist")
-        return parse_scenario(path.read_text(encoding="utf-8"), origin=str(path))
+        return parse_scenario(read_text(path, "scenario file"), origin=str(path))
     name = str(name_or_path)
     if name not in shipped_scenarios():
         raise ConfigError(

@@ -9,12 +9,11 @@ from typing import Any
 
 import msgspec
 import numpy as np
-from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from twin.errors import ConfigError
-from twin.recording.schema import RecordingError
+from twin.recording.schema import CONTROLLER_TOPIC, TOPICS, RecordingError
 from twin.summary import Summary
 
 FloatArray = np.ndarray
@@ -78,8 +77,29 @@ def read_recording(path: Path) -> Recording:
                 elif isinstance(record, Schema):
                     pass
             rec.complete = "summary" in rec.metadata
-        except (McapError, EOFError, ValueError, KeyError) as exc:
-            rec.error = f"{type(exc).__name__}: {exc}"
-    if not rec.messages and rec.error is not None:
-        raise RecordingError(f"{str(path)!r} holds no readable message ({rec.error})")
+            if not rec.complete:
+                rec.error = "the file ends before its summary (the run was killed)"
+        except Exception as exc:  # a cut or corrupt file: any decoder may fail, the rest is lost
+            rec.error = f"unreadable from a byte on ({type(exc).__name__}: {exc})"
+    if not rec.messages:
+        raise RecordingError(
+            f"{str(path)!r} holds no readable message ({rec.error or 'empty recording'})"
+        )
+    if not rec.complete:
+        _whole_samples(rec)
     return rec
+
+
+def _whole_samples(rec: Recording) -> None:
+    """A cut file can end inside a sample (its state written, its wheels not): keep the
+    samples every per-sample topic holds, so that the topics' columns line up."""
+    topics = [t for t in (*TOPICS, CONTROLLER_TOPIC) if t in rec.messages and t != "/scene"]
+    if not topics:
+        return
+    n = min(len(rec.messages[t]) for t in topics)
+    cut = [t for t in topics if len(rec.messages[t]) > n]
+    for t in cut:
+        del rec.messages[t][n:]
+        del rec.times_ns[t][n:]
+    if cut:
+        rec.error = f"{rec.error}; the last sample was cut in {cut}, kept {n} whole samples"

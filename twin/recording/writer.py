@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import subprocess
 from importlib import metadata
@@ -69,14 +70,21 @@ def versions() -> dict[str, str]:
     return out
 
 
+#: The suffix of a recording still being written (or left by a killed process).
+PARTIAL_SUFFIX = ".partial"
+
+
 class McapRecorder:
     """Writes one run as it happens: `write(row)` per sample, `close(summary)` at the end."""
 
     def __init__(self, path: Path, *, scenario_text: str, plant: str, sheet: str,
                  nip_half_span_m: float, wheel_radius_m: float) -> None:  # fmt: skip
         self.path = path
+        #: Written here, renamed to `path` when closed: a complete recording is never replaced
+        #: by a partial one, and a killed process leaves `NAME.mcap.partial` (readable).
+        self.partial_path = path.with_name(path.name + PARTIAL_SUFFIX)
         path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: IO[bytes] = path.open("wb")
+        self._file: IO[bytes] = self.partial_path.open("wb")
         self._writer = Writer(
             self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD, enable_crcs=True
         )
@@ -256,4 +264,5 @@ class McapRecorder:
         self._writer.add_metadata("summary", {"json": json_text(clean, indent=None)})
         self._writer.finish()
         self._file.close()
+        os.replace(self.partial_path, self.path)
         self.closed = True

@@ -29,7 +29,6 @@ Every closed-loop case leaves its MCAP recording.
 """
 
 import hashlib
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -39,6 +38,7 @@ import numpy as np
 
 from twin.config import Scenario
 from twin.errors import SimulationError, TwinError
+from twin.outdir import OutputDir, read_journal
 from twin.schema import json_text, to_builtins
 from twin.studies.noslip_cases import (
     DIVERGENCE_TOL_M,
@@ -232,22 +232,35 @@ def noslip_study(
     progress: Callable[[int, int, str], None] | None = None,
     families: list[str] | None = None,
     ray_address: str | None = None,
+    force: bool = False,
 ) -> list[dict[str, Any]]:
     """Run every case, or those of `families`, through the sweep engine's pool
     (`twin.sweep.map_tasks`: local processes or Ray); write results.json, report.md and the
     figures. Resumable: each finished case is journalled (`cases.jsonl`) and a rerun into
     the same directory runs only the cases the journal lacks."""
+
+    wanted = [c for c in cases(quick) if families is None or c.family in families]
+    with OutputDir(out_dir, "study", {"study": "noslip"}, force=force,
+                   in_place=("cases.jsonl", "cases/")) as out:  # fmt: skip
+        rows = _run_cases(wanted, out, workers, ray_address, progress)
+        (out.staging / "results.json").write_text(json_text(rows) + "\n")
+        write_report(rows, out.staging, quick)
+    return rows
+
+
+def _run_cases(
+    wanted: list[Case],
+    out: OutputDir,
+    workers: int,
+    ray_address: str | None,
+    progress: Callable[[int, int, str], None] | None,
+) -> list[dict[str, Any]]:
+    """The cases the journal lacks, journalled as they finish; every wanted row, in order."""
     from twin.sweep import map_tasks
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    wanted = [c for c in cases(quick) if families is None or c.family in families]
+    out_dir = out.path
     journal = out_dir / "cases.jsonl"
-    done: dict[str, dict[str, Any]] = {}
-    if journal.exists():
-        for line in journal.read_text().splitlines():
-            if line.strip():
-                row = json.loads(line)
-                done[row["name"]] = row
+    done = {row["name"]: row for row in read_journal(journal) if "name" in row}
     keys = {c.name: case_key(c) for c in wanted}
     # A journalled row counts only for the same case on the same scenario (its key).
     done = {name: row for name, row in done.items() if row.get("key") == keys.get(name)}
@@ -261,10 +274,7 @@ def noslip_study(
             done[row["name"]] = row
             if progress is not None:
                 progress(i, len(todo), row["name"])
-    rows = [done[c.name] for c in wanted]  # in the catalogue's order, however they finished
-    (out_dir / "results.json").write_text(json_text(rows) + "\n")
-    write_report(rows, out_dir, quick)
-    return rows
+    return [done[c.name] for c in wanted]  # in the catalogue's order, however they finished
 
 
 def noslip_headline(rows: list[dict[str, Any]]) -> str:
