@@ -19,6 +19,7 @@ from typing import Any
 
 from scipy.integrate import solve_ivp
 
+from controllers.paper import PaperController
 from twin.closed_loop import ClosedLoop
 from twin.config import load_scenario, parse_scenario, with_overrides
 from twin.loop import (
@@ -28,15 +29,17 @@ from twin.loop import (
     trajectory_from_states,
 )
 from twin.plant_analytic import AnalyticPlant
+from twin.schema import to_builtins
 from twin.summary import summarise
 from twin.trajectory import Trajectory
 
 
 def headline(tr: Trajectory) -> dict[str, float]:
     s = summarise(tr)
+    settling = to_builtins(s.settling_time_s)
     return {
-        "peak_delta_m": s["buckle"]["peak_m"],
-        **{f"settling_{k}_s": v for k, v in s["settling_time_s"].items()},
+        "peak_delta_m": s.buckle.peak_m,
+        **{f"settling_{k}_s": math.nan if v is None else v for k, v in settling.items()},
     }
 
 
@@ -54,6 +57,7 @@ def bench(repeats: int = 5) -> dict[str, Any]:
     paper = load_scenario("paper")
     scenario = parse_scenario(with_overrides(paper.source_text, {"analytic.loop": "continuous"}))
     ctl = build_controller(scenario)
+    assert isinstance(ctl, PaperController)  # the continuous loop is the paper's law's
     plant = AnalyticPlant(scenario.model())
     x0 = closed_loop_initial_state(scenario, plant, ctl)
     rhs = ClosedLoop(ctl).rhs

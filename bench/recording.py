@@ -32,7 +32,7 @@ def bench(repeats: int = 3) -> dict[str, Any]:
             start = time.perf_counter()
             with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
                 run_mujoco(scenario, sinks=[recorder])
-                recorder.close({"completed": True})
+                recorder.close(None)
             recorded.append(time.perf_counter() - start)
             start = time.perf_counter()
             write_rrd(read_recording(mcap), rrd)

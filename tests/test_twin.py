@@ -242,7 +242,7 @@ def test_the_papers_controller_holds_a_stiff_nip_from_rolling_equilibrium(paper:
     errors = {}
     for start in ("unsteered", "rolling-equilibrium"):
         result = run_mujoco(variant(paper, **stiff, **{"contact.start": start}))
-        errors[start] = summarise(result.trajectory)["final_error"]
+        errors[start] = summarise(result.trajectory).final_error
     assert abs(errors["unsteered"].delta_m) > 4e-6
     e = errors["rolling-equilibrium"]
     assert abs(e.x_m) <= 20e-6 and abs(e.phi_rad) <= 1e-4 and abs(e.delta_m) <= 1e-6

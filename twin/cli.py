@@ -34,6 +34,8 @@ from twin.summary import Summary
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+#: A run whose estimate passes this is announced before it starts.
+NOTE_BYTES = 256 * 2**20
 FORCE_HELP = "clear --out first if it holds something else (default: refuse it)"
 
 
@@ -379,7 +381,9 @@ def _main(argv: Sequence[str] | None = None) -> int:
             from twin.loop import build_controller
 
             build_controller(scenario)
-            check_run(scenario, args.plant, args.budget_gib, args.max_steps)
+            estimate = check_run(scenario, args.plant, args.budget_gib, args.max_steps)
+            if max(estimate.memory_bytes, estimate.disk_bytes) > NOTE_BYTES:
+                print(f"twin: note: this run is large: {estimate.describe()}", file=sys.stderr)
     except ConfigError as exc:
         print(f"twin: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
