@@ -88,6 +88,7 @@ def test_the_study_resumes_through_the_sweep_engine(tmp_path: Path) -> None:
     ) == 3
 
 
+@pytest.mark.slow
 def test_a_journalled_case_of_another_scenario_is_run_again(tmp_path: Path) -> None:
     """The journal keys each case by the case and its scenario text: a row whose key no longer
     matches (the base scenario changed) is not reused."""
