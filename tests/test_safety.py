@@ -36,9 +36,11 @@ def _outputs(path: Path) -> set[str]:
 
 
 def _short(tmp_path: Path, paper_text: str, name: str = "paper", duration: str = "0.02") -> Path:
+    """The paper scenario, cut short, without its requirements (a short run misses them)."""
     path = tmp_path / f"{name}.toml"
     path.write_text(
-        paper_text.replace('name = "paper"', f'name = "{name}"')
+        paper_text.split("[[requirements]]")[0]
+        .replace('name = "paper"', f'name = "{name}"')
         .replace("duration_s = 0.4", f"duration_s = {duration}")
     )  # fmt: skip
     return path

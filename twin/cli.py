@@ -1,7 +1,8 @@
 """The `twin` command line: parse, build the config, call the library, print a short summary.
 
 Exit codes: 0 ok, 1 the run failed, 2 bad input or environment (a `ConfigError`, a usage
-error, a file-system error, a resource limit), 130 interrupted (Ctrl-C of a sweep or study).
+error, a file-system error, a resource limit), 3 a requirement failed (or, for `compare`, a
+signal differs beyond its tolerance), 130 interrupted (Ctrl-C of a sweep or study).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from twin.budget import BUDGET_GIB, MAX_RUNS, MAX_STEPS, check_run
+from twin.compare import ATOL_M, ATOL_RAD, ATOL_RATE
 from twin.config import (
     Scenario,
     load_scenario,
@@ -27,15 +29,18 @@ from twin.config import (
 )
 from twin.errors import ConfigError, TwinError
 from twin.outdir import OutputDir
+from twin.progress import Bar, Progress, ProgressSink
+from twin.requirements import check_plant, judge, parse_requirements, print_verdicts, write_junit
 from twin.schema import read_text
 from twin.studies import STUDIES
-from twin.summary import Summary
+from twin.summary import Summary, Verdict
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_REQUIREMENT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 #: A run whose estimate passes this is announced before it starts.
 NOTE_BYTES = 256 * 2**20
+JUNIT_HELP = "write a JUnit XML report (one testcase per requirement or signal)"
 FORCE_HELP = "clear --out first if it holds something else (default: refuse it)"
 
 
@@ -54,6 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--out", type=Path, required=True, help="output directory")
     run.add_argument("--force", action="store_true", help=FORCE_HELP)
+    run.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
+    run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument(
         "--budget-gib",
         type=float,
@@ -70,6 +77,35 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("scenario")
     export.add_argument("file", type=Path)
     sub.add_parser("scenarios", help="list the shipped scenarios")
+    check = sub.add_parser("check", help="judge requirements on a finished run's directory")
+    check.add_argument("dir", type=Path, help="a run's --out directory")
+    check.add_argument(
+        "--require",
+        type=Path,
+        metavar="FILE.toml",
+        help="[[requirements]] to judge (default: the run's own scenario's)",
+    )
+    check.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
+    compare = sub.add_parser("compare", help="compare a run with a baseline run, signal by signal")
+    compare.add_argument("baseline", type=Path)
+    compare.add_argument("candidate", type=Path)
+    compare.add_argument("--atol-m", type=float, default=ATOL_M,
+                         help=f"tolerance of x, y, delta (default {ATOL_M:g} m)")  # fmt: skip
+    compare.add_argument(
+        "--atol-rad",
+        type=float,
+        default=ATOL_RAD,
+        help=f"tolerance of phi and the wheel angles (default {ATOL_RAD:g} rad)",
+    )
+    compare.add_argument(
+        "--atol-rate",
+        type=float,
+        default=ATOL_RATE,
+        help=f"tolerance of wheel rates and slip (default {ATOL_RATE:g} /s)",
+    )
+    compare.add_argument("--figure", type=Path, default=Path("compare.png"),
+                         help="the differences over time (default ./compare.png)")  # fmt: skip
+    compare.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
     replay = sub.add_parser("replay", help="rebuild the Rerun recording of an MCAP archive")
     replay.add_argument("file", type=Path)
     how = replay.add_mutually_exclusive_group(required=True)
@@ -83,6 +119,7 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", type=Path, required=True)
     sw.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
     sw.add_argument("--force", action="store_true", help=FORCE_HELP)
+    sw.add_argument("--quiet", action="store_true", help="no progress output")
     sw.add_argument("--max-runs", type=int, default=MAX_RUNS,
                     help=f"refuse a sweep of more runs (default {MAX_RUNS:,})")  # fmt: skip
     sw.add_argument(
@@ -112,6 +149,7 @@ def _parser() -> argparse.ArgumentParser:
         one.add_argument("--out", type=Path, required=True)
         one.add_argument("--workers", type=int, default=2, help="processes (default 2)")
         one.add_argument("--force", action="store_true", help=FORCE_HELP)
+        one.add_argument("--quiet", action="store_true", help="no progress output")
         one.add_argument(
             "--family", action="append", choices=registered.families,
             help="only these families of cases (repeatable; default all)",
@@ -249,13 +287,11 @@ def _workers(requested: int, ray: str | None) -> int:
 
 
 def _study(args: argparse.Namespace) -> int:
-    from twin.studies import print_progress
-
     workers = _workers(args.workers, args.ray)
     study = STUDIES[args.study]
     start = time.perf_counter()
     rows = study.run(
-        args.out, quick=args.quick, workers=workers, progress=print_progress,
+        args.out, quick=args.quick, workers=workers, progress=Bar("cases", args.quiet),
         families=args.family, ray_address=args.ray, force=args.force,
     )  # fmt: skip
     print(f"  {len(rows)} cases in {time.perf_counter() - start:.0f} s: {study.headline(rows)}")
@@ -274,12 +310,8 @@ def _sweep(args: argparse.Namespace) -> int:
     workers = _workers(args.workers, args.ray)
     spec = parse_spec(read_text(args.spec, "sweep spec"), origin=str(args.spec))
 
-    def progress(done: int, total: int) -> None:
-        sys.stderr.write(f"\r  {done}/{total} runs")
-        if done == total:
-            sys.stderr.write("\n")
-
     start = time.perf_counter()
+    progress = Bar("runs", args.quiet)
     out = sweep(spec, args.out, workers=workers, ray_address=args.ray, progress=progress,
                 force=args.force, max_runs=args.max_runs)  # fmt: skip
     rows = out["rows"]
@@ -373,6 +405,10 @@ def _main(argv: Sequence[str] | None = None) -> int:
         return _sweep(args)
     if args.command == "creep-coefficient":
         return _creep_coefficient(args)
+    if args.command == "check":
+        return _check(args)
+    if args.command == "compare":
+        return _compare(args)
     try:
         scenario = load_scenario(args.scenario)
         if getattr(args, "sheet", None):
@@ -382,6 +418,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
             build_controller(scenario)
             estimate = check_run(scenario, args.plant, args.budget_gib, args.max_steps)
+            check_plant(scenario.requirements, args.plant)
             if max(estimate.memory_bytes, estimate.disk_bytes) > NOTE_BYTES:
                 print(f"twin: note: this run is large: {estimate.describe()}", file=sys.stderr)
     except ConfigError as exc:
@@ -412,7 +449,9 @@ def _main(argv: Sequence[str] | None = None) -> int:
                     for row in analytic_rows(result):
                         recorder.write(row)
                 else:
-                    result = run_mujoco(scenario, sinks=[recorder])
+                    progress = Progress(estimate.samples, "twin", args.quiet)
+                    result = run_mujoco(scenario, sinks=[recorder, ProgressSink(progress)])
+                    progress.close()
                 summary = write_outputs(result, out.staging)
                 recorder.close(summary)
             write_rrd(read_recording(mcap_path), out.staging / f"{scenario.name}.rrd")
@@ -422,10 +461,85 @@ def _main(argv: Sequence[str] | None = None) -> int:
             print(f"twin: run failed: {exc} (recording so far, closed: {final})", file=sys.stderr)
             return EXIT_FAILED
     print_table(summary)
+    print_verdicts(summary.requirements)
     print(f"  outputs in {args.out}/")
+    suite = f"{scenario.name} ({args.plant} plant)"
+    if args.junit is not None:
+        write_junit(args.junit, [(suite, summary.requirements, summary.wall_time_s or 0.0)])
     if not result.completed:
         print(f"twin: run failed: {result.error}", file=sys.stderr)
         return EXIT_FAILED
+    return _requirements_exit(summary.requirements)
+
+
+def _requirements_exit(verdicts: tuple[Verdict, ...]) -> int:
+    failed = [v.name for v in verdicts if not v.passed]
+    if failed:
+        print(f"twin: {len(failed)} of {len(verdicts)} requirements failed: {failed}",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_REQUIREMENT
+    return EXIT_OK
+
+
+def _check(args: argparse.Namespace) -> int:
+    """Requirements judged on a finished run's directory, without running it again."""
+    summary_path = args.dir / "summary.json"
+    if not summary_path.is_file():
+        raise ConfigError(f"{str(args.dir)!r} holds no summary.json: not a finished run's --out")
+    summary = Summary.decode(read_text(summary_path, "summary"))
+    if args.require is not None:
+        requirements = parse_requirements(read_text(args.require, "requirements file"),
+                                          str(args.require))  # fmt: skip
+    else:
+        requirements = load_scenario(args.dir / "scenario.toml").requirements
+    check_plant(requirements, summary.plant)
+    verdicts = judge(requirements, summary)
+    print(f"  {args.dir}: scenario {summary.scenario!r} on the {summary.plant} plant, "
+          f"completed {summary.completed}")  # fmt: skip
+    if not verdicts:
+        print("  no requirements to judge")
+    print_verdicts(verdicts)
+    if args.junit is not None:
+        write_junit(args.junit, [(f"{summary.scenario} ({summary.plant} plant)", verdicts, 0.0)])
+    if not summary.completed:
+        print(f"twin: the run did not complete: {summary.error}", file=sys.stderr)
+        return EXIT_FAILED
+    return _requirements_exit(verdicts)
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from twin import compare
+
+    base, cand = compare.load_run(args.baseline), compare.load_run(args.candidate)
+    differences, warnings = compare.compare_runs(
+        base, cand, args.atol_m, args.atol_rad, args.atol_rate
+    )
+    for warning in warnings:
+        print(f"twin: warning: {warning}", file=sys.stderr)
+    width = max(len(d.signal) for d in differences)
+    print(f"  {'signal':<{width}}  {'max |difference|':>18}  {'at t [s]':>10}  tolerance")
+    for d in differences:
+        mark = "" if d.within else "  DIFFERS"
+        print(f"  {d.signal:<{width}}  {d.max_abs:>12.4g} {d.unit:<5}  {d.at_time_s:>10.6g}  "
+              f"{d.tolerance:g}{mark}")  # fmt: skip
+    a, b = compare.headline(base.summary), compare.headline(cand.summary)
+    print(f"\n  {'':<18}  {'baseline':>16}  {'candidate':>16}")
+    for key in a:
+        print(f"  {key:<18}  {a[key]:>16}  {b.get(key, 'n/a'):>16}")
+    compare.figure(base, cand, args.figure)
+    print(f"  differences over time: {args.figure}")
+    verdicts = compare.verdicts(differences)
+    if args.junit is not None:
+        write_junit(args.junit, [(f"compare {cand.summary.scenario}", verdicts, 0.0)])
+    worst = [d for d in differences if not d.within]
+    if worst:
+        top = max(worst, key=lambda d: d.max_abs / d.tolerance)
+        print(
+            f"twin: {len(worst)} signals differ beyond their tolerance; most: {top.signal} by "
+            f"{top.max_abs:.4g} {top.unit} at t = {top.at_time_s:.6g} s",
+            file=sys.stderr,
+        )
+        return EXIT_REQUIREMENT
     return EXIT_OK
 
 

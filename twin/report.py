@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import msgspec
+
 from twin.config import Scenario
 from twin.figures import paper_figures, twin_figures
 from twin.schema import convert, to_builtins
@@ -31,7 +33,7 @@ def run_summary(result: RunResult) -> Summary:
     twin_fields = {} if twin is None else to_builtins(twin)
     twin_fields.pop("twin_warnings", None)
     twin_fields.pop("twin_valid", None)
-    return convert(
+    summary = convert(
         {
             "scenario": result.scenario.name,
             "plant": result.plant,
@@ -55,6 +57,11 @@ def run_summary(result: RunResult) -> Summary:
         Summary,
         "summary",
     )
+    from twin.requirements import judge
+
+    return msgspec.structs.replace(
+        summary, requirements=judge(result.scenario.requirements, summary)
+    )
 
 
 def ignored_keys(scenario: Scenario, plant: str) -> list[str]:
@@ -72,8 +79,9 @@ def ignored_keys(scenario: Scenario, plant: str) -> list[str]:
 
 
 def write_outputs(result: RunResult, out_dir: Path) -> Summary:
-    """Write summary.json, trajectory.npz (twin.npz for the MuJoCo plant), fig5-8.png (and
-    slip.png, buckle.png for the MuJoCo plant); returns the summary."""
+    """Write summary.json, scenario.toml (the scenario as run), trajectory.npz (twin.npz for
+    the MuJoCo plant), fig5-8.png (and slip.png, buckle.png for the MuJoCo plant); returns
+    the summary."""
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = run_summary(result)
     result.trajectory.save_npz(out_dir / "trajectory.npz")
@@ -84,4 +92,5 @@ def write_outputs(result: RunResult, out_dir: Path) -> Summary:
     if result.twin is not None:
         twin_figures(result.trajectory, result.twin, out_dir, title)
     (out_dir / "summary.json").write_bytes(summary.encode())
+    (out_dir / "scenario.toml").write_text(result.scenario.source_text, encoding="utf-8")
     return summary

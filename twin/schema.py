@@ -75,14 +75,14 @@ def _dotted(prefix: str, steps: list[str | int]) -> str:
 def within_bounds(kind: type, dotted: str) -> Callable[[float], bool]:
     """A test of a number against the bounds `kind` declares for the key `dotted`
     ("sheet.width_m", "controller.k[3]"); keys without declared bounds accept any number."""
-    info = _type_at(kind, _split("$." + dotted))
+    info = declared_type(kind, _split("$." + dotted))
     bounds = [(getattr(info, name, None), name) for name in ("gt", "ge", "lt", "le")]
     tests = {"gt": float.__gt__, "ge": float.__ge__, "lt": float.__lt__, "le": float.__le__}
     active = [(tests[name], float(bound)) for bound, name in bounds if bound is not None]
     return lambda x: math.isfinite(x) and all(test(float(x), b) for test, b in active)
 
 
-def _type_at(kind: type, steps: list[str | int]) -> Any:
+def declared_type(kind: type, steps: list[str | int]) -> Any:
     """The declared type (msgspec.inspect) at `steps` inside `kind`; None when unknown."""
     info: Any = msgspec.inspect.type_info(kind)
     for step in [*steps, None]:
@@ -143,7 +143,7 @@ def describe(exc: msgspec.ValidationError, data: Any, kind: type, prefix: str = 
     steps = _split(path.rstrip("`"))
     unknown = re.fullmatch(r"Object contains unknown field `(.+)`", message)
     if unknown:
-        declared = _type_at(kind, steps)
+        declared = declared_type(kind, steps)
         fields = (
             sorted(f.encode_name for f in declared.fields)
             if isinstance(declared, msgspec.inspect.StructType)
@@ -158,7 +158,7 @@ def describe(exc: msgspec.ValidationError, data: Any, kind: type, prefix: str = 
     value = _at(data, steps)
     if isinstance(value, float) and not math.isfinite(value):
         return f"{key} must be finite, got {value!r}"
-    phrase = _phrase(message, _type_at(kind, steps))
+    phrase = _phrase(message, declared_type(kind, steps))
     if value is _MISSING or isinstance(value, dict):
         return f"{key} {phrase}"
     return f"{key} {phrase}, got {value!r}"

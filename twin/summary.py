@@ -187,6 +187,30 @@ class TwinFigures(Table, frozen=True):
     real_time_factor: float
 
 
+class Verdict(Table, frozen=True):
+    """A requirement judged on one run (`twin.requirements`)."""
+
+    name: str
+    metric: str
+    value: bool | float | None
+    bound: str  # the bounds, as stated ("|.| <= 2e-05")
+    passed: bool
+    reason: str  # why it failed ("" when it passed)
+
+
+#: The fields of the summary only the MuJoCo twin produces.
+TWIN_FIELDS = (
+    "slip",
+    "traction_at_start",
+    "model_divergence",
+    "slip_reconstruction_residual",
+    "constraint_residual_max_m_s",
+    "buckle_height_peak_m",
+    "creep",
+    "real_time_factor",
+)
+
+
 class Summary(Table, frozen=True, kw_only=True, omit_defaults=True):
     """`summary.json`: what ran, how far, and its figures. The twin's fields are None (and
     absent from the file) on the analytic plant."""
@@ -215,6 +239,8 @@ class Summary(Table, frozen=True, kw_only=True, omit_defaults=True):
     real_time_factor: float | None = None
     valid: bool
     warnings: tuple[str, ...]
+    #: The scenario's requirements judged on this run (`twin.requirements`).
+    requirements: tuple[Verdict, ...] = ()
     wall_time_s: float | None = None
 
     def encode(self) -> bytes:

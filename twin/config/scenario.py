@@ -200,6 +200,26 @@ class ActuationConfig(Table, frozen=True):
     steer_kv: Positive = 0.02  # N m s/rad: steering rate servo (damping ratio ~0.85)
 
 
+class Requirement(Table, frozen=True):
+    """One `[[requirements]]` table: a bound on a metric of the run's summary.json
+    (`twin.requirements` checks the metric's path and judges it)."""
+
+    name: Text  # unique in the scenario
+    metric: Text  # dotted path into summary.json: "final_error.x_m", "steer_peak_rad[1]"
+    max: Finite | None = None
+    min: Finite | None = None
+    abs_max: Finite | None = None
+    equals: bool | Finite | None = None
+
+    def bounds(self) -> dict[str, Any]:
+        return {k: v for k in ("max", "min", "abs_max", "equals")
+                if (v := getattr(self, k)) is not None}  # fmt: skip
+
+    def describe(self) -> str:
+        symbols = {"max": "<=", "min": ">=", "abs_max": "|.| <=", "equals": "=="}
+        return " and ".join(f"{symbols[k]} {v!r}" for k, v in self.bounds().items())
+
+
 class Scenario(Table, frozen=True):
     """A whole scenario file. `[controller]` holds `kind` (a built-in name or "module:Class",
     `controllers.registry`) and the controller's own parameters, which the controller checks
@@ -216,6 +236,7 @@ class Scenario(Table, frozen=True):
     contact: ContactConfig = msgspec.field(default_factory=ContactConfig)
     simulation: SimulationConfig = msgspec.field(default_factory=SimulationConfig)
     actuation: ActuationConfig = msgspec.field(default_factory=ActuationConfig)
+    requirements: tuple[Requirement, ...] = ()
     #: The TOML text it was read from (recorded with every run); not a key of the file.
     source_text: str = ""
 
@@ -322,6 +343,9 @@ def _cross_checks(s: Scenario) -> None:
             )
     if ana.step_s > s.duration_s:
         raise ConfigError(f"analytic.step_s = {ana.step_s!r} exceeds duration_s = {s.duration_s!r}")
+    from twin.requirements import check_requirements  # it reads the summary's declaration
+
+    check_requirements(s.requirements)
 
 
 def parse_scenario(text: str, origin: str = "<string>") -> Scenario:

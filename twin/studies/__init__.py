@@ -6,7 +6,6 @@ registry, so a new study is a new entry here, not a change to the CLI.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -34,12 +33,3 @@ STUDIES: dict[str, Study] = {
         headline=noslip_headline,
     ),
 }
-
-
-def print_progress(done: int, total: int, name: str) -> None:
-    width = 30
-    filled = round(width * done / total)
-    sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {name:<40}")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()

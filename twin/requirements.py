@@ -1,0 +1,172 @@
+"""Requirements: pass/fail bounds on a run's summary, stated in the scenario, judged after the
+run, reported to the terminal, `summary.json` and JUnit XML.
+
+A requirement names a metric, a dotted path into `summary.json` (`final_error.x_m`,
+`slip.nip1.sliding_fraction`, `steer_peak_rad[1]`), and one or more bounds:
+``max`` (value <= max), ``min`` (value >= min), ``abs_max`` (|value| <= abs_max),
+``equals`` (value == equals; booleans and numbers). Paths are checked against the summary's
+declaration (`twin.summary.Summary`) when the scenario is read; a metric that the plant does
+not produce (a slip metric on the analytic plant) is refused before the run, and a metric
+that is undefined in a run (null: a settling time never reached) fails its requirement.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any
+
+from twin.config import Requirement
+from twin.errors import ConfigError
+from twin.schema import Table, declared_type, to_builtins
+from twin.summary import TWIN_FIELDS, Summary, Verdict
+
+OPERATORS = ("max", "min", "abs_max", "equals")
+
+
+def metric_steps(metric: str) -> list[str | int]:
+    """ "slip.nip1.sliding_fraction" -> ["slip", "nip1", "sliding_fraction"]; "a[1]" -> ["a", 1]."""
+    if not re.fullmatch(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*|\[\d+\])*", metric):
+        raise ConfigError(f"metric {metric!r} is not a dotted path (a.b.c, a[1])")
+    return [int(i) if i else n for n, i in re.findall(r"([A-Za-z_]\w*)|\[(\d+)\]", metric)]
+
+
+def check_requirements(requirements: tuple[Requirement, ...], where: str = "requirements") -> None:
+    """Names unique, metrics that the summary declares (a number or a boolean), at least one
+    bound of the metric's kind; `ConfigError` naming the requirement otherwise."""
+    seen: set[str] = set()
+    for i, req in enumerate(requirements):
+        label = f"{where}[{i}] ({req.name!r})"
+        if req.name in seen:
+            raise ConfigError(f"{label}: the name is used twice; requirement names are unique")
+        seen.add(req.name)
+        info = declared_type(Summary, metric_steps(req.metric))
+        kinds = {type(t).__name__ for t in getattr(info, "types", (info,))} - {"NoneType"}
+        if not kinds or not kinds <= {"FloatType", "IntType", "BoolType"}:
+            raise ConfigError(
+                f"{label}: metric {req.metric!r} is not a number or a boolean of summary.json "
+                f"(see the README's outputs section for its fields)"
+            )
+        bounds = req.bounds()
+        if not bounds:
+            raise ConfigError(f"{label}: no bound; state one of {list(OPERATORS)}")
+        if kinds == {"BoolType"} and set(bounds) != {"equals"}:
+            raise ConfigError(f"{label}: metric {req.metric!r} is a boolean: only equals applies")
+        if "equals" in bounds and isinstance(bounds["equals"], bool) != (kinds == {"BoolType"}):
+            raise ConfigError(
+                f"{label}: equals = {bounds['equals']!r} does not match metric {req.metric!r} "
+                f"({'a boolean' if kinds == {'BoolType'} else 'a number'})"
+            )
+
+
+def check_plant(requirements: tuple[Requirement, ...], plant: str) -> None:
+    """A metric only the twin produces cannot be judged on the analytic plant: bad input."""
+    if plant == "mujoco":
+        return
+    for req in requirements:
+        if metric_steps(req.metric)[0] in TWIN_FIELDS:
+            raise ConfigError(
+                f"requirement {req.name!r}: metric {req.metric!r} is produced only by the "
+                f"mujoco plant, not the {plant} plant"
+            )
+
+
+def _value(summary: Summary, steps: list[str | int]) -> Any:
+    value: Any = to_builtins(summary)
+    for step in steps:
+        try:
+            value = value[step]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return value
+
+
+def judge(requirements: tuple[Requirement, ...], summary: Summary) -> tuple[Verdict, ...]:
+    """Each requirement against the summary."""
+    out = []
+    for req in requirements:
+        value = _value(summary, metric_steps(req.metric))
+        reason = ""
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            reason = f"{req.metric} has no value in this run (null)"
+        else:
+            for op, bound in req.bounds().items():
+                ok = {
+                    "max": lambda v, b: v <= b,
+                    "min": lambda v, b: v >= b,
+                    "abs_max": lambda v, b: abs(v) <= b,
+                    "equals": lambda v, b: v == b,
+                }[op](value, bound)
+                if not ok:
+                    reason = f"{req.metric} = {value!r} breaks {op} {bound!r}"
+                    break
+        out.append(
+            Verdict(
+                name=req.name,
+                metric=req.metric,
+                value=value,
+                bound=req.describe(),
+                passed=not reason,
+                reason=reason,
+            )
+        )
+    return tuple(out)
+
+
+def parse_requirements(text: str, origin: str) -> tuple[Requirement, ...]:
+    """`[[requirements]]` of a TOML file (`twin check --require`), checked."""
+    from twin.schema import convert, parse_toml
+
+    class File(Table, frozen=True):
+        requirements: tuple[Requirement, ...] = ()
+
+    try:
+        reqs = convert(parse_toml(text, origin), File).requirements
+        check_requirements(reqs)
+    except ConfigError as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
+    return reqs
+
+
+def print_verdicts(verdicts: tuple[Verdict, ...]) -> None:
+    if not verdicts:
+        return
+    width = max(len(v.name) for v in verdicts)
+    print("  requirements")
+    for v in verdicts:
+        mark = "pass" if v.passed else "FAIL"
+        shown = "null" if v.value is None else f"{v.value:.6g}" if isinstance(v.value, float) \
+            else str(v.value)  # fmt: skip
+        print(f"    {mark}  {v.name:<{width}}  {v.metric} = {shown} ({v.bound})"
+              + ("" if v.passed else f": {v.reason}"))  # fmt: skip
+
+
+def junit_xml(suites: list[tuple[str, tuple[Verdict, ...], float]]) -> bytes:
+    """JUnit XML: one testsuite per (name, verdicts, seconds), one testcase per requirement,
+    the value and the bound in a failure's message."""
+    root = ET.Element("testsuites")
+    for name, verdicts, seconds in suites:
+        suite = ET.SubElement(
+            root, "testsuite", name=name, tests=str(len(verdicts)),
+            failures=str(sum(not v.passed for v in verdicts)), errors="0", skipped="0",
+            time=f"{seconds:.3f}",
+        )  # fmt: skip
+        for v in verdicts:
+            case = ET.SubElement(suite, "testcase", classname=name, name=v.name, time="0")
+            if not v.passed:
+                failure = ET.SubElement(case, "failure", message=v.reason, type="requirement")
+                failure.text = f"{v.metric} = {v.value!r}; required {v.bound}"
+    ET.indent(root)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+
+
+def write_junit(path: Path, suites: list[tuple[str, tuple[Verdict, ...], float]]) -> None:
+    """The report at `path`, written whole (a temporary name renamed into place)."""
+    import os
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_bytes(junit_xml(suites))
+    os.replace(tmp, path)
