@@ -68,6 +68,7 @@ def test_quick_study_writes_its_report(tmp_path: Path, capsys: pytest.CaptureFix
     assert "holds in" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_the_study_resumes_through_the_sweep_engine(tmp_path: Path) -> None:
     """One family, twice into one directory: the second run runs no case (the journal holds
     them all) and reports the same rows, in the catalogue's order."""

@@ -125,7 +125,7 @@ def verdicts(differences: list[Difference]) -> tuple[Verdict, ...]:
             name=d.signal, metric=f"max |{d.signal} difference| [{d.unit}]", value=d.max_abs,
             bound=f"<= {d.tolerance:g} {d.unit}", passed=d.within,
             reason="" if d.within else (
-                f"{d.signal} differs by {d.max_abs:.6g} {d.unit} at t = {d.at_time_s:.6g} s "
+                f"differs by {d.max_abs:.6g} {d.unit} at t = {d.at_time_s:.6g} s "
                 f"(tolerance {d.tolerance:g})"
             ),
         )

@@ -100,7 +100,7 @@ def judge(requirements: tuple[Requirement, ...], summary: Summary) -> tuple[Verd
                     "equals": lambda v, b: v == b,
                 }[op](value, bound)
                 if not ok:
-                    reason = f"{req.metric} = {value!r} breaks {op} {bound!r}"
+                    reason = f"breaks {op} {bound!r}"
                     break
         out.append(
             Verdict(
@@ -156,7 +156,8 @@ def junit_xml(suites: list[tuple[str, tuple[Verdict, ...], float]]) -> bytes:
         for v in verdicts:
             case = ET.SubElement(suite, "testcase", classname=name, name=v.name, time="0")
             if not v.passed:
-                failure = ET.SubElement(case, "failure", message=v.reason, type="requirement")
+                message = f"{v.metric} = {v.value!r}: {v.reason}"
+                failure = ET.SubElement(case, "failure", message=message, type="requirement")
                 failure.text = f"{v.metric} = {v.value!r}; required {v.bound}"
     ET.indent(root)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
