@@ -382,3 +382,31 @@ def test_spawn_finds_the_viewer_the_package_installed() -> None:
     from twin.rerun_view import viewer_executable
 
     assert viewer_executable() == str(Path(sys.executable).parent / "rerun")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["sweep", "study"])
+def test_ctrl_c_of_a_sweep_or_study_is_exit_130_and_resumable(tmp_path: Path, command: str) -> None:
+    """A real process interrupted mid-way (SIGINT to its process group, as a terminal's
+    Ctrl-C): one line, exit 130, no traceback from it or its workers, the journal kept; the
+    same command then resumes and finishes."""
+    spec = tmp_path / "long.toml"
+    grid = [round(-0.01 + i * 0.001, 4) for i in range(21)]
+    spec.write_text(SMALL_SWEEP.replace("grid = [-0.01, 0.01]", f"grid = {grid}"))
+    out = tmp_path / "out"
+    args = (["sweep", str(spec)] if command == "sweep" else ["study", "noslip", "--quick",
+            "--family", "open loop"]) + ["--out", str(out), "--workers", "2"]  # fmt: skip
+    proc = subprocess.Popen([sys.executable, "-m", "twin.cli", *args], stderr=subprocess.PIPE,
+                            stdout=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    journal = out / ("runs.jsonl" if command == "sweep" else "cases.jsonl")
+    deadline = time.monotonic() + 120
+    while not (journal.exists() and journal.stat().st_size > 0) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert b"Traceback" not in err and b"interrupted" in err
+    done = len(read_journal(journal))
+    assert done >= 1
+    assert main([*args, "--quiet"]) == 0
+    assert len(read_journal(journal)) > done

@@ -64,8 +64,13 @@ def test_quick_study_writes_its_report(tmp_path: Path, capsys: pytest.CaptureFix
     assert not by_name["controller-paper-K50"]["meets_targets"]
     assert "controller 'creep-robust'** (from the rolling equilibrium" in report
     # Every closed-loop case (4) and every controllers case (4) leaves its recording.
-    assert len(list((tmp_path / "cases").glob("*.mcap"))) == 8
+    recordings = sorted((tmp_path / "cases").glob("*.mcap"))
+    assert len(recordings) == 8
     assert "holds in" in capsys.readouterr().out
+    # A case's recording carries the run's whole summary: `twin info` shows it.
+    assert main(["info", str(recordings[0])]) == 0
+    shown = capsys.readouterr().out
+    assert "scenario / plant" in shown and "(none" not in shown
 
 
 @pytest.mark.slow

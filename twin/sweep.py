@@ -342,8 +342,17 @@ def _local(fn: Callable[[Any], dict[str, Any]], tasks: list[Any],
     if workers == 1 or len(tasks) <= 1:  # a pool's start (~2 s) is not worth one run
         yield from map(fn, tasks)
         return
-    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(workers, initializer=_leave_interrupts_to_the_parent) as pool:
         yield from pool.imap_unordered(fn, tasks, chunksize=max(1, len(tasks) // (workers * 20)))
+
+
+def _leave_interrupts_to_the_parent() -> None:
+    """Workers ignore Ctrl-C (the terminal sends it to the whole process group): the parent
+    stops the pool and reports the interruption once, without a traceback per worker."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _ray(fn: Callable[[Any], dict[str, Any]], tasks: list[Any],
