@@ -10,10 +10,12 @@
        the small, stiff problem in a few iterations; implicitfast keeps the friction rows'
        damping that the creep law sets (MuJoCo 4's discrete integrator recomputes it in
        mj_step2). Islands are off: the creep law rotates the nips' Jacobian rows, and with
-       islands MuJoCo keeps a transposed copy that Python cannot update. -->
+       islands MuJoCo keeps a transposed copy that Python cannot update. The midphase is off:
+       a handful of geoms, so the bounding-volume tree costs more than it saves (the physics
+       step 12 % faster, results bitwise equal; models/README.md). -->
   <option timestep="1e-4" integrator="implicitfast" cone="elliptic" impratio="1" solver="Newton"
           iterations="50" tolerance="1e-10" gravity="0 0 -9.81">
-    <flag island="disable"/>
+    <flag island="disable" midphase="disable"/>
   </option>
 
   <visual>

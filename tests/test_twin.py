@@ -317,3 +317,24 @@ def test_shell_validates_the_strips_on_the_paper_scenario(paper: Scenario, paper
     assert abs(a.final_error.phi_rad - b.final_error.phi_rad) < 1e-5
     assert abs(a.final_error.delta_m - b.final_error.delta_m) < 0.5e-6
     assert abs(a.final_error.x_m) <= 20e-6 and abs(a.final_error.delta_m) <= 1e-6
+
+
+@pytest.mark.slow
+def test_the_midphase_flag_changes_nothing(paper: Scenario) -> None:
+    """The model ships with the collision midphase off (a speed choice, models/README.md):
+    the twin with it on again gives bitwise the same run."""
+    from twin.loop import build_controller, run_loop
+    from twin.plant_mujoco import MujocoPlant
+
+    short = msgspec.structs.replace(paper, duration_s=0.02)
+    runs = []
+    for midphase in (False, True):
+        plant = MujocoPlant(short)
+        assert plant.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_MIDPHASE
+        if midphase:
+            plant.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)
+            plant.reset()
+        controller = build_controller(short, short.simulation.controller_convention)
+        runs.append(run_loop(short, plant, controller, []))
+    np.testing.assert_array_equal(runs[0].trajectory.p, runs[1].trajectory.p)
+    np.testing.assert_array_equal(runs[0].twin.slip_along_m_s, runs[1].twin.slip_along_m_s)
