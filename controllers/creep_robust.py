@@ -46,18 +46,18 @@ from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from msgspec import Meta
-from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 from controllers.interface import Observation
 from controllers.paper import Gains4, PaperController, PaperGains
+from twin.kernel import kernel
 from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, X, Y, g_entries
 from twin.schema import Finite, NonNegative, Positive
 
 FloatArray = NDArray[np.float64]
 
 
-@register_jitable
+@kernel
 def slip_velocity(params: Sequence[float], p: Any, pdot: Any) -> tuple[float, ...]:
     """w = pdot[0:4] - G(p) eta (eqs 9-12) on floats; params: `PaperController.params`."""
     b, r, sg = params[0], params[1], params[2]
@@ -69,7 +69,7 @@ def slip_velocity(params: Sequence[float], p: Any, pdot: Any) -> tuple[float, ..
             pdot[PHI] - (g[4] * w1 + g[5] * w2), pdot[DELTA] - (g[6] * w1 + g[7] * w2))  # fmt: skip
 
 
-@register_jitable
+@kernel
 def robust_update(params, robust, t, p, pdot, filtered, integral, period):
     """One sample of what the creep-robust law adds to v: returns (a1..a4, damping added,
     w1..w4) and updates `filtered` (the slip velocity's low-pass, 4) and `integral` (the

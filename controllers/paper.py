@@ -34,11 +34,11 @@ from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from msgspec import Meta
-from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
 from controllers.interface import Command, Observation
 from twin.errors import ConfigError, SimulationError, SingularControlError
+from twin.kernel import kernel
 from twin.model import (
     DELTA,
     PHI,
@@ -114,7 +114,7 @@ def singular_error(wheel: int, what: str, time_s: float) -> SingularControlError
     )
 
 
-@register_jitable
+@kernel
 def paper_law(params: Sequence[float], t: Num, p: Any, pdot: Any,
               z1: Num, z2: Num, c1: Num, s1: Num, c2: Num, s2: Num,
               a1: Num = 0.0, a2: Num = 0.0, a3: Num = 0.0,
@@ -154,7 +154,7 @@ def paper_law(params: Sequence[float], t: Num, p: Any, pdot: Any,
             x_d, y_d, phi_d, delta_d)  # fmt: skip
 
 
-@register_jitable
+@kernel
 def sampled_law(params: Sequence[float], t: float, p: Any, pdot: Any,
                 z1: float, z2: float, period: float,
                 a1: float, a2: float, a3: float, a4: float) -> tuple[float, ...]:  # fmt: skip

@@ -52,8 +52,9 @@ def test_controllers_never_reach_mujoco() -> None:
 
 
 #: Of the twin package, what a controller may reach (directly or through other modules).
-#: The model, the errors, and the typed tables a controller declares its parameters with.
-CONTROLLER_MAY_REACH = {"twin", "twin.model", "twin.errors", "twin.schema"}
+#: The model (and its kernel marker), the errors, and the typed tables a controller declares
+#: its parameters with.
+CONTROLLER_MAY_REACH = {"twin", "twin.model", "twin.kernel", "twin.errors", "twin.schema"}
 
 
 def test_controllers_reach_only_the_model_the_errors_and_the_schema() -> None:
@@ -122,3 +123,19 @@ def test_the_wheel_lists_every_package() -> None:
         for init in (ROOT / package).rglob("__init__.py")
     }
     assert found | {"twin.models"} == listed, found ^ listed
+
+
+def test_the_mujoco_path_never_loads_numba() -> None:
+    """numba (0.4 s of start-up) is for the compiled analytic paths only: the command line and
+    a twin run load none of it (the kernels are told to numba by the compiled paths)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, twin.cli, twin.plant_mujoco\n"
+        "from twin.loop import run_mujoco\n"
+        "assert 'numba' not in sys.modules, sorted(m for m in sys.modules if 'numba' in m)[:5]\n"
+        "import twin.closed_loop\n"
+        "assert 'numba' in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

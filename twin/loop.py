@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator, Sequence
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,19 +29,20 @@ from controllers.creep_robust import CreepRobustController
 from controllers.interface import Command, Controller, Observation
 from controllers.paper import PaperController, singular_error
 from controllers.registry import build
-from twin.closed_loop import OK, PLANT_STATUS, WHEEL1_SINGULAR, ClosedLoop, sampled_fast
 from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
-from twin.integrate import check_step
 from twin.model import BuckleConvention
-from twin.plant_analytic import N_STATE, AnalyticPlant, SampledPlant, flat_section
 from twin.stop import check_stop
 from twin.trajectory import RunResult, Trajectory, TwinRecord
 
+if TYPE_CHECKING:  # the analytic plant's modules load numba: imported where they run
+    from twin.plant_analytic import AnalyticPlant, SampledPlant
+
 FloatArray = NDArray[np.float64]
 
-#: Closed-loop state layout: [p (0:8), pdot (8:16), z (16:18)].
-Z_SLICE = slice(N_STATE, N_STATE + 2)
+#: Closed-loop state layout: [p (0:8), pdot (8:16), z (16:18)] (N_STATE = 16 of
+#: `twin.plant_analytic`, then the DSC filter).
+Z_SLICE = slice(16, 18)
 
 
 class ControllerError(SimulationError):
@@ -160,6 +161,8 @@ def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = T
     `analytic.step_s`. The built-in controllers run sampled in compiled code (`fast`, equal
     to `run_loop` to round-off, tested); any other controller through `run_loop`.
     """
+    from twin.plant_analytic import SampledPlant
+
     controller = build_controller(scenario)
     if scenario.analytic.loop == "continuous":
         if type(controller) is not PaperController:
@@ -178,6 +181,8 @@ def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = T
 def _run_sampled_fast(
     scenario: Scenario, controller: PaperController, plant: SampledPlant
 ) -> RunResult:
+    from twin.closed_loop import OK, sampled_fast
+
     period = scenario.simulation.control_period_s
     n_steps = n_steps_for(scenario.duration_s, period)
     plant.reset()
@@ -201,6 +206,8 @@ def _run_sampled_fast(
 
 def fast_error(status: int, time_s: float, plant: SampledPlant) -> SimulationError:
     """The error of a compiled loop's status, worded as the generic loop words it."""
+    from twin.closed_loop import PLANT_STATUS, WHEEL1_SINGULAR
+
     if status >= PLANT_STATUS:
         return plant.error(status - PLANT_STATUS, time_s)
     wheel = 1 if status == WHEEL1_SINGULAR else 2
@@ -210,6 +217,10 @@ def fast_error(status: int, time_s: float, plant: SampledPlant) -> SimulationErr
 def _run_continuous(
     scenario: Scenario, controller: PaperController, step_s: float | None
 ) -> RunResult:
+    from twin.closed_loop import ClosedLoop
+    from twin.integrate import check_step
+    from twin.plant_analytic import AnalyticPlant
+
     step_s = scenario.analytic.step_s if step_s is None else step_s
     n_steps = n_steps_for(scenario.duration_s, step_s)
     plant = AnalyticPlant(scenario.model())
@@ -330,6 +341,8 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
 
 def analytic_rows(result: RunResult) -> Iterator[dict[str, Any]]:
     """The samples of an analytic run as sink rows; the sheet's section is drawn flat."""
+    from twin.plant_analytic import flat_section
+
     tr, sheet = result.trajectory, result.scenario.sheet
     for i in range(len(tr)):
         yield {

@@ -36,10 +36,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
 from twin.errors import ConfigError
+from twin.kernel import kernel
 
 FloatArray = NDArray[np.float64]
 #: A float or a numpy array: what the kernels compute on.
@@ -71,7 +71,7 @@ class BuckleConvention(enum.Enum):
 # phi1, phi2); w1, w2 are th1dot, th2dot. Returned tuples list the paper's entries in order.
 
 
-@register_jitable
+@kernel
 def g_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
               c1: Num, s1: Num, c2: Num, s2: Num) -> tuple[Num, ...]:  # fmt: skip
     """(g11, g12, g21, g22, g31, g32, g41, g42) of G(p), eqs 9-12 (= b_ij of B, erratum 5)."""
@@ -88,7 +88,7 @@ def g_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
     )
 
 
-@register_jitable
+@kernel
 def sheet_rates(sg: float, x: Num, y: Num, d: Num, x1: Num, y1: Num, x2: Num,
                 v1x: Num, v1y: Num, v2x: Num, v2y: Num) -> tuple[Num, Num, Num, Num]:  # fmt: skip
     """(xdot, ydot, phidot, deltadot) of the sheet whose material at nip 1, at (x1, y1), moves
@@ -104,7 +104,7 @@ def sheet_rates(sg: float, x: Num, y: Num, d: Num, x1: Num, y1: Num, x2: Num,
     return (v1x - (y - y1) * phid, v1y + (x - x1) * phid, phid, -sg * (v1x - v2x))
 
 
-@register_jitable
+@kernel
 def m_entries(b: float, x: Num, y: Num, d: Num,
               xd: Num, yd: Num, phid: Num, dd: Num) -> tuple[Num, Num, Num]:  # fmt: skip
     """(m1, m2, m3) of M(x), eq 19 (m4 = 0); also the steering-rate-free part of c1..c3."""
@@ -112,7 +112,7 @@ def m_entries(b: float, x: Num, y: Num, d: Num,
     return (-phid * yd + y * k, phid * xd - (x + b) * k, -k)
 
 
-@register_jitable
+@kernel
 def n_steer_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
                     c1: Num, s1: Num, c2: Num, s2: Num,
                     w1: Num, w2: Num) -> tuple[Num, ...]:  # fmt: skip
@@ -135,7 +135,7 @@ def n_steer_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
     )
 
 
-@register_jitable
+@kernel
 def n_inverse_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
                       c1: Num, s1: Num, c2: Num, s2: Num,
                       w1: Num, w2: Num) -> tuple[Num, ...]:  # fmt: skip
@@ -167,7 +167,7 @@ def n_inverse_entries(b: float, r: float, sg: float, x: Num, y: Num, d: Num,
     )
 
 
-@register_jitable
+@kernel
 def apply_n_inverse(ni: tuple[Num, ...], e1: Num, e2: Num, e3: Num, e4: Num) -> tuple[Num, ...]:
     """N^-1 (e1..e4) from `n_inverse_entries`, using its structural zeros (in14 = in34 = 0)."""
     return (
@@ -178,7 +178,7 @@ def apply_n_inverse(ni: tuple[Num, ...], e1: Num, e2: Num, e3: Num, e4: Num) -> 
     )
 
 
-@register_jitable
+@kernel
 def eq17_top(b: float, r: float, sg: float, p: tuple[Num, ...], pdot: tuple[Num, ...],
              u1: Num, u2: Num, c1: Num, s1: Num, c2: Num, s2: Num) -> tuple[Num, ...]:  # fmt: skip
     """Rows 9-12 of eq 17: (xdd, ydd, phidd, deltadd) = c1..c4 + b_i1 u1 + b_i2 u2."""

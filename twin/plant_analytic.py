@@ -40,6 +40,7 @@ from twin.config import InitialState, Scenario
 from twin.contact_theory import bending_rigidity_n_m, ruck
 from twin.errors import ConfigError, SimulationError
 from twin.integrate import rk4_step
+from twin.kernel import jit_kernels
 from twin.model import (
     DELTA,
     PHI,
@@ -52,6 +53,8 @@ from twin.model import (
     eq17_top,
     sheet_rates,
 )
+
+jit_kernels()  # the kernels these compiled functions call, told to numba
 
 FloatArray = NDArray[np.float64]
 N_STATE = 16
