@@ -134,8 +134,9 @@ def test_check_judges_a_finished_run_without_running_it(
     tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "o"
-    assert cli(["run", str(_scenario(tmp_path, paper_text, PASSING)), "--out", str(out)],
-               capsys)[0] == 0  # fmt: skip
+    assert cli(["run", str(_scenario(tmp_path, paper_text, PASSING)), "--out", str(out),
+                "--figures", "none"], capsys)[0] == 0  # fmt: skip
+    assert not list(out.glob("*.png"))  # --figures none draws none
     before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
     code, printed, _ = cli(["check", str(out)], capsys)  # the run's own requirements
     assert code == 0 and printed.count("    pass  ") == 2

@@ -62,6 +62,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument(
+        "--figures", choices=("none", "paper", "all"), default="all",
+        help="PNG figures to draw: none, the paper's Figs 5-8, or those and the twin's (default)",
+    )  # fmt: skip
+    run.add_argument(
         "--budget-gib",
         type=float,
         default=BUDGET_GIB,
@@ -452,7 +456,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
                     progress = Progress(estimate.samples, "twin", args.quiet)
                     result = run_mujoco(scenario, sinks=[recorder, ProgressSink(progress)])
                     progress.close()
-                summary = write_outputs(result, out.staging)
+                summary = write_outputs(result, out.staging, args.figures)
                 recorder.close(summary)
             write_rrd(read_recording(mcap_path), out.staging / f"{scenario.name}.rrd")
         except TwinError as exc:

@@ -11,7 +11,6 @@ from pathlib import Path
 import msgspec
 
 from twin.config import Scenario
-from twin.figures import paper_figures, twin_figures
 from twin.schema import convert, to_builtins
 from twin.summary import Summary, summarise, summarise_twin
 from twin.trajectory import RunResult
@@ -78,18 +77,27 @@ def ignored_keys(scenario: Scenario, plant: str) -> list[str]:
     return out
 
 
-def write_outputs(result: RunResult, out_dir: Path) -> Summary:
+#: `twin run --figures`: none, the paper's Figs 5-8, or those and the twin's slip and buckle.
+FIGURES = ("none", "paper", "all")
+
+
+def write_outputs(result: RunResult, out_dir: Path, figures: str = "all") -> Summary:
     """Write summary.json, scenario.toml (the scenario as run), trajectory.npz (twin.npz for
-    the MuJoCo plant), fig5-8.png (and slip.png, buckle.png for the MuJoCo plant); returns
-    the summary."""
+    the MuJoCo plant), fig5-8.png (`figures` "paper" or "all") and slip.png, buckle.png (the
+    MuJoCo plant, "all"); returns the summary."""
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = run_summary(result)
     result.trajectory.save_npz(out_dir / "trajectory.npz")
     if result.twin is not None:
         result.twin.save_npz(out_dir / "twin.npz")
     title = f"{result.scenario.name}, {result.plant} plant"
-    paper_figures(result.trajectory, out_dir, title)
-    if result.twin is not None:
+    if figures != "none":  # matplotlib (0.5 s to import) only when a figure is drawn
+        from twin.figures import paper_figures
+
+        paper_figures(result.trajectory, out_dir, title)
+    if figures == "all" and result.twin is not None:
+        from twin.figures import twin_figures
+
         twin_figures(result.trajectory, result.twin, out_dir, title)
     (out_dir / "summary.json").write_bytes(summary.encode())
     (out_dir / "scenario.toml").write_text(result.scenario.source_text, encoding="utf-8")
