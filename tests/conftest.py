@@ -21,6 +21,13 @@ def paper_text(paper: Scenario) -> str:
     return paper.source_text
 
 
+@pytest.fixture(scope="session")
+def paper_text_free(paper_text: str) -> str:
+    """The paper scenario without its requirements: shortened or changed variants miss the
+    paper's targets (exit 3), which is not what their tests are about."""
+    return paper_text.split("\n# The paper's own targets")[0] + "\n"
+
+
 @pytest.fixture(params=list(BuckleConvention), ids=lambda c: c.value)
 def model(request: pytest.FixtureRequest) -> NipModel:
     return NipModel(0.100, 0.020, request.param)

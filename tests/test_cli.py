@@ -78,8 +78,12 @@ def test_console_script_runs(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
-    assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path)]) == 0
+    # Exit 3: on the typical roller the paper's targets are missed (README, "The twin in CI").
+    assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path)]) == 3
     summary = json.loads((tmp_path / "summary.json").read_text())
+    verdicts = {r["name"]: r["passed"] for r in summary["requirements"]}
+    assert verdicts == {"registers laterally": False, "registers in skew": True,
+                        "holds the buckle": False, "never stretched": False}  # fmt: skip
     assert summary["plant"] == "mujoco" and summary["buckle_convention"] == "material"
     assert set(summary["slip"]) == {"nip1", "nip2"}
     for nip in summary["slip"].values():
@@ -94,10 +98,10 @@ def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_shell_sheet_runs_from_the_cli(tmp_path: Path, paper_text: str) -> None:
+def test_shell_sheet_runs_from_the_cli(tmp_path: Path, paper_text_free: str) -> None:
     """--sheet shell swaps the sheet model (a short run: the shell is ~25x slower)."""
     path = tmp_path / "short.toml"
-    text = paper_text.replace("duration_s = 0.4", "duration_s = 0.004")
+    text = paper_text_free.replace("duration_s = 0.4", "duration_s = 0.004")
     text = text.replace("nip_force_n = 2.0", 'nip_force_n = 2.0\ncreep = "solver"')
     text = text.replace("timestep_s = 1e-4 ", 'integrator = "discrete"\ntimestep_s = 1e-4 ')
     path.write_text(text)

@@ -57,10 +57,10 @@ def test_same_scenario_gives_byte_identical_mcap(analytic_run: Path, tmp_path: P
 
 @pytest.mark.slow
 def test_twin_recording_has_every_channel_and_is_deterministic(
-    tmp_path: Path, paper_text: str
+    tmp_path: Path, paper_text_free: str
 ) -> None:
     path = tmp_path / "short.toml"
-    path.write_text(paper_text.replace("duration_s = 0.4", "duration_s = 0.01"))
+    path.write_text(paper_text_free.replace("duration_s = 0.4", "duration_s = 0.01"))
     for out in ("a", "b"):
         assert _run(["run", str(path), "--plant", "mujoco", "--out", str(tmp_path / out)]) == 0
     a, b = (tmp_path / out / "paper.mcap" for out in ("a", "b"))
