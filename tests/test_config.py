@@ -164,3 +164,21 @@ def test_one_override_parser_for_studies_and_sweeps(paper_text: str) -> None:
         with_overrides(paper_text, {"controller.k[4]": 1.0})
     with pytest.raises(ConfigError, match="'name' is not a table"):
         with_overrides(paper_text, {"name.x": 1.0})
+
+
+def test_overrides_on_the_parsed_base_equal_the_toml_round_trip(paper_text: str) -> None:
+    """The sweep's fast path (no TOML read per run) gives the very scenario, source text
+    included, that writing and reading the TOML gives; the cached base is not changed."""
+    from twin.config import parse_scenario, scenario_with_overrides, with_overrides
+
+    cases = [
+        {"initial.x_m": 0.003, "sheet.n_strips": 15},
+        {"controller.k[3]": 300.0, "contact.creep_coefficient_along_n": 80.0},
+        {"duration_s": 0.1, "name": "other"},
+    ]
+    for overrides in cases:
+        slow = parse_scenario(with_overrides(paper_text, overrides))
+        fast = scenario_with_overrides(paper_text, overrides, origin="test")
+        assert fast == slow and fast.source_text == slow.source_text
+    again = scenario_with_overrides(paper_text, {}, origin="test")
+    assert again.controller["k"][3] == 600.0 and again.sheet.n_strips == 30

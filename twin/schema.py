@@ -13,6 +13,7 @@ costs 35 ms to import and microseconds per table: a 10k-run sweep validates each
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import tomllib
@@ -82,9 +83,15 @@ def within_bounds(kind: type, dotted: str) -> Callable[[float], bool]:
     return lambda x: math.isfinite(x) and all(test(float(x), b) for test, b in active)
 
 
+@functools.cache
+def _type_info(kind: type) -> Any:
+    """msgspec's description of a declaration (5 ms to build for the summary: built once)."""
+    return msgspec.inspect.type_info(kind)
+
+
 def declared_type(kind: type, steps: list[str | int]) -> Any:
     """The declared type (msgspec.inspect) at `steps` inside `kind`; None when unknown."""
-    info: Any = msgspec.inspect.type_info(kind)
+    info: Any = _type_info(kind)
     for step in [*steps, None]:
         while isinstance(info, msgspec.inspect.UnionType):  # X | None: the non-None side
             rest = [t for t in info.types if not isinstance(t, msgspec.inspect.NoneType)]
@@ -217,7 +224,7 @@ def nulls_as_nan(data: Any, kind: type) -> Any:
             return [walk(v, t) for v, t in zip(value, info.item_types, strict=False)]
         return value
 
-    return walk(data, msgspec.inspect.type_info(kind))
+    return walk(data, _type_info(kind))
 
 
 def to_builtins(value: Any) -> Any:

@@ -56,11 +56,16 @@ def _hermite(t0: float, t1: float, f0: float, f1: float, d0: float, d1: float,
 def _refine_root(t: FloatArray, f: FloatArray, df: FloatArray, i: int) -> float:
     """The root of the Hermite interpolant of f on [t[i], t[i+1]] (a sign change there)."""
     lo, hi = 0.0, 1.0
-    args = (t[i], t[i + 1], f[i], f[i + 1], df[i], df[i + 1])
-    f_lo = f[i]
+    # Plain floats: the same interpolant as `_hermite`, without numpy's per-call cost.
+    h = float(t[i + 1] - t[i])
+    f0, f1, d0, d1 = float(f[i]), float(f[i + 1]), float(df[i]) * h, float(df[i + 1]) * h
+    f_lo = f0
     for _ in range(60):  # bisection: robust, and 60 halvings reach float resolution
         mid = 0.5 * (lo + hi)
-        f_mid = float(_hermite(*args, np.array(mid)))
+        s2 = mid * mid
+        s3 = s2 * mid
+        f_mid = ((2 * s3 - 3 * s2 + 1) * f0 + (s3 - 2 * s2 + mid) * d0
+                 + (-2 * s3 + 3 * s2) * f1 + (s3 - s2) * d1)  # fmt: skip
         if (f_mid > 0) == (f_lo > 0):
             lo, f_lo = mid, f_mid
         else:

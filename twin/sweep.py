@@ -29,7 +29,14 @@ import numpy as np
 from msgspec import Meta
 
 from twin.budget import MAX_RUNS, check_runs
-from twin.config import OverrideKey, Scenario, load_scenario, parse_scenario, with_overrides
+from twin.config import (
+    OverrideKey,
+    Scenario,
+    load_scenario,
+    parse_scenario,
+    scenario_with_overrides,
+    with_overrides,
+)
 from twin.errors import ConfigError, TwinError
 from twin.outdir import OutputDir, read_journal
 from twin.schema import (
@@ -291,7 +298,7 @@ def run_one(task: tuple[str, str, Criteria, dict[str, Any], str]) -> dict[str, A
     row: dict[str, Any] = {"key": key, **params}
     start = time.perf_counter()
     try:
-        scenario = parse_scenario(with_overrides(base_text, params), origin=f"run {key}")
+        scenario = scenario_with_overrides(base_text, params, origin=f"run {key}")
         result = run_analytic(scenario) if plant == "analytic" else run_mujoco(scenario)
         s = summarise(result.trajectory)
         ok, why = evaluate(criteria, s)

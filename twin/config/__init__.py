@@ -20,6 +20,7 @@ from twin.config.scenario import (
     check_period,
     load_scenario,
     parse_scenario,
+    scenario_with_overrides,
     shipped_scenarios,
 )
 
@@ -42,6 +43,7 @@ __all__ = [
     "check_period",
     "load_scenario",
     "parse_scenario",
+    "scenario_with_overrides",
     "shipped_scenarios",
     "with_overrides",
 ]

@@ -54,19 +54,34 @@ class OverrideKey:
         return where if self.index is None else f"{where}[{self.index}]"
 
 
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """A parsed scenario with {"section.key": value} (or "key", or "section.key[i]") replaced
+    or added; `data` is left as it was (the changed tables are copies)."""
+    out = dict(data)
+    for key, value in overrides.items():
+        where = OverrideKey.parse(key)
+        if where.section is not None:  # copy the section (and a list entry's list) it changes
+            section = out.get(where.section)
+            out[where.section] = dict(section) if isinstance(section, dict) else section
+        table = where.table(out, create=True)
+        if where.index is None:
+            table[where.name] = value
+        else:
+            table[where.name] = list(table[where.name])
+            table[where.name][where.index] = value
+    return out
+
+
 def with_overrides(text: str, overrides: dict[str, Any]) -> str:
     """Scenario TOML text with {"section.key": value} (or {"key": value}, or one list entry
     {"controller.k[3]": value}) replaced or added, for studies and sweeps; the result is
     validated when parsed, like any scenario. Written by tomli-w: types survive (an integer
     stays an integer, inf and nan stay TOML's inf and nan)."""
-    data = tomllib.loads(text)
-    for key, value in overrides.items():
-        where = OverrideKey.parse(key)
-        table = where.table(data, create=True)
-        if where.index is None:
-            table[where.name] = value
-        else:
-            table[where.name][where.index] = value
+    return dump_toml(apply_overrides(tomllib.loads(text), overrides), overrides)
+
+
+def dump_toml(data: dict[str, Any], overrides: dict[str, Any]) -> str:
+    """A scenario table as TOML (tomli-w); `overrides` name what made it, in an error."""
     try:
         return tomli_w.dumps(data)
     except TypeError as exc:

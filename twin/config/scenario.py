@@ -11,6 +11,7 @@ everything past this module reads SI (`InitialState.phi_rad`, `ReferenceSection.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 import re
 from importlib import resources
@@ -20,6 +21,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 from msgspec import Meta
 
+from twin.config.overrides import apply_overrides, dump_toml
 from twin.errors import ConfigError
 from twin.model import BuckleConvention, NipModel, Reference
 from twin.schema import (
@@ -350,7 +352,11 @@ def _cross_checks(s: Scenario) -> None:
 
 def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
     """Check TOML text into a `Scenario`; `origin` names the source in error messages."""
-    data = parse_toml(text, origin)
+    return scenario_from_data(parse_toml(text, origin), text, origin)
+
+
+def scenario_from_data(data: dict[str, Any], text: str, origin: str) -> Scenario:
+    """A parsed scenario table checked into a `Scenario` whose source is `text`."""
     try:
         if "source_text" in data:  # a field of the object, not a key of the file
             raise ConfigError("unknown key source_text")
@@ -359,6 +365,20 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
     except ConfigError as exc:
         raise ConfigError(f"{origin}: {exc}") from None
     return scenario
+
+
+@functools.lru_cache(maxsize=8)
+def _parsed(text: str) -> dict[str, Any]:
+    return parse_toml(text, "base scenario")
+
+
+def scenario_with_overrides(base_text: str, overrides: dict[str, Any],
+                            origin: str) -> Scenario:  # fmt: skip
+    """`parse_scenario(with_overrides(base_text, overrides))` without reading the TOML again:
+    a sweep's runs share one parsed base (`source_text` is still the overridden scenario's
+    TOML, as `with_overrides` writes it)."""
+    data = apply_overrides(_parsed(base_text), overrides)
+    return scenario_from_data(data, dump_toml(data, overrides), origin)
 
 
 def shipped_scenarios() -> list[str]:
