@@ -48,6 +48,7 @@ bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.twin
 	MPLBACKEND=Agg $(BIN)/python -m bench.recording
 	MPLBACKEND=Agg $(BIN)/python -m bench.sweep
+	MPLBACKEND=Agg $(BIN)/python -m bench.ratios
 
 screenshot: run  ## docs/rerun_layout.png from recordings/paper/paper.rrd (needs a Vulkan driver:
 	# apt-get install mesa-vulkan-drivers gives the CPU one; the viewer runs headless)
