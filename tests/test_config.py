@@ -182,3 +182,13 @@ def test_overrides_on_the_parsed_base_equal_the_toml_round_trip(paper_text: str)
         assert fast == slow and fast.source_text == slow.source_text
     again = scenario_with_overrides(paper_text, {}, origin="test")
     assert again.controller["k"][3] == 600.0 and again.sheet.n_strips == 30
+
+
+def test_an_override_can_add_a_section(paper_text: str) -> None:
+    from twin.config import parse_scenario, scenario_with_overrides, with_overrides
+
+    assert "[analytic]" not in paper_text
+    overrides = {"analytic.loop": "continuous"}
+    fast = scenario_with_overrides(paper_text, overrides, origin="test")
+    assert fast == parse_scenario(with_overrides(paper_text, overrides))
+    assert fast.analytic.loop == "continuous"

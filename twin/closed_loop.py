@@ -30,11 +30,10 @@ from controllers.paper import (
     singular_error,
 )
 from twin.errors import SimulationError
-from twin.kernel import jit_kernels
 from twin.model import DELTA, PHI1, PHI2, TH1, TH2, NipModel, eq17_top
-from twin.plant_analytic import sampled_advance, sampled_rates
 
-jit_kernels()  # the kernels these compiled functions call, told to numba
+# Importing the analytic plant tells numba of every kernel defined so far (`twin.kernel`).
+from twin.plant_analytic import sampled_advance, sampled_rates
 
 FloatArray = NDArray[np.float64]
 N_CLOSED_LOOP = 18

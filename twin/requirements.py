@@ -16,11 +16,10 @@ import math
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any
 
 from twin.config import Requirement
 from twin.errors import ConfigError
-from twin.schema import Table, declared_type, to_builtins
+from twin.schema import Table, declared_type, to_builtins, value_at
 from twin.summary import TWIN_FIELDS, Summary, Verdict
 
 OPERATORS = ("max", "min", "abs_max", "equals")
@@ -73,21 +72,11 @@ def check_plant(requirements: tuple[Requirement, ...], plant: str) -> None:
             )
 
 
-def _value(summary: Summary, steps: list[str | int]) -> Any:
-    value: Any = to_builtins(summary)
-    for step in steps:
-        try:
-            value = value[step]
-        except (KeyError, IndexError, TypeError):
-            return None
-    return value
-
-
 def judge(requirements: tuple[Requirement, ...], summary: Summary) -> tuple[Verdict, ...]:
     """Each requirement against the summary."""
     out = []
     for req in requirements:
-        value = _value(summary, metric_steps(req.metric))
+        value = value_at(to_builtins(summary), metric_steps(req.metric), None)
         reason = ""
         if value is None or (isinstance(value, float) and math.isnan(value)):
             reason = f"{req.metric} has no value in this run (null)"

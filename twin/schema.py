@@ -45,17 +45,18 @@ class Table(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tru
     """Base of every declared table: frozen, unknown keys refused, fields by keyword."""
 
 
-def _at(data: Any, path: list[str | int]) -> Any:
-    """The raw value at `path` in `data`, or a marker when it is not there."""
+_MISSING = object()
+
+
+def value_at(data: Any, path: list[str | int], missing: Any = _MISSING) -> Any:
+    """The value at `path` (keys and indices) in plain data, or `missing` when it is not
+    there."""
     for step in path:
         try:
             data = data[step]
         except (KeyError, IndexError, TypeError):
-            return _MISSING
+            return missing
     return data
-
-
-_MISSING = object()
 
 
 def _split(path: str) -> list[str | int]:
@@ -162,7 +163,7 @@ def describe(exc: msgspec.ValidationError, data: Any, kind: type, prefix: str = 
     if missing:
         return f"missing key {_dotted(_dotted(prefix, steps), [missing.group(1)])}"
     key = _dotted(prefix, steps) or "the table"
-    value = _at(data, steps)
+    value = value_at(data, steps)
     if isinstance(value, float) and not math.isfinite(value):
         return f"{key} must be finite, got {value!r}"
     phrase = _phrase(message, declared_type(kind, steps))

@@ -60,9 +60,9 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
     out = dict(data)
     for key, value in overrides.items():
         where = OverrideKey.parse(key)
-        if where.section is not None:  # copy the section (and a list entry's list) it changes
-            section = out.get(where.section)
-            out[where.section] = dict(section) if isinstance(section, dict) else section
+        section = out.get(where.section) if where.section is not None else None
+        if where.section is not None and isinstance(section, dict):  # copy what it changes
+            out[where.section] = dict(section)
         table = where.table(out, create=True)
         if where.index is None:
             table[where.name] = value
