@@ -227,7 +227,7 @@ def test_file_system_and_encoding_errors_are_one_line(
     blocker = tmp_path / "blocker"
     blocker.write_text("x")
     code, err = cli(["model", "export", "paper", str(blocker / "sub" / "m.xml")], capsys)
-    assert code == 2 and "file-system error" in err and str(blocker) in err
+    assert code == 2 and "cannot write" in err and str(blocker) in err and "Not a directory" in err
     latin = tmp_path / "latin.toml"
     latin.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
     code, err = cli(["run", str(latin), "--out", str(tmp_path / "o")], capsys)
@@ -410,3 +410,18 @@ def test_ctrl_c_of_a_sweep_or_study_is_exit_130_and_resumable(tmp_path: Path, co
     assert done >= 1
     assert main([*args, "--quiet"]) == 0
     assert len(read_journal(journal)) > done
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs Linux's /dev/full")
+def test_a_full_disk_is_one_line_with_exit_2(
+    tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Writes into /dev/full fail with ENOSPC, as on a full disk: the path and the cause in
+    one line, no traceback (no second one from a cleanup either)."""
+    code, err = cli(["model", "export", "paper", "/dev/full"], capsys)
+    assert code == 2 and "/dev/full" in err and "No space left on device" in err
+    scenario = str(_short(tmp_path, paper_text))
+    code, err = cli(["run", scenario, "--out", str(tmp_path / "o"), "--junit", "/dev/full"],
+                    capsys)  # fmt: skip
+    assert code == 2 and "No space left on device" in err, err
+    assert (tmp_path / "o" / "summary.json").is_file()  # the run's outputs are kept

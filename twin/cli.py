@@ -27,7 +27,7 @@ from twin.config import (
     shipped_scenarios,
     with_overrides,
 )
-from twin.errors import ConfigError, TwinError
+from twin.errors import ConfigError, TwinError, writing
 from twin.outdir import OutputDir
 from twin.progress import Bar, Progress, ProgressSink
 from twin.requirements import check_plant, judge, parse_requirements, print_verdicts, write_junit
@@ -439,7 +439,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     from twin.rerun_view import write_rrd
     from twin.stop import stop_on_signals
 
-    with OutputDir(args.out, "run", force=args.force) as out:
+    with OutputDir(args.out, "run", force=args.force) as out, writing(args.out, "write into"):
         _warn_leftovers(out)
         mcap_path = out.staging / f"{scenario.name}.mcap"
         final = args.out / mcap_path.name

@@ -6,6 +6,9 @@ failed), so callers can tell a typo in a scenario from a run that went wrong.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 
 class TwinError(Exception):
     """Base class of the twin's own errors."""
@@ -29,3 +32,13 @@ class SimulationError(TwinError):
 
 class SingularControlError(SimulationError):
     """The linearising controller's N(x) is singular: a wheel's rolling speed reached zero."""
+
+
+@contextlib.contextmanager
+def writing(path: object, what: str = "write") -> Iterator[None]:
+    """File-system errors inside the block as bad input naming `path` and the cause (a write
+    that fails for a full disk carries no file name of its own)."""
+    try:
+        yield
+    except OSError as exc:
+        raise ConfigError(f"cannot {what} {str(path)!r}: {exc.strerror or exc}") from exc

@@ -22,7 +22,7 @@ from pathlib import Path
 import mujoco
 
 from twin.config import CreepMode, Scenario
-from twin.errors import ConfigError, ModelError
+from twin.errors import ConfigError, ModelError, writing
 from twin.names import SIDES
 from twin.sheets import sheet_model
 from twin.sheets.layout import BOX_BITS
@@ -130,5 +130,6 @@ def export_xml(scenario: Scenario, path: Path) -> Path:
     spec.add_key(name="start", time=0.0, qpos=d.qpos.tolist(), qvel=d.qvel.tolist(),
                  ctrl=d.ctrl.tolist())  # fmt: skip
     spec.compile()
-    path.write_text(spec.to_xml(), encoding="utf-8")
+    with writing(path):
+        path.write_text(spec.to_xml(), encoding="utf-8")
     return path

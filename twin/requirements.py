@@ -18,7 +18,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from twin.config import Requirement
-from twin.errors import ConfigError
+from twin.errors import ConfigError, writing
 from twin.schema import Table, declared_type, to_builtins, value_at
 from twin.summary import TWIN_FIELDS, Summary, Verdict
 
@@ -156,7 +156,11 @@ def write_junit(path: Path, suites: list[tuple[str, tuple[Verdict, ...], float]]
     """The report at `path`, written whole (a temporary name renamed into place)."""
     import os
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_bytes(junit_xml(suites))
-    os.replace(tmp, path)
+    with writing(path, "write the JUnit report"):
+        if path.is_char_device():  # /dev/stdout, /dev/null: written as it is
+            path.write_bytes(junit_xml(suites))
+            return
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".partial")
+        tmp.write_bytes(junit_xml(suites))
+        os.replace(tmp, path)
