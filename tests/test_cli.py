@@ -14,9 +14,22 @@ from twin.cli import main
 
 
 def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["run", "paper", "--plant", "analytic", "--out", str(tmp_path)]) == 0
+    junit = tmp_path / "report" / "junit.xml"
+    out = ["--out", str(tmp_path), "--junit", str(junit)]
+    assert main(["run", "paper", "--plant", "analytic", *out]) == 0
     printed = capsys.readouterr().out
     summary = json.loads((tmp_path / "summary.json").read_text())
+    # The shipped scenario states the paper's targets; the paper's controller meets all four
+    # on the analytic plant: a JUnit suite of four passing cases (README, "The twin in CI").
+    assert [(r["name"], r["passed"]) for r in summary["requirements"]] == [
+        ("registers laterally", True), ("registers in skew", True),
+        ("holds the buckle", True), ("never stretched", True),
+    ]  # fmt: skip
+    assert printed.count("    pass  ") == 4 and "FAIL" not in printed
+    import xml.etree.ElementTree as ET
+
+    (suite,) = ET.parse(junit).getroot()
+    assert suite.get("tests") == "4" and suite.get("failures") == "0"
     # The terminal shows the summary's own peak, in um to the printed precision.
     peak_line = next(line for line in printed.splitlines() if "peak buckle" in line)
     assert f"{summary['buckle']['peak_m'] * 1e6:.4g} um" in peak_line

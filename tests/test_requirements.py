@@ -61,25 +61,6 @@ def _junit(path: Path) -> ET.Element:
     return root
 
 
-def test_the_shipped_paper_scenario_states_the_papers_targets(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """On the analytic plant the paper's controller meets all four: exit 0, a JUnit suite
-    of four passing cases."""
-    junit = tmp_path / "junit.xml"
-    code, out, _ = cli(["run", "paper", "--out", str(tmp_path / "o"), "--junit", str(junit)],
-                       capsys)  # fmt: skip
-    assert code == 0
-    assert out.count("    pass  ") == 4 and "FAIL" not in out
-    (suite,) = _junit(junit)
-    assert suite.get("tests") == "4" and suite.get("failures") == "0"
-    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
-    assert [r["name"] for r in summary["requirements"]] == [
-        "registers laterally", "registers in skew", "holds the buckle", "never stretched"
-    ]  # fmt: skip
-    assert all(r["passed"] for r in summary["requirements"])
-
-
 def test_a_failing_requirement_exits_3_with_its_failure_in_junit(
     tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -295,9 +295,11 @@ def test_a_stretched_sheet_is_not_valid(tmp_path: Path, paper_text: str) -> None
 
 # ------------------------------------------------------------ what a crash leaves behind
 @pytest.fixture(scope="module")
-def short_recording(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+def short_recording(tmp_path_factory: pytest.TempPathFactory, paper_text_free: str) -> bytes:
     out = tmp_path_factory.mktemp("rec")
-    assert main(["run", "paper", "--out", str(out / "run"), "--budget-gib", "1"]) == 0
+    path = out / "short.toml"
+    path.write_text(paper_text_free.replace("duration_s = 0.4", "duration_s = 0.05"))
+    assert main(["run", str(path), "--out", str(out / "run"), "--figures", "none"]) == 0
     return (out / "run" / "paper.mcap").read_bytes()
 
 
