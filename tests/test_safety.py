@@ -398,8 +398,13 @@ def test_ctrl_c_of_a_sweep_or_study_is_exit_130_and_resumable(tmp_path: Path, co
     out = tmp_path / "out"
     args = (["sweep", str(spec)] if command == "sweep" else ["study", "noslip", "--quick",
             "--family", "open loop"]) + ["--out", str(out), "--workers", "2"]  # fmt: skip
-    proc = subprocess.Popen([sys.executable, "-m", "twin.cli", *args], stderr=subprocess.PIPE,
-                            stdout=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    # As a terminal's foreground job: SIGINT at its default (a background job, as a CI runner
+    # may start this test, inherits it ignored, and Python then keeps it ignored).
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin.cli", *args], stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
     journal = out / ("runs.jsonl" if command == "sweep" else "cases.jsonl")
     deadline = time.monotonic() + 120
     while not (journal.exists() and journal.stat().st_size > 0) and time.monotonic() < deadline:

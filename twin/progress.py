@@ -15,7 +15,7 @@ class Progress:
     REDRAW_S = 0.2
 
     def __init__(self, total: int, label: str, quiet: bool = False,
-                 stream: IO[str] | None = None) -> None:  # fmt: skip
+                 stream: IO[str] | None = None, start: float | None = None) -> None:  # fmt: skip
         self.total = max(int(total), 1)
         self.label = label
         self.quiet = quiet
@@ -23,7 +23,7 @@ class Progress:
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._last_draw = 0.0
         self._next_tenth = 1
-        self._start = time.monotonic()
+        self._start = time.monotonic() if start is None else start
         self._drawn = False
 
     def update(self, done: int, note: str = "") -> None:
@@ -76,10 +76,11 @@ class Bar:
     def __init__(self, label: str, quiet: bool = False) -> None:
         self.label, self.quiet = label, quiet
         self._current: Progress | None = None
+        self._start = time.monotonic()  # the work began before its first result
 
     def __call__(self, done: int, total: int, note: str = "") -> None:
         if self._current is None or self._current.total != max(total, 1):
-            self._current = Progress(total, self.label, self.quiet)
+            self._current = Progress(total, self.label, self.quiet, start=self._start)
         self._current.update(done, note)
         if done >= total:
             self._current.close()
