@@ -17,12 +17,10 @@ import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from twin.config import Requirement
+from twin.config.scenario import REQUIREMENT_BOUNDS, Requirement
 from twin.errors import ConfigError, writing
-from twin.schema import Table, declared_type, to_builtins, value_at
+from twin.schema import Table, convert, declared_type, parse_toml, to_builtins, value_at
 from twin.summary import TWIN_FIELDS, Summary, Verdict
-
-OPERATORS = ("max", "min", "abs_max", "equals")
 
 
 def metric_steps(metric: str) -> list[str | int]:
@@ -50,7 +48,7 @@ def check_requirements(requirements: tuple[Requirement, ...], where: str = "requ
             )
         bounds = req.bounds()
         if not bounds:
-            raise ConfigError(f"{label}: no bound; state one of {list(OPERATORS)}")
+            raise ConfigError(f"{label}: no bound; state one of {list(REQUIREMENT_BOUNDS)}")
         if kinds == {"BoolType"} and set(bounds) != {"equals"}:
             raise ConfigError(f"{label}: metric {req.metric!r} is a boolean: only equals applies")
         if "equals" in bounds and isinstance(bounds["equals"], bool) != (kinds == {"BoolType"}):
@@ -104,15 +102,16 @@ def judge(requirements: tuple[Requirement, ...], summary: Summary) -> tuple[Verd
     return tuple(out)
 
 
+class RequirementsFile(Table, frozen=True):
+    """A `--require` file: `[[requirements]]` tables only."""
+
+    requirements: tuple[Requirement, ...] = ()
+
+
 def parse_requirements(text: str, origin: str) -> tuple[Requirement, ...]:
     """`[[requirements]]` of a TOML file (`twin check --require`), checked."""
-    from twin.schema import convert, parse_toml
-
-    class File(Table, frozen=True):
-        requirements: tuple[Requirement, ...] = ()
-
     try:
-        reqs = convert(parse_toml(text, origin), File).requirements
+        reqs = convert(parse_toml(text, origin), RequirementsFile).requirements
         check_requirements(reqs)
     except ConfigError as exc:
         raise ConfigError(f"{origin}: {exc}") from None

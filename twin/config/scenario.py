@@ -202,6 +202,10 @@ class ActuationConfig(Table, frozen=True):
     steer_kv: Positive = 0.02  # N m s/rad: steering rate servo (damping ratio ~0.85)
 
 
+#: The bounds a requirement can state.
+REQUIREMENT_BOUNDS = ("max", "min", "abs_max", "equals")
+
+
 class Requirement(Table, frozen=True):
     """One `[[requirements]]` table: a bound on a metric of the run's summary.json
     (`twin.requirements` checks the metric's path and judges it)."""
@@ -214,8 +218,8 @@ class Requirement(Table, frozen=True):
     equals: bool | Finite | None = None
 
     def bounds(self) -> dict[str, Any]:
-        return {k: v for k in ("max", "min", "abs_max", "equals")
-                if (v := getattr(self, k)) is not None}  # fmt: skip
+        """The bounds it states, in `REQUIREMENT_BOUNDS` order."""
+        return {k: v for k in REQUIREMENT_BOUNDS if (v := getattr(self, k)) is not None}
 
     def describe(self) -> str:
         symbols = {"max": "<=", "min": ">=", "abs_max": "|.| <=", "equals": "=="}
