@@ -235,3 +235,32 @@ def test_a_stopping_signal_closes_the_recording_validly(tmp_path: Path, signum: 
     with np.load(tmp_path / "trajectory.npz") as data:
         assert 0 < data["time_s"].shape[0] == samples < 2001
     assert (tmp_path / "fig8.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("plant", ["analytic", "mujoco"])
+def test_the_recorders_own_copy_equals_the_file_read_back(
+    tmp_path: Path, paper_text_free: str, plant: str
+) -> None:
+    """The replay is built from what the recorder wrote (no second pass over the file): the
+    recorder's copy must be exactly what `read_recording` decodes, non-finite values (null)
+    included."""
+    from twin.config import parse_scenario
+    from twin.loop import analytic_rows, run_analytic, run_mujoco
+    from twin.recording import McapRecorder
+
+    scenario = parse_scenario(paper_text_free.replace("duration_s = 0.4", "duration_s = 0.004"))
+    path = tmp_path / "copy.mcap"
+    with McapRecorder.for_scenario(path, scenario, plant) as recorder:
+        if plant == "analytic":
+            for row in analytic_rows(run_analytic(scenario)):
+                recorder.write({**row, "signals": {**row["signals"], "gap": math.nan}})
+        else:
+            run_mujoco(scenario, sinks=[recorder])
+        recorder.close(None)
+    copy, back = recorder.recording(), read_recording(path)
+    assert copy.complete and back.complete
+    assert copy.metadata == back.metadata
+    assert copy.times_ns == back.times_ns
+    assert copy.messages.keys() == back.messages.keys()
+    for topic in back.messages:
+        assert copy.messages[topic] == back.messages[topic], topic

@@ -434,7 +434,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         return _traction(scenario, args.direction, args.out)
     # Imported here so that `twin scenarios` and bad input answer without loading matplotlib.
     from twin.loop import analytic_rows, run_analytic, run_mujoco
-    from twin.recording import McapRecorder, read_recording
+    from twin.recording import McapRecorder
     from twin.report import write_outputs
     from twin.rerun_view import write_rrd
     from twin.stop import stop_on_signals
@@ -458,7 +458,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
                     progress.close()
                 summary = write_outputs(result, out.staging, args.figures)
                 recorder.close(summary)
-            write_rrd(read_recording(mcap_path), out.staging / f"{scenario.name}.rrd")
+            # The replay from what the recorder wrote (equal to reading the file back).
+            write_rrd(recorder.recording(), out.staging / f"{scenario.name}.rrd")
         except TwinError as exc:
             if isinstance(exc, ConfigError):
                 raise

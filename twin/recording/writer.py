@@ -17,6 +17,7 @@ from mcap.writer import CompressionType, Writer
 
 from twin import __version__
 from twin.config import Scenario
+from twin.recording.reader import Recording
 from twin.recording.schema import (
     _TEMPLATES,
     CHUNK_BYTES,
@@ -70,6 +71,11 @@ def versions() -> dict[str, str]:
     return out
 
 
+def _layout(fields: dict[str, tuple[int, ...]]) -> list[tuple[str, int]]:
+    """(key, width) in the template's order; width 0 is a number, k a list of k."""
+    return [(key, 0 if fields[key] == () else fields[key][0]) for key in sorted(fields)]
+
+
 #: The suffix of a recording still being written (or left by a killed process).
 PARTIAL_SUFFIX = ".partial"
 
@@ -89,9 +95,12 @@ class McapRecorder:
             self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD, enable_crcs=True
         )
         self._writer.start(profile="", library=LIBRARY)
-        self._writer.add_metadata("scenario", {"toml": scenario_text})
-        self._writer.add_metadata("versions", versions())
-        self._writer.add_metadata("run", {
+        #: What the file holds, kept as the reader would decode it (`recording()`): the
+        #: replay is built from it instead of reading the file back.
+        self._mirror = Recording(path=path, complete=False)
+        self._metadata("scenario", {"toml": scenario_text})
+        self._metadata("versions", versions())
+        self._metadata("run", {
             "plant": plant, "sheet": sheet, "nip_half_span_m": repr(nip_half_span_m),
             "wheel_radius_m": repr(wheel_radius_m)})  # fmt: skip
         self.b, self.r = nip_half_span_m, wheel_radius_m
@@ -112,6 +121,7 @@ class McapRecorder:
         self._sequence = 0
         self._next_scene_ns = 0
         self._templates = dict(_TEMPLATES)
+        self._layouts = {topic: _layout(fields) for topic, (_, fields) in TOPICS.items()}
         self.closed = False
 
     @classmethod
@@ -135,10 +145,24 @@ class McapRecorder:
         if not self.closed:
             self.close(None, error=f"{kind.__name__}: {exc}" if kind else None)
 
-    def _put(self, topic: str, t_ns: int, message: dict[str, Any]) -> None:
-        data = json.dumps(message, sort_keys=True, separators=(",", ":")).encode()
+    def _metadata(self, name: str, data: dict[str, str]) -> None:
+        self._writer.add_metadata(name, data)
+        self._mirror.metadata[name] = dict(data)
+
+    def _add(self, topic: str, t_ns: int, data: bytes, message: dict[str, Any]) -> None:
         self._writer.add_message(self._channels[topic], t_ns, data, t_ns, self._sequence)
         self._sequence += 1
+        self._mirror.times_ns.setdefault(topic, []).append(t_ns)
+        self._mirror.messages.setdefault(topic, []).append(message)
+
+    def recording(self) -> Recording:
+        """The recording as `read_recording` would read the file back (tested equal), for
+        the replay: no second pass over the file."""
+        return self._mirror
+
+    def _put(self, topic: str, t_ns: int, message: dict[str, Any]) -> None:
+        data = json.dumps(message, sort_keys=True, separators=(",", ":")).encode()
+        self._add(topic, t_ns, data, message)
 
     def _put_fields(self, topic: str, t_ns: int, values: dict[str, Any]) -> None:
         """A signal message through its precompiled template (json.dumps of a dict costs
@@ -155,9 +179,19 @@ class McapRecorder:
         if "nan" in text or "inf" in text:  # JSON has no NaN or Infinity: they are null
             slots = tuple(repr(v) if math.isfinite(v) else "null" for v in flat)
             text = template.replace("%r", "%s") % slots
-        data = text.encode()
-        self._writer.add_message(self._channels[topic], t_ns, data, t_ns, self._sequence)
-        self._sequence += 1
+            values_read: list[float | None] = [v if math.isfinite(v) else None for v in flat]
+        else:
+            values_read = list(flat)
+        message: dict[str, Any] = {}
+        at = 0
+        for key, width in self._layouts[topic]:  # as the reader decodes the JSON
+            if width == 0:
+                message[key] = values_read[at]
+                at += 1
+            else:
+                message[key] = values_read[at : at + width]
+                at += width
+        self._add(topic, t_ns, text.encode(), message)
 
     def write(self, row: dict[str, Any]) -> None:
         """One sample: the keys of a loop row (`time_s`, `p`, `pdot`, `u`, ...; twin rows also
@@ -181,6 +215,7 @@ class McapRecorder:
                 CONTROLLER_TOPIC, "json", schema
             )
             self._templates[CONTROLLER_TOPIC] = _template(fields)
+            self._layouts[CONTROLLER_TOPIC] = _layout(fields)
         self._put_fields(CONTROLLER_TOPIC, t_ns, {"u": row["u"], **signals})
         if "/nips" in self._channels:
             self._put_fields("/nips", t_ns, row)
@@ -255,14 +290,15 @@ class McapRecorder:
         if self.closed:
             return
         if error is not None:
-            self._writer.add_metadata("failure", {"error": error})
+            self._metadata("failure", {"error": error})
         clean = (
             None
             if summary is None
             else msgspec.structs.replace(summary, wall_time_s=None, real_time_factor=None)
         )
-        self._writer.add_metadata("summary", {"json": json_text(clean, indent=None)})
+        self._metadata("summary", {"json": json_text(clean, indent=None)})
         self._writer.finish()
         self._file.close()
         os.replace(self.partial_path, self.path)
+        self._mirror.complete = True
         self.closed = True
