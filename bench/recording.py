@@ -58,7 +58,7 @@ def main() -> None:
     print(f"recording the paper scenario on the twin (median of {args.repeats})")
     print(
         f"  run without recording {res['run_s']:.3f} s, with MCAP {res['run_with_mcap_s']:.3f} s:"
-        f" overhead {res['recording_overhead']:.0%} (target <= 10 %)"
+        f" overhead {res['recording_overhead']:.0%} (target <= 5 %)"
     )
     print(f"  MCAP -> Rerun conversion {res['mcap_to_rrd_s']:.3f} s")
     print(f"  MCAP {res['mcap_bytes_per_sim_s'] / 1e6:.2f} MB and .rrd "

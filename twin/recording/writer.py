@@ -167,14 +167,16 @@ class McapRecorder:
     def _put_fields(self, topic: str, t_ns: int, values: dict[str, Any]) -> None:
         """A signal message through its precompiled template (json.dumps of a dict costs
         ~40 us; this ~5 us), keys sorted like json.dumps(sort_keys=True) would."""
-        template, keys = self._templates[topic]
+        template, _ = self._templates[topic]
         flat: list[float] = []
-        for key in keys:
+        for key, width in self._layouts[topic]:
             value = values[key]
-            if np.ndim(value) == 0:  # a number, numpy scalar or 0-d array
+            if width == 0:  # a number, numpy scalar or 0-d array
                 flat.append(float(value))
-            else:
-                flat.extend(float(v) for v in np.asarray(value, dtype=float).tolist())
+            elif isinstance(value, np.ndarray) and value.dtype == np.float64:
+                flat.extend(value.tolist())
+            else:  # a list, or booleans (sliding, lost contact): as numbers
+                flat.extend(np.asarray(value, dtype=float).tolist())
         text = template % tuple(flat)
         if "nan" in text or "inf" in text:  # JSON has no NaN or Infinity: they are null
             slots = tuple(repr(v) if math.isfinite(v) else "null" for v in flat)
