@@ -184,6 +184,10 @@ def test_a_changed_gain_differs_and_names_the_signal(
                           str(tmp_path / "d.png"), "--junit", str(junit)], capsys)  # fmt: skip
     assert code == 3 and "DIFFERS" in out
     assert "signals differ beyond their tolerance; most: " in err and " at t = " in err
+    zero = ["--atol-m", "0", "--atol-rad", "0", "--atol-rate", "0"]  # exact: no division
+    code, _, err = cli(["compare", str(baseline), str(cand), "--figure", str(tmp_path / "z.png"),
+                        *zero], capsys)  # fmt: skip
+    assert code == 3 and "most: " in err
     (suite,) = _junit(junit)
     failed = {c.get("name") for c in suite if c.find("failure") is not None}
     assert "x" in failed

@@ -538,7 +538,7 @@ def _compare(args: argparse.Namespace) -> int:
         write_junit(args.junit, [(f"compare {cand.summary.scenario}", verdicts, 0.0)])
     worst = [d for d in differences if not d.within]
     if worst:
-        top = max(worst, key=lambda d: d.max_abs / d.tolerance)
+        top = max(worst, key=lambda d: d.max_abs / d.tolerance if d.tolerance > 0 else math.inf)
         print(
             f"twin: {len(worst)} signals differ beyond their tolerance; most: {top.signal} by "
             f"{top.max_abs:.4g} {top.unit} at t = {top.at_time_s:.6g} s",
