@@ -111,6 +111,7 @@ def test_bad_requirements_are_bad_input_naming_the_requirement(
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_check_judges_a_finished_run_without_running_it(
     tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -141,6 +142,7 @@ def baseline(tmp_path_factory: pytest.TempPathFactory, paper_text: str) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_two_runs_of_one_scenario_compare_exactly_equal(
     tmp_path: Path, baseline: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:

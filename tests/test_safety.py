@@ -47,6 +47,7 @@ def _short(tmp_path: Path, paper_text: str, name: str = "paper", duration: str =
 
 
 # ------------------------------------------------------------------- output directories
+@pytest.mark.slow
 def test_a_rerun_of_another_scenario_replaces_the_directory_whole(
     tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
