@@ -382,9 +382,18 @@ def test_runs_killed_at_random_points_leave_files_every_command_reads(
 
 
 def test_spawn_finds_the_viewer_the_package_installed() -> None:
+    """`--spawn` starts the viewer installed beside this interpreter (a virtual environment's
+    bin/ need not be on PATH): it is there, and it is Rerun's, at the SDK's version."""
+    import rerun
+
     from twin.rerun_view import viewer_executable
 
-    assert viewer_executable() == str(Path(sys.executable).parent / "rerun")
+    viewer = viewer_executable()
+    assert viewer is not None and Path(viewer).parent == Path(sys.executable).parent
+    env = {k: v for k, v in os.environ.items() if k != "PATH"}  # found without PATH
+    done = subprocess.run([viewer, "--version"], capture_output=True, text=True, env=env,
+                          timeout=60, check=False)  # fmt: skip
+    assert done.returncode == 0 and rerun.__version__ in done.stdout, done
 
 
 @pytest.mark.slow

@@ -30,6 +30,7 @@ from twin.config import (
 from twin.errors import ConfigError, TwinError, writing
 from twin.outdir import OutputDir
 from twin.progress import Bar, Progress, ProgressSink
+from twin.report import FIGURES
 from twin.requirements import check_plant, judge, parse_requirements, print_verdicts, write_junit
 from twin.schema import read_text
 from twin.studies import STUDIES
@@ -62,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument(
-        "--figures", choices=("none", "paper", "all"), default="all",
+        "--figures", choices=FIGURES, default="all",
         help="PNG figures to draw: none, the paper's Figs 5-8, or those and the twin's (default)",
     )  # fmt: skip
     run.add_argument(
