@@ -403,8 +403,12 @@ def test_ctrl_c_of_a_sweep_or_study_is_exit_130_and_resumable(tmp_path: Path, co
     Ctrl-C): one line, exit 130, no traceback from it or its workers, the journal kept; the
     same command then resumes and finishes."""
     spec = tmp_path / "long.toml"
-    grid = [round(-0.01 + i * 0.001, 4) for i in range(21)]
-    spec.write_text(SMALL_SWEEP.replace("grid = [-0.01, 0.01]", f"grid = {grid}"))
+    # 2000 runs (~10 s on 2 workers): long enough that the interrupt lands mid-way (21 runs
+    # were all journalled before it arrived once, in CI).
+    spec.write_text(
+        'name = "long"\nbase = "paper"\nseed = 3\nsamples = 2000\n[[vary]]\n'
+        'key = "initial.x_m"\ndistribution = "uniform"\nlow = -0.01\nhigh = 0.01\n'
+    )
     out = tmp_path / "out"
     args = (["sweep", str(spec)] if command == "sweep" else ["study", "noslip", "--quick",
             "--family", "open loop"]) + ["--out", str(out), "--workers", "2"]  # fmt: skip
