@@ -105,6 +105,11 @@ class LawOutput:
         }
 
 
+def crossing_error(wheel: int, speed: float, time_s: float) -> SingularControlError:
+    """A wheel's rolling rate changed sign between two samples (it crossed N's singularity)."""
+    return singular_error(wheel, f"th{wheel}dot crossed zero (now {speed:.3g} rad/s)", time_s)
+
+
 def singular_error(wheel: int, what: str, time_s: float) -> SingularControlError:
     """The error for a wheel whose rolling speed is zero (or crossed it): N(x) is singular."""
     return SingularControlError(
@@ -305,9 +310,7 @@ class PaperController:
         for k in range(2):
             # A sign change between samples crossed N's singularity (det N ~ th1dot th2dot).
             if speeds[k] * self._speeds[k] <= 0.0:
-                raise singular_error(
-                    k + 1, f"th{k + 1}dot crossed zero (now {speeds[k]:.3g} rad/s)", t
-                )
+                raise crossing_error(k + 1, speeds[k], t)
         self._speeds = speeds
         extra = self._extra_v(observation, period_s)
         z_now = self.z.copy()

@@ -125,9 +125,10 @@ def test_the_wheel_lists_every_package() -> None:
     assert found | {"twin.models"} == listed, found ^ listed
 
 
-def test_the_mujoco_path_never_loads_numba() -> None:
-    """numba (0.4 s of start-up) is for the compiled analytic paths only: the command line and
-    a twin run load none of it (the kernels are told to numba by the compiled paths)."""
+def test_the_command_line_and_the_plant_do_not_load_numba() -> None:
+    """numba (0.4 s of start-up) is loaded by the compiled paths only (the analytic loops, the
+    twin's fast path `twin.fast_twin`), when a run needs them: the command line (`twin
+    scenarios`, bad input, `info`) and the reference plant load none of it."""
     import subprocess
     import sys
 

@@ -192,11 +192,66 @@ LAW_PAPER, LAW_CREEP_ROBUST = 0, 1
 N_PAPER_SIGNALS, N_ROBUST_SIGNALS = 12, 13
 
 
+@register_jitable
+def law_sample(
+    law, params, robust, period, i, t, p, pdot, last_rates, z, filtered, integral, u, sig
+):
+    """One sample of a built-in law, compiled: exactly the arithmetic of its Python
+    controller's `step` (`controllers.paper.sampled_law`, `controllers.creep_robust.
+    robust_update`), with its checks. Sample i at time t of the measured (p, pdot): writes the
+    command into u (4) and the signals into sig (the `law_signal_names` layout); z (2, the DSC
+    filter), filtered, integral (4 each, the creep-robust observer) and last_rates (2, the
+    rolling rates of the last sample) are the law's state, advanced in place. Returns OK,
+    WHEEL1_SINGULAR or WHEEL2_SINGULAR (the caller checks that u is finite)."""
+    r = params[1]
+    if not r * abs(pdot[TH1]) >= MIN_ROLLING_SPEED_M_S:
+        return WHEEL1_SINGULAR
+    if not r * abs(pdot[TH2]) >= MIN_ROLLING_SPEED_M_S:
+        return WHEEL2_SINGULAR
+    if i > 0:  # a sign change between samples crossed N's singularity
+        if pdot[TH1] * last_rates[0] <= 0.0:
+            return WHEEL1_SINGULAR
+        if pdot[TH2] * last_rates[1] <= 0.0:
+            return WHEEL2_SINGULAR
+    last_rates[0], last_rates[1] = pdot[TH1], pdot[TH2]
+    if i == 0:  # reset: ERRATA item 16, and the observer starts on w(0)
+        c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
+        c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
+        start = paper_law(params, t, p, pdot, 0.0, 0.0, c1, s1, c2, s2, 0.0, 0.0, 0.0, 0.0)
+        z[0], z[1] = start[8], start[9]
+        w0 = slip_velocity(params, p, pdot)
+        for j in range(4):
+            filtered[j] = w0[j]
+            integral[j] = 0.0
+    a = (0.0, 0.0, 0.0, 0.0)
+    if law == LAW_CREEP_ROBUST:
+        extra = robust_update(params, robust, t, p, pdot, filtered, integral, period)
+        a = (extra[0], extra[1], extra[2], extra[3])
+        sig[12] = extra[5]
+        sig[13] = extra[6]
+        sig[14] = extra[7]
+        sig[15] = extra[8]
+        sig[16:20] = filtered
+        sig[20] = extra[4]
+        sig[21:25] = integral
+    out = sampled_law(params, t, p, pdot, z[0], z[1], period, a[0], a[1], a[2], a[3])
+    for j in range(4):
+        u[j] = out[j]
+    for j in range(4):
+        sig[j] = out[6 + j]  # v
+    sig[4], sig[5] = out[10], out[11]  # phibar_dot
+    sig[6], sig[7] = z[0], z[1]  # z before the update
+    sig[8], sig[9] = out[12], out[13]  # the filter's rate over the period
+    sig[10], sig[11] = out[14], out[15]  # S
+    z[0], z[1] = out[4], out[5]
+    return OK
+
+
 @numba.njit(cache=True)
 def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
     """A built-in law on the sampled analytic plant, compiled: exactly the arithmetic of
-    `twin.loop.run_loop` with the Python controller (`controllers.paper.sampled_law`,
-    `controllers.creep_robust.robust_update`, `twin.plant_analytic.sampled_advance`).
+    `twin.loop.run_loop` with the Python controller (`law_sample`,
+    `twin.plant_analytic.sampled_advance`).
 
     Returns (p (n+1, 8), pdot (n+1, 8), u (n+1, 4), signals (n+1, k), status, samples done,
     time of the failure)."""
@@ -209,10 +264,10 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
     u = np.zeros(4)
     rates = np.empty(s.shape[0])
     slip = np.empty(4)
+    z = np.zeros(2)
+    last_rates = np.zeros(2)
     filtered = np.zeros(4)
     integral = np.zeros(4)
-    r = params[1]
-    z1 = z2 = 0.0
     for i in range(n_steps + 1):
         t = i * period
         status = sampled_rates(plant, s, u, rates, slip)
@@ -222,49 +277,16 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
         pdot = np.empty(8)
         pdot[0:4] = rates[0:4]
         pdot[4:8] = s[8:12]
-        if not r * abs(pdot[TH1]) >= MIN_ROLLING_SPEED_M_S:
-            return ps, pdots, us, sig, WHEEL1_SINGULAR, i, t
-        if not r * abs(pdot[TH2]) >= MIN_ROLLING_SPEED_M_S:
-            return ps, pdots, us, sig, WHEEL2_SINGULAR, i, t
-        if i > 0:  # a sign change between samples crossed N's singularity
-            if pdot[TH1] * pdots[i - 1, TH1] <= 0.0:
-                return ps, pdots, us, sig, WHEEL1_SINGULAR, i, t
-            if pdot[TH2] * pdots[i - 1, TH2] <= 0.0:
-                return ps, pdots, us, sig, WHEEL2_SINGULAR, i, t
-        if i == 0:  # reset: ERRATA item 16, and the observer starts on w(0)
-            c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
-            c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
-            start = paper_law(params, t, p, pdot, 0.0, 0.0, c1, s1, c2, s2, 0.0, 0.0, 0.0, 0.0)
-            z1, z2 = start[8], start[9]
-            w0 = slip_velocity(params, p, pdot)
-            for j in range(4):
-                filtered[j] = w0[j]
-        a = (0.0, 0.0, 0.0, 0.0)
-        if law == LAW_CREEP_ROBUST:
-            extra = robust_update(params, robust, t, p, pdot, filtered, integral, period)
-            a = (extra[0], extra[1], extra[2], extra[3])
-            sig[i, 12] = extra[5]
-            sig[i, 13] = extra[6]
-            sig[i, 14] = extra[7]
-            sig[i, 15] = extra[8]
-            sig[i, 16:20] = filtered
-            sig[i, 20] = extra[4]
-            sig[i, 21:25] = integral
-        out = sampled_law(params, t, p, pdot, z1, z2, period, a[0], a[1], a[2], a[3])
+        status = law_sample(
+            law, params, robust, period, i, t, p, pdot, last_rates, z, filtered, integral, u, sig[i]
+        )
+        if status != OK:
+            return ps, pdots, us, sig, status, i, t
         ps[i] = p
         pdots[i] = pdot
-        for j in range(4):
-            us[i, j] = out[j]
-            u[j] = out[j]
-        for j in range(4):
-            sig[i, j] = out[6 + j]  # v
-        sig[i, 4], sig[i, 5] = out[10], out[11]  # phibar_dot
-        sig[i, 6], sig[i, 7] = z1, z2  # z before the update
-        sig[i, 8], sig[i, 9] = out[12], out[13]  # the filter's rate over the period
-        sig[i, 10], sig[i, 11] = out[14], out[15]  # S
+        us[i] = u
         if i == n_steps:
             break
-        z1, z2 = out[4], out[5]
         status, sub = sampled_advance(plant, s, u, period, n_sub)
         if status != OK:
             return ps, pdots, us, sig, PLANT_STATUS + status, i + 1, t + period * sub / n_sub
@@ -279,22 +301,37 @@ def sampled_fast(controller: PaperController, plant_params: FloatArray, s0: Floa
                  n_steps: int, period_s: float, n_sub: int) -> tuple[Any, ...]:  # fmt: skip
     """Run `_sampled_loop` for a built-in controller; returns (p, pdot, u, signals dict,
     status, samples done, failure time)."""
-    from controllers.creep_robust import CreepRobustController
-
-    robust = isinstance(controller, CreepRobustController)
-    law = LAW_CREEP_ROBUST if robust else LAW_PAPER
-    params = np.array(controller.params)
-    rob = np.array(controller.robust if robust else (0.0,) * 7)  # type: ignore[attr-defined]
+    compiled = compiled_law(controller)
+    assert compiled is not None, "sampled_fast runs the built-in controllers"
+    law, params, rob = compiled
+    robust = law == LAW_CREEP_ROBUST
     ps, pdots, us, sig, status, done, t_fail = _sampled_loop(
         law, params, rob, plant_params, np.ascontiguousarray(s0, dtype=float), int(n_steps),
         float(period_s), int(n_sub),
     )  # fmt: skip
+    signals = law_signals(sig[:done], robust)
+    return ps[:done].copy(), pdots[:done].copy(), us[:done].copy(), signals, int(status), t_fail
+
+
+def compiled_law(controller: Any) -> tuple[int, FloatArray, FloatArray] | None:
+    """(law, params, robust) of `law_sample` for a built-in controller; None for any other."""
+    from controllers.creep_robust import CreepRobustController
+
+    if type(controller) not in (PaperController, CreepRobustController):
+        return None
+    robust = isinstance(controller, CreepRobustController)
+    rob = controller.robust if robust else (0.0,) * 7
+    return (LAW_CREEP_ROBUST if robust else LAW_PAPER), np.array(controller.params), np.array(rob)
+
+
+def law_signals(sig: FloatArray, robust: bool) -> dict[str, FloatArray]:
+    """The named signals of `law_sample`'s rows (n, k), as the Python controller names them."""
     names = [("v", 0, 4), ("steer_rate_unfiltered", 4, 6), ("steer_rate_filtered", 6, 8),
              ("filter_rate", 8, 10), ("surface", 10, 12)]  # fmt: skip
     if robust:
         names += [("slip_velocity", 12, 16), ("slip_velocity_filtered", 16, 20),
                   ("damping_added", 20, 21), ("error_integral", 21, 25)]  # fmt: skip
-    signals = {k: sig[:done, a:b].copy() for k, a, b in names}
+    signals = {k: sig[:, a:b].copy() for k, a, b in names}
     if robust:
         signals["damping_added"] = signals["damping_added"][:, 0]
-    return ps[:done].copy(), pdots[:done].copy(), us[:done].copy(), signals, int(status), t_fail
+    return signals

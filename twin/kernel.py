@@ -3,9 +3,9 @@ numba (`twin.model`).
 
 `@kernel` leaves a function as it is and records it; numba is told about every kernel
 (`register_jitable`, so that compiled callers inline it) only by the compiled paths
-(`twin.closed_loop`, `twin.plant_analytic`) through `jit_kernels()`, and by `@kernel` itself
-once numba is loaded. A run on the MuJoCo plant therefore never imports numba (0.4 s of a
-command's start-up).
+(`twin.closed_loop`, `twin.plant_analytic`, `twin.fast_twin`) through `jit_kernels()`, and by
+`@kernel` itself once numba is loaded. The command line and the reference plant therefore
+import no numba (0.4 s of a command's start-up) until a run takes a compiled path.
 """
 
 from __future__ import annotations

@@ -328,15 +328,25 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     return RunResult(scenario, plant.name, trajectory, wall, error, plant.finish(own, wall))
 
 
-def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = ()) -> RunResult:
-    """The scenario's controller on the MuJoCo twin (`run_loop`). The controller's model has
+def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = (), fast: bool = True) -> RunResult:
+    """The scenario's controller on the MuJoCo twin. The controller's model has
     `simulation.controller_convention` (the validated, material sign by default); beside the
-    twin, its no-slip kinematics and slip reconstruction (`twin.side_by_side`)."""
+    twin, its no-slip kinematics and slip reconstruction (`twin.side_by_side`).
+
+    With `fast` (and the strip sheet) the per-period work runs compiled (`twin.fast_twin`,
+    tested equal to the reference); otherwise, and for the shell sheet, the reference:
+    `run_loop` on `MujocoPlant`."""
     # Imported here: the analytic path must not pay for loading MuJoCo.
+    from twin.config import SheetKind
     from twin.plant_mujoco import MujocoPlant
 
     controller = build_controller(scenario, scenario.simulation.controller_convention)
-    return run_loop(scenario, MujocoPlant(scenario), controller, sinks)
+    plant = MujocoPlant(scenario)
+    if fast and scenario.sheet.kind is SheetKind.STRIPS:
+        from twin.fast_twin import run_fast
+
+        return run_fast(scenario, plant, controller, sinks)
+    return run_loop(scenario, plant, controller, sinks)
 
 
 def analytic_rows(result: RunResult) -> Iterator[dict[str, Any]]:

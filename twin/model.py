@@ -195,6 +195,22 @@ def eq17_top(b: float, r: float, sg: float, p: tuple[Num, ...], pdot: tuple[Num,
     )
 
 
+@kernel
+def constraint_residual(b: float, r: float, sg: float, p: Any, pdot: Any) -> tuple[Num, ...]:
+    """A(p) pdot (eq 7) of one state, the rows of `NipModel.constraints` summed left to right
+    (math's sin and cos: the twin's Python and compiled measurement agree to the bit)."""
+    x, y, d = p[X], p[Y], p[DELTA]
+    c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
+    c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
+    xd, yd, phid, dd = pdot[X], pdot[Y], pdot[PHI], pdot[DELTA]
+    return (
+        c1 * xd + -s1 * yd + (y * c1 + (x + b) * s1) * phid,
+        s1 * xd + c1 * yd + (y * s1 - (x + b) * c1) * phid + -r * pdot[TH1],
+        c2 * xd + -s2 * yd + (y * c2 - (-x + b + d) * s2) * phid + sg * c2 * dd,
+        s2 * xd + c2 * yd + (y * s2 + (-x + b + d) * c2) * phid + sg * s2 * dd + -r * pdot[TH2],
+    )
+
+
 # ------------------------------------------------------------------------------ the model
 @dataclass(frozen=True)
 class NipModel:

@@ -87,7 +87,7 @@ class NipForces:
 
     @property
     def tangential_n(self) -> FloatArray:
-        return np.hypot(self.along_n, self.across_n)
+        return np.sqrt(self.along_n * self.along_n + self.across_n * self.across_n)
 
 
 class NipRows:
@@ -155,7 +155,7 @@ class NipRows:
             s, co = math.sin(psi), math.cos(psi)
             # Heading j = (s, co, 0) and i = (co, -s, 0) projected onto the tangent axes.
             ja, jb = s * frame[3] + co * frame[4], s * frame[6] + co * frame[7]
-            norm = math.hypot(ja, jb)
+            norm = math.sqrt(ja * ja + jb * jb)  # not hypot: numba's differs in the last bit
             ja, jb = ja / norm, jb / norm
             ia, ib = -jb, ja
             if ia * (co * frame[3] - s * frame[4]) + ib * (co * frame[6] - s * frame[7]) < 0.0:

@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from twin.config import Scenario, check_period
 from twin.errors import ConfigError, SimulationError
 from twin.mjcf import compile_model
-from twin.model import DELTA, PHI, PHI1, TH1, X, Y
+from twin.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual
 from twin.names import ModelIds
 from twin.nips import (
     LOST_CONTACT_FRACTION,
@@ -349,6 +349,11 @@ class MujocoPlant:
         """The twin's own fields of a sample: the nips, the buckle, the constraint residual
         A(p) pdot and the side-by-side; the sheet's 3-D section only for a scene."""
         nips, side = measurement.nips, self.side
+        model = side.model
+        p, pdot = measurement.p.tolist(), measurement.pdot.tolist()
+        residual = constraint_residual(
+            model.nip_half_span_m, model.wheel_radius_m, model.sigma, p, pdot
+        )
         return {
             "normal_force_n": nips.normal_force_n,
             "slip_along_m_s": nips.slip_along_m_s,
@@ -360,7 +365,7 @@ class MujocoPlant:
             "traction_across_n": nips.traction_across_n,
             "lost_contact": nips.lost_contact,
             "buckle_height_m": measurement.buckle_height_m,
-            "constraint_residual": side.model.constraints(measurement.p) @ measurement.pdot,
+            "constraint_residual": np.array(residual),
             "analytic_p": side.analytic.copy(),
             "reconstruction_p": side.reconstruction.copy(),
             **({"section": self.sheet.section()} if scene else {}),
@@ -445,16 +450,21 @@ class MujocoPlant:
         for k, nip in enumerate(ids.nips):
             points[k] = d.xpos[nip.wheel_body] - np.array([0.0, 0.0, r])
             material[k], v_mat[k] = self.sheet.material_at(points[k])
-            ratio[k] = math.hypot(along[k], across[k]) / max(r * abs(d.qvel[nip.roll_dof]), 1e-12)
+            slip = math.sqrt(along[k] * along[k] + across[k] * across[k])
+            ratio[k] = slip / max(r * abs(d.qvel[nip.roll_dof]), 1e-12)
         sliding = (normal > 0.0) & (friction >= SLIDING_FRACTION * mu * normal)
         lost = normal < LOST_CONTACT_FRACTION * sc.contact.nip_force_n
-        chord = points[1] - points[0]
-        distance = float(np.linalg.norm(chord))
+        # Sums written out, left to right (not BLAS's order): `twin.fast_twin` computes the
+        # same to the bit.
+        c0, c1, c2 = (points[1] - points[0]).tolist()
+        distance = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
         # The sheet's material coordinates are those of its flat reference: the material
         # distance between the nip points is the plane distance of their material coordinates.
-        delta = float(np.linalg.norm(material[1] - material[0])) - distance
+        du, dv = (material[1] - material[0]).tolist()
+        delta = math.sqrt(du * du + dv * dv) - distance
         # Material enters the span at nip 1 and leaves at nip 2 along the chord.
-        delta_dot = float((v_mat[0] - v_mat[1]) @ chord) / distance
+        w0, w1, w2 = (v_mat[0] - v_mat[1]).tolist()
+        delta_dot = (w0 * c0 + w1 * c1 + w2 * c2) / distance
 
         p = np.zeros(8)
         pdot = np.zeros(8)

@@ -26,6 +26,15 @@ from twin.sheets.layout import (
 FloatArray = NDArray[np.float64]
 
 
+def _to_local(xmat: FloatArray, offset: FloatArray) -> FloatArray:
+    """R^T offset for rows of xmat (..., 9) and offsets (..., 3), the sums written out (not
+    BLAS's or einsum's order: `twin.fast_twin` computes the same to the bit)."""
+    m, (x, y, z) = xmat, np.moveaxis(offset, -1, 0)
+    return np.stack([m[..., 0] * x + m[..., 3] * y + m[..., 6] * z,
+                     m[..., 1] * x + m[..., 4] * y + m[..., 7] * z,
+                     m[..., 2] * x + m[..., 5] * y + m[..., 8] * z], axis=-1)  # fmt: skip
+
+
 class StripSheet:
     """The chain of rigid strips hinged about the travel direction."""
 
@@ -59,16 +68,20 @@ class StripSheet:
     def pose(self) -> tuple[FloatArray, float, FloatArray, float]:
         """(C in world, phi, C's velocity, phidot) from the root strip."""
         d, root = self.data, self.bodies[0]
-        c = d.xpos[root] + d.xmat[root].reshape(3, 3) @ self._c_local
+        m, (c0, c1, c2) = d.xmat[root], self._c_local.tolist()
+        # R c_local written out (not BLAS's order: `twin.fast_twin` agrees to the bit).
+        c = d.xpos[root] + np.array([m[0] * c0 + m[1] * c1 + m[2] * c2,
+                                     m[3] * c0 + m[4] * c1 + m[5] * c2,
+                                     m[6] * c0 + m[7] * c1 + m[8] * c2])  # fmt: skip
         v = self.point_velocity(root, c)
         return c, yaw_of(d.xquat[root]), v, float(self._vel6[2])
 
     def _inside(self, i: int, point: FloatArray) -> FloatArray | None:
         """The point in strip i's frame if it lies over that strip, else None."""
         body = self.bodies[i]
-        local = self.data.xmat[body].reshape(3, 3).T @ (point - self.data.xpos[body])
+        local = _to_local(self.data.xmat[body], point - self.data.xpos[body])
         if abs(local[0]) <= self.width / 2.0 and abs(local[1]) <= self.half_length:
-            return np.asarray(local)
+            return local
         return None
 
     def _locate(self, point: FloatArray) -> tuple[int, FloatArray]:
@@ -85,8 +98,7 @@ class StripSheet:
                         self._hints[key] = i
                         return i, local
         d = self.data
-        rot = d.xmat[self.bodies].reshape(-1, 3, 3)  # (n, 3, 3) world-from-strip
-        local_all = np.einsum("nji,nj->ni", rot, point - d.xpos[self.bodies])  # R^T (p - x)
+        local_all = _to_local(d.xmat[self.bodies], point - d.xpos[self.bodies])  # (n, 3)
         hits = np.flatnonzero(
             (np.abs(local_all[:, 0]) <= self.width / 2.0)
             & (np.abs(local_all[:, 1]) <= self.half_length)
@@ -154,7 +166,7 @@ class StripSheet:
         for body in self.bodies:
             mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, body, self._vel6, 0)
             v = self._vel6[3:5]
-            speed = math.hypot(v[0], v[1])
+            speed = math.sqrt(v[0] * v[0] + v[1] * v[1])
             d.xfrc_applied[body, :] = 0.0
             if speed > 1e-9:
                 d.xfrc_applied[body, 0:2] = -drag_n / self.n * v / speed

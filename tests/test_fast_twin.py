@@ -1,0 +1,174 @@
+"""The twin's fast path (`twin.fast_twin`) against the reference (`run_loop` on `MujocoPlant`):
+the same run to the bit on every recorded field, the same errors, the same recording.
+
+The stated tolerance is zero: both paths do the same floating-point operations in the same
+order (sums written out, no BLAS, no hypot: numba's hypot and CPython's differ in the last
+bit), so any difference is a bug, not round-off. A closed loop with a 0.1 ms DSC filter turns
+one bit into 1e-8 m within a few hundred periods (measured): a tolerance would hide nothing
+and catch little.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from controllers.interface import Command, Observation
+from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
+from twin.errors import SimulationError
+from twin.fast_twin import BLOCK_SAMPLES, run_fast
+from twin.loop import build_controller, run_loop, run_mujoco
+from twin.plant_mujoco import MujocoPlant
+from twin.recording import McapRecorder
+from twin.trajectory import RunResult
+
+
+def _scenario(name: str = "paper", **overrides: Any) -> Scenario:
+    scenario = load_scenario(name)
+    if not overrides:
+        return scenario
+    return parse_scenario(with_overrides(scenario.source_text, overrides))
+
+
+def assert_same_run(ref: RunResult, fast: RunResult) -> None:
+    """Every recorded field equal to the bit, and the same error."""
+    assert type(ref.error) is type(fast.error)
+    assert str(ref.error) == str(fast.error)
+    a, b = ref.trajectory, fast.trajectory
+    for name in ("time_s", "p", "pdot", "u", "reference", "reference_rate"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.signals.keys() == b.signals.keys()
+    for name in a.signals:
+        np.testing.assert_array_equal(a.signals[name], b.signals[name], err_msg=name)
+    assert ref.twin is not None and fast.twin is not None
+    for f in fields(ref.twin):
+        if f.name == "real_time_factor":
+            continue
+        x, y = getattr(ref.twin, f.name), getattr(fast.twin, f.name)
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype, f.name
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        else:
+            assert x == y, f.name
+
+
+def test_the_paper_scenario_is_the_same_to_the_bit() -> None:
+    scenario = _scenario()
+    ref, fast = run_mujoco(scenario, fast=False), run_mujoco(scenario, fast=True)
+    assert ref.completed and len(fast.trajectory) == 2001
+    assert_same_run(ref, fast)
+    assert fast.wall_time_s < ref.wall_time_s  # not a timing target: the path really is other
+
+
+def test_the_creep_robust_law_compiled_is_the_same_to_the_bit() -> None:
+    scenario = _scenario("paper-creep-robust", duration_s=0.1)
+    assert_same_run(run_mujoco(scenario, fast=False), run_mujoco(scenario, fast=True))
+
+
+def test_a_python_controller_on_solver_creep_with_drag_is_the_same_to_the_bit() -> None:
+    """A controller that is not built in runs in Python through the fast loop; solver creep
+    and the platen drag take the kernels' other branches."""
+    scenario = _scenario(
+        duration_s=0.05, controller={"kind": "manoeuvre", "manoeuvre": "steer", "steer_rad": 0.01},
+        **{"contact.creep": "solver", "contact.platen_drag_n": 0.05},
+    )  # fmt: skip
+    ref, fast = run_mujoco(scenario, fast=False), run_mujoco(scenario, fast=True)
+    assert ref.twin is not None and ref.twin.creep["mode"] == "solver"
+    assert np.abs(ref.trajectory.p[-1, 6:8]).max() > 0.009  # it steered
+    assert_same_run(ref, fast)
+
+
+def test_a_singular_law_stops_both_paths_at_the_same_sample_with_the_same_error() -> None:
+    # A sheet too short for the entry skew: the nips lose it and a wheel stops rolling.
+    scenario = _scenario(**{"sheet.length_m": 0.15, "initial.y_m": 0.06})
+    ref, fast = run_mujoco(scenario, fast=False), run_mujoco(scenario, fast=True)
+    assert ref.error is not None and "crossed zero" in str(ref.error)
+    assert 0 < len(ref.trajectory) < 2001
+    assert_same_run(ref, fast)
+
+
+class _FailsAt:
+    """Holds the wheels, then raises at `at_s`."""
+
+    kind = "fails"
+
+    def __init__(self, at_s: float) -> None:
+        self.at_s = at_s
+
+    def reset(self, observation: Observation) -> None:
+        pass
+
+    def step(self, observation: Observation, period_s: float) -> Command:
+        if observation.time_s >= self.at_s:
+            raise RuntimeError("lost the encoder")
+        return Command(u=np.zeros(4), signals={"t": np.array(observation.time_s)})
+
+
+class _Blocks:
+    def __init__(self) -> None:
+        self.blocks: list[dict[str, Any]] = []
+
+    def write_block(self, block: dict[str, Any]) -> None:
+        self.blocks.append(block)
+
+
+class _Rows:
+    def __init__(self) -> None:
+        self.rows: list[dict[str, Any]] = []
+
+    def write(self, row: dict[str, Any]) -> None:
+        self.rows.append(row)
+
+
+def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all() -> None:
+    scenario = _scenario(duration_s=0.1)
+    blocks, rows = _Blocks(), _Rows()
+    ref = run_loop(scenario, MujocoPlant(scenario), _FailsAt(0.05))
+    fast = run_fast(scenario, MujocoPlant(scenario), _FailsAt(0.05), [blocks, rows])
+    assert isinstance(ref.error, SimulationError) and "lost the encoder" in str(ref.error)
+    assert_same_run(ref, fast)
+    n = len(fast.trajectory)
+    assert n == 250  # t = 0 .. 0.0498 s: the sample at 0.05 s raised
+    # Blocks of BLOCK_SAMPLES, in order, the last one the samples before the failure.
+    sizes = [len(b["time_s"]) for b in blocks.blocks]
+    assert sizes == [BLOCK_SAMPLES, n - BLOCK_SAMPLES]
+    sent = np.concatenate([b["p"] for b in blocks.blocks])
+    np.testing.assert_array_equal(sent, fast.trajectory.p)
+    np.testing.assert_array_equal(np.concatenate([b["signals"]["t"] for b in blocks.blocks]),
+                                  fast.trajectory.signals["t"])  # fmt: skip
+    assert [r["time_s"] for r in rows.rows] == fast.trajectory.time_s.tolist()
+    assert rows.rows[0]["section"].shape == (scenario.sheet.n_strips + 1, 3)
+
+
+def test_the_recording_is_the_same_file(tmp_path: Path) -> None:
+    """What the recorder writes from the fast path's blocks is byte-identical to what it
+    writes from the reference's rows."""
+    scenario = _scenario(duration_s=0.05)
+    files = []
+    for fast in (False, True):
+        path = tmp_path / f"fast-{fast}.mcap"
+        with McapRecorder.for_scenario(path, scenario, "mujoco") as recorder:
+            run_mujoco(scenario, sinks=[recorder], fast=fast)
+            recorder.close(None)
+        files.append(path.read_bytes())
+    assert files[0] == files[1]
+
+
+@pytest.mark.slow  # the shell settles for 12 s
+def test_the_shell_sheet_runs_on_the_reference_path() -> None:
+    from twin.errors import ModelError
+    from twin.fast_twin import FastTwin
+
+    scenario = _scenario(
+        duration_s=0.002,
+        **{"sheet.kind": "shell", "contact.creep": "solver", "simulation.integrator": "discrete"},
+    )
+    plant = MujocoPlant(scenario)
+    with pytest.raises(ModelError, match="strip sheet"):
+        FastTwin(plant)
+    controller = build_controller(scenario, scenario.simulation.controller_convention)
+    assert run_loop(scenario, plant, controller).completed
