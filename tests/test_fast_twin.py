@@ -20,10 +20,11 @@ import pytest
 from controllers.interface import Command, Observation
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.errors import SimulationError
-from twin.fast_twin import BLOCK_SAMPLES, run_fast
+from twin.fast_twin import run_fast
 from twin.loop import build_controller, run_loop, run_mujoco
 from twin.plant_mujoco import MujocoPlant
 from twin.recording import McapRecorder
+from twin.recording.blocks import BLOCK_SAMPLES
 from twin.trajectory import RunResult
 
 
@@ -135,7 +136,8 @@ def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all(
     assert n == 250  # t = 0 .. 0.0498 s: the sample at 0.05 s raised
     # Blocks of BLOCK_SAMPLES, in order, the last one the samples before the failure.
     sizes = [len(b["time_s"]) for b in blocks.blocks]
-    assert sizes == [BLOCK_SAMPLES, n - BLOCK_SAMPLES]
+    full, rest = divmod(n, BLOCK_SAMPLES)
+    assert sizes == [BLOCK_SAMPLES] * full + ([rest] if rest else [])
     sent = np.concatenate([b["p"] for b in blocks.blocks])
     np.testing.assert_array_equal(sent, fast.trajectory.p)
     np.testing.assert_array_equal(np.concatenate([b["signals"]["t"] for b in blocks.blocks]),

@@ -264,3 +264,94 @@ def test_the_recorders_own_copy_equals_the_file_read_back(
     assert copy.messages.keys() == back.messages.keys()
     for topic in back.messages:
         assert copy.messages[topic] == back.messages[topic], topic
+
+
+_KILLED_AT_A_BLOCK = """
+import os, signal, sys
+from pathlib import Path
+from twin.config import load_scenario
+from twin.loop import run_mujoco
+from twin.recording import McapRecorder
+
+who, path = sys.argv[1], Path(sys.argv[2])
+
+class Killer:  # after the recorder in the sinks: it has sent the block when this kills
+    blocks = 0
+    def write_block(self, block):
+        Killer.blocks += 1
+        if Killer.blocks == 3:
+            os.killpg(0, signal.SIGKILL) if who == "group" else os.kill(os.getpid(), signal.SIGKILL)
+
+with McapRecorder.for_scenario(path, load_scenario("paper"), "mujoco") as recorder:
+    run_mujoco(load_scenario("paper"), sinks=[recorder, Killer()])
+"""
+
+
+def _kill_at_the_third_block(tmp_path: Path, who: str) -> Path:
+    path = tmp_path / "paper.mcap"
+    proc = subprocess.run([sys.executable, "-c", _KILLED_AT_A_BLOCK, who, str(path)],
+                          start_new_session=True, capture_output=True, timeout=120,
+                          check=False)  # fmt: skip
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    return path.with_name(path.name + ".partial")
+
+
+@pytest.mark.slow
+def test_a_killed_twin_leaves_its_writer_to_close_everything_it_was_sent(tmp_path: Path) -> None:
+    """SIGKILL of the twin process alone: its writer process writes the three blocks it was
+    sent and closes the file, a valid MCAP (summary section, footer) that reads as
+    incomplete and says why."""
+    from mcap.reader import make_reader
+
+    from twin.recording.blocks import BLOCK_SAMPLES
+    from twin.recording.writer import ORPHANED
+
+    partial = _kill_at_the_third_block(tmp_path, "twin")
+    deadline = time.monotonic() + 30
+    while not partial.read_bytes().endswith(b"\x89MCAP0\r\n"):  # the writer finishing
+        assert time.monotonic() < deadline, "the writer did not close the file"
+        time.sleep(0.05)
+    with partial.open("rb") as f:
+        assert make_reader(f).get_summary() is not None  # closed, indexed
+    rec = read_recording(partial)
+    assert not rec.complete and rec.metadata["failure"] == {"error": ORPHANED}
+    assert len(rec.messages["/sheet/state"]) == 3 * BLOCK_SAMPLES  # every sample it was sent
+    assert "versions" in rec.metadata and "scenario" in rec.metadata
+
+
+@pytest.mark.slow
+def test_a_kill_of_twin_and_writer_loses_at_most_two_blocks(tmp_path: Path) -> None:
+    """SIGKILL of both processes at the third block: the two blocks before it were on disk
+    (one block in flight at most), so a torn file still holds at least them."""
+    from twin.recording.blocks import BLOCK_SAMPLES
+
+    partial = _kill_at_the_third_block(tmp_path, "group")
+    rec = read_recording(partial)
+    assert not rec.complete
+    assert 2 * BLOCK_SAMPLES <= len(rec.messages["/sheet/state"]) <= 3 * BLOCK_SAMPLES
+
+
+def test_a_failing_writer_process_is_reported_in_the_twin_process(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A write that fails in the writer process (a full disk) reaches the loop as the
+    OSError, naming the file, at the next block: the run stops there."""
+    import errno
+
+    from twin.config import load_scenario, parse_scenario, with_overrides
+    from twin.loop import run_mujoco
+    from twin.recording import McapRecorder
+    from twin.recording.writer import _Encoder
+
+    def full(self: _Encoder, block: dict[str, object]) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(_Encoder, "write_block", full)  # the writer is forked: it has this
+    scenario = load_scenario("paper")
+    scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.1}))
+    recorder = McapRecorder.for_scenario(tmp_path / "full.mcap", scenario, "mujoco")
+    with pytest.raises(OSError) as failed, recorder:  # the recorder closes on the way out
+        run_mujoco(scenario, sinks=[recorder])
+    assert failed.value.errno == errno.ENOSPC
+    assert str(failed.value.filename).endswith("full.mcap")
+    assert recorder.closed and not (tmp_path / "full.mcap").exists()

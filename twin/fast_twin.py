@@ -47,6 +47,7 @@ from twin.errors import ModelError, SimulationError
 from twin.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
 from twin.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION
 from twin.plant_mujoco import MujocoPlant
+from twin.recording.blocks import BLOCK_SAMPLES, block_rows
 from twin.sheets import StripSheet
 from twin.sheets.layout import missing
 from twin.stop import check_stop
@@ -54,8 +55,6 @@ from twin.trajectory import RunResult, Trajectory
 
 FloatArray = NDArray[np.float64]
 
-#: Samples a sink receives at once (`write_block`): 40 ms of the paper scenario.
-BLOCK_SAMPLES = 200
 #: Most wheel-sheet contacts the rows hold (two a wheel while it crosses a strip hinge).
 MAX_ROWS = 16
 
@@ -538,17 +537,6 @@ class SampleTable:
         if self.section.shape[0]:
             out["section"] = self.section[start:stop].copy()
         return out
-
-
-def block_rows(block: dict[str, Any]) -> list[dict[str, Any]]:
-    """A block (`SampleTable.block`) as the loop's rows, one a sample."""
-    n = len(block["time_s"])
-    keys = [k for k in block if k != "signals"]
-    return [
-        {**{k: (float(block[k][i]) if k == "time_s" else block[k][i]) for k in keys},
-         "signals": {k: v[i] for k, v in block["signals"].items()}}
-        for i in range(n)
-    ]  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- the run

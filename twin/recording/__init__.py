@@ -7,14 +7,24 @@ topics carry the signals, `/tf` (foxglove.FrameTransforms) and `/scene`
 Plot panels show a run without setup. Chunked (64 KiB), zstd-compressed, indexed, with CRCs.
 
 - `twin.recording.schema`: the topics, their JSON schemas and message templates;
+- `twin.recording.blocks`: samples many at a time (the unit the recorder writes);
 - `twin.recording.writer`: `McapRecorder`, which writes a run as it happens;
 - `twin.recording.reader`: `read_recording`, which reads every intact message back.
 
+Off the hot path: the recorder forks a writer process once the file's header is written; the
+loop hands it a block of `BLOCK_SAMPLES` samples at a time (the fast path's table, or rows
+gathered), and the writer encodes them (the numbers of a block to JSON at once, in C), writes
+them and flushes the chunk, block by block. The replay is built from the blocks
+(`McapRecorder.recording`), not from the file.
+
 Crash safety: `McapRecorder` is a context manager that finishes the file on any exception;
 SIGINT and SIGTERM end the run at the next sample (`twin.stop`), which then writes its
-outputs and closes the file like any failed run. A process killed outright leaves its chunks
-so far; `read_recording` reads every message up to the last complete chunk of such a file and
-says it was incomplete.
+outputs and closes the file like any failed run. At most one block is in flight (the one
+before it is on disk first). A twin process killed outright loses only the block it was
+filling: its writer finishes what it was sent as a valid, closed file that reads as
+incomplete ("failure" metadata). Both processes killed lose at most the block being filled
+and the block being written; `read_recording` reads every message up to the last complete
+chunk of such a file and says it was incomplete.
 """
 
 from twin.recording.reader import Recording, read_recording

@@ -1,13 +1,17 @@
-"""`McapRecorder`: one run written to MCAP as it happens, deterministic and crash-safe."""
+"""`McapRecorder`: one run written to MCAP as it happens, in a writer process, deterministic
+and crash-safe."""
 
 from __future__ import annotations
 
-import json
+import contextlib
 import math
+import multiprocessing
 import os
 import platform
+import signal
 import subprocess
 from importlib import metadata
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import IO, Any
 
@@ -17,6 +21,7 @@ from mcap.writer import CompressionType, Writer
 
 from twin import __version__
 from twin.config import Scenario
+from twin.recording.blocks import BLOCK_SAMPLES, rows_block
 from twin.recording.reader import Recording
 from twin.recording.schema import (
     _TEMPLATES,
@@ -28,6 +33,7 @@ from twin.recording.schema import (
     SCENE_PERIOD_S,
     TOPICS,
     TWIN_ONLY,
+    RecordingError,
     _schema,
     _signal_schema,
     _template,
@@ -78,10 +84,322 @@ def _layout(fields: dict[str, tuple[int, ...]]) -> list[tuple[str, int]]:
 
 #: The suffix of a recording still being written (or left by a killed process).
 PARTIAL_SUFFIX = ".partial"
+#: The order of a sample's signal messages.
+_ORDER = ("/sheet/state", "/reference", "/wheels", CONTROLLER_TOPIC, "/nips", "/sheet/buckle",
+          "/analytic")  # fmt: skip
+_STATE_NAMES = list(TOPICS["/sheet/state"][1])
+
+
+def block_fields(block: dict[str, Any], twin: bool) -> dict[str, dict[str, FloatArray]]:
+    """Each signal topic's fields of a block, (n,) or (n, k) arrays (`TOPICS`)."""
+    p, pdot = np.asarray(block["p"], dtype=float), np.asarray(block["pdot"], dtype=float)
+    ref, rate = np.asarray(block["reference"]), np.asarray(block["reference_rate"])
+    out = {
+        "/sheet/state": dict(zip(_STATE_NAMES, [*p[:, :4].T, *pdot[:, :4].T], strict=True)),
+        "/reference": dict(zip(_STATE_NAMES, [*ref.T, *rate.T], strict=True)),
+        "/wheels": {"roll_rad": p[:, 4:6], "steer_rad": p[:, 6:8],
+                    "roll_rate_rad_s": pdot[:, 4:6], "steer_rate_rad_s": pdot[:, 6:8]},
+        CONTROLLER_TOPIC: {"u": block["u"], **block.get("signals", {})},
+    }  # fmt: skip
+    if twin:
+        analytic = np.asarray(block["analytic_p"], dtype=float)
+        out["/nips"] = {key: block[key] for key in TOPICS["/nips"][1]}
+        out["/sheet/buckle"] = {"delta_m": p[:, 3], "height_m": block["buckle_height_m"]}
+        out["/analytic"] = {
+            "x_m": analytic[:, 0], "y_m": analytic[:, 1], "phi_rad": analytic[:, 2],
+            "delta_m": analytic[:, 3], "divergence": p[:, :4] - analytic,
+            "reconstruction_residual": p[:, :4] - np.asarray(block["reconstruction_p"]),
+            "constraint_residual_m_s": block["constraint_residual"]}  # fmt: skip
+    return out
+
+
+def _values(layout: list[tuple[str, int]], fields: dict[str, Any], n: int) -> FloatArray:
+    """(n, k): a topic's numbers in its template's order (booleans as 0 and 1)."""
+    return np.column_stack(
+        [np.asarray(fields[key], dtype=float).reshape(n, max(width, 1)) for key, width in layout]
+    )
+
+
+#: JSON in C: shortest round-trip floats, NaN and infinities as null (JSON has neither),
+#: dict keys sorted (as `_template` sorts them): 4x faster than %r through a template and 20x
+#: faster than json.dumps (measured on this model's messages).
+_JSON = msgspec.json.Encoder(order="sorted")
+
+
+def _texts(template: bytes, values: FloatArray) -> list[bytes]:
+    """Each row's JSON message through its topic's template (``%s`` slots): the numbers of
+    the whole block encoded at once, then cut into rows and numbers."""
+    body = _JSON.encode(values.tolist())
+    return [template % tuple(row.split(b",")) for row in body[2:-2].split(b"],[")]
+
+
+def _messages(layout: list[tuple[str, int]], values: FloatArray) -> list[dict[str, Any]]:
+    """Each row as the reader decodes its JSON (null read back as None)."""
+    rows = values.tolist()
+    if not np.isfinite(values).all():
+        rows = [[v if math.isfinite(v) else None for v in row] for row in rows]
+    spans, at = [], 0
+    for key, width in layout:
+        spans.append((key, at, width))
+        at += max(width, 1)
+    return [
+        {key: (row[a] if width == 0 else row[a : a + width]) for key, a, width in spans}
+        for row in rows
+    ]
+
+
+def _scene_samples(times_ns: list[int], next_ns: int) -> tuple[list[bool], int]:
+    """Which samples carry the 3-D scene (at SCENE_PERIOD_S), and the next scene time."""
+    period, out = round(SCENE_PERIOD_S * 1e9), []
+    for t in times_ns:
+        out.append(t >= next_ns)
+        if t >= next_ns:
+            next_ns = t + period
+    return out, next_ns
+
+
+def _slots(template: str) -> bytes:
+    return template.replace("%r", "%s").encode()
+
+
+class _Layouts:
+    """The topics' layouts and templates, the controller's laid out by its first block."""
+
+    def __init__(self, plant: str) -> None:
+        self.twin = plant == "mujoco"
+        self.topics = [t for t in _ORDER if (self.twin or t not in TWIN_ONLY)]
+        self.layouts = {topic: _layout(fields) for topic, (_, fields) in TOPICS.items()}
+        self.templates = {topic: _slots(t) for topic, (t, _) in _TEMPLATES.items()}
+
+    def controller(self, block: dict[str, Any]) -> dict[str, tuple[int, ...]] | None:
+        """The controller topic's fields, the first time (None after)."""
+        if CONTROLLER_TOPIC in self.layouts:
+            return None
+        fields = controller_fields({k: v[0] for k, v in block.get("signals", {}).items()})
+        self.layouts[CONTROLLER_TOPIC] = _layout(fields)
+        self.templates[CONTROLLER_TOPIC] = _slots(_template(fields)[0])
+        return fields
+
+
+class _Encoder:
+    """A run's messages, encoded and written to an MCAP stream block by block (in the writer
+    process, `_serve`)."""
+
+    def __init__(self, file: IO[bytes], path: Path, metadata: dict[str, dict[str, str]],
+                 plant: str, b: float, r: float) -> None:  # fmt: skip
+        self._file, self.file_path = file, path
+        self._writer = Writer(
+            self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD, enable_crcs=True
+        )
+        self._writer.start(profile="", library=LIBRARY)
+        for name, data in metadata.items():
+            self._writer.add_metadata(name, data)
+        self.b, self.r = b, r
+        self._layouts = _Layouts(plant)
+        self._channels: dict[str, int] = {}
+        for topic in TOPICS:
+            if topic in self._layouts.topics:
+                name, fields = TOPICS[topic]
+                self._register(topic, name, _signal_schema(name, fields))
+        for topic, name in (
+            ("/tf", "foxglove.FrameTransforms"),
+            ("/scene", "foxglove.SceneUpdate"),
+        ):
+            self._register(topic, name, _schema(name, FOXGLOVE_SCHEMAS[name]))
+        self._sequence = 0
+        self._next_scene_ns = 0
+        self._file.flush()  # the header is on disk before the writer process takes over
+
+    def _register(self, topic: str, name: str, schema: bytes) -> None:
+        schema_id = self._writer.register_schema(name, "jsonschema", schema)
+        self._channels[topic] = self._writer.register_channel(topic, "json", schema_id)
+
+    def write_block(self, block: dict[str, Any]) -> None:
+        """A block's samples (each sample's messages in `_ORDER`, then its scene), then the
+        chunk in progress finished and flushed: what a block holds is on disk once this
+        returns."""
+        layouts = self._layouts
+        fields = layouts.controller(block)
+        if fields is not None:
+            self._register(CONTROLLER_TOPIC, CONTROLLER_SCHEMA,
+                           _signal_schema(CONTROLLER_SCHEMA, fields))  # fmt: skip
+        n = len(block["time_s"])
+        times = [round(t * 1e9) for t in np.asarray(block["time_s"], dtype=float).tolist()]
+        per_topic = block_fields(block, layouts.twin)
+        texts = [
+            (self._channels[topic], _texts(layouts.templates[topic],
+                                           _values(layouts.layouts[topic], per_topic[topic], n)))
+            for topic in layouts.topics
+        ]  # fmt: skip
+        scenes, self._next_scene_ns = _scene_samples(times, self._next_scene_ns)
+        add = self._writer.add_message
+        for i, t_ns in enumerate(times):
+            for channel, topic_texts in texts:
+                add(channel, t_ns, topic_texts[i], t_ns, self._sequence)
+                self._sequence += 1
+            if scenes[i]:  # the 3-D scene at SCENE_PERIOD_S: plenty to watch
+                p = np.asarray(block["p"][i], dtype=float)
+                for topic, message in (("/tf", frames(t_ns, p, self.b, self.r)),
+                                       ("/scene", scene(t_ns, block["section"][i], self.b,
+                                                        self.r))):  # fmt: skip
+                    add(self._channels[topic], t_ns, _JSON.encode(message), t_ns, self._sequence)
+                    self._sequence += 1
+        self._writer.flush()
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self._writer.add_metadata(name, data)
+
+    def finish(self, metadata: dict[str, dict[str, str]]) -> None:
+        """The closing metadata (the failure, the summary), the summary section, the footer."""
+        for name, data in metadata.items():
+            self._writer.add_metadata(name, data)
+        self._writer.finish()
+        self._file.close()
+
+
+def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[str, Any]],
+           plant: str, b: float, r: float) -> Recording:  # fmt: skip
+    """The recording of these blocks as `read_recording` reads the file `_Encoder` writes
+    of them back (tested equal), built from the blocks: the replay needs no second pass
+    over the file."""
+    rec = Recording(path=path, complete=False, metadata={k: dict(v) for k, v in metadata.items()})
+    layouts, next_ns = _Layouts(plant), 0
+    for block in blocks:
+        layouts.controller(block)
+        n = len(block["time_s"])
+        times = [round(t * 1e9) for t in np.asarray(block["time_s"], dtype=float).tolist()]
+        per_topic = block_fields(block, layouts.twin)
+        for topic in layouts.topics:
+            values = _values(layouts.layouts[topic], per_topic[topic], n)
+            rec.messages.setdefault(topic, []).extend(_messages(layouts.layouts[topic], values))
+            rec.times_ns.setdefault(topic, []).extend(times)
+        scenes, next_ns = _scene_samples(times, next_ns)
+        for i in np.flatnonzero(scenes).tolist():
+            p = np.asarray(block["p"][i], dtype=float)
+            for topic, message in (
+                ("/tf", frames(times[i], p, b, r)),
+                ("/scene", scene(times[i], block["section"][i], b, r)),
+            ):
+                rec.messages.setdefault(topic, []).append(message)
+                rec.times_ns.setdefault(topic, []).append(times[i])  # fmt: skip
+    return rec
+
+
+def frames(t_ns: int, p: FloatArray, b: float, r: float) -> dict[str, Any]:
+    """The /tf message: the sheet's frame, each fork's steering and each wheel's rolling."""
+    stamp = _time(t_ns)
+    transforms = [{
+        "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": "sheet",
+        "translation": {"x": float(p[0]), "y": float(p[1]), "z": 0.0},
+        "rotation": _yaw_quat(float(p[2]))}]  # fmt: skip
+    for k, side in enumerate(("left", "right")):
+        transforms.append(
+            {
+                "timestamp": stamp,
+                "parent_frame_id": "world",
+                "child_frame_id": f"{side}_fork",
+                "translation": {"x": (-b, b)[k], "y": 0.0, "z": r},
+                "rotation": _yaw_quat(-float(p[6 + k])),
+            }
+        )  # steering is clockwise
+        transforms.append({
+            "timestamp": stamp, "parent_frame_id": f"{side}_fork",
+            "child_frame_id": f"{side}_wheel", "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "rotation": _x_quat(float(p[4 + k]))})  # fmt: skip
+    return {"transforms": transforms}
+
+
+def scene(t_ns: int, section: FloatArray, b: float, r: float) -> dict[str, Any]:
+    """The /scene message: the sheet's section at the nip line, the two wheels."""
+    stamp, zero = _time(t_ns), {"sec": 0, "nsec": 0}
+    section = np.asarray(section)
+    sheet = {
+        "timestamp": stamp, "frame_id": "world", "id": "sheet", "lifetime": zero,
+        "frame_locked": False, "metadata": [],
+        "lines": [{"type": 0, "pose": {"position": {"x": 0, "y": 0, "z": 0},
+                                       "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+                   "thickness": 2.0, "scale_invariant": True,
+                   "points": [{"x": float(a), "y": float(b), "z": float(c)}
+                              for a, b, c in section],
+                   "color": {"r": 0.95, "g": 0.95, "b": 0.85, "a": 1.0}, "colors": [],
+                   "indices": []}],
+        "spheres": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
+        "texts": [], "models": []}  # fmt: skip
+    wheels = []
+    for side in ("left", "right"):
+        wheels.append({
+            "timestamp": stamp, "frame_id": f"{side}_wheel", "id": f"{side}_wheel",
+            "lifetime": zero, "frame_locked": True, "metadata": [],
+            "spheres": [{"pose": {"position": {"x": 0, "y": 0, "z": 0},
+                                  "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+                         "size": {"x": 2 * r, "y": 2 * r, "z": 2 * r},
+                         "color": {"r": 0.15, "g": 0.15, "b": 0.15, "a": 0.8}}],
+            "lines": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
+            "texts": [], "models": []})  # fmt: skip
+    return {"deletions": [], "entities": [sheet, *wheels]}
+
+
+#: The failure a writer process records when its twin process ended without closing.
+ORPHANED = "the twin process ended before it closed the recording (killed?)"
+
+
+def _serve(encoder: _Encoder, conn: Connection, keep: tuple[int, ...]) -> None:
+    """The writer process: blocks in, each written and flushed, then acknowledged; "close"
+    finishes the file. If the twin process goes away (its end of the pipe closes), what it
+    sent is finished as a valid, closed MCAP without a summary (`ORPHANED`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _close_fds_except(keep)  # e.g. the output directory's lock: it is the twin process's
+    try:
+        encoder.add_metadata("versions", versions())  # here: `git` takes 10 ms
+        while True:
+            try:
+                message = conn.recv()
+            except (EOFError, OSError):
+                break
+            closing = message[0] == "close"
+            if closing:
+                encoder.finish(message[1])
+            else:
+                encoder.write_block(message[1])
+            try:
+                conn.send(("done",) if closing else ("ack",))
+            except OSError:
+                break
+            if closing:
+                return
+        encoder.finish({"failure": {"error": ORPHANED}})
+    except OSError as exc:  # a full disk, say: named with the file, for `twin.errors.writing`
+        _report(conn, OSError(exc.errno, exc.strerror, str(encoder.file_path)))
+    except Exception as exc:
+        _report(conn, RecordingError(f"the recording's writer failed: {exc!r}"))
+
+
+def _report(conn: Connection, exc: Exception) -> None:
+    with contextlib.suppress(OSError):  # the twin process may be gone too
+        conn.send(("failed", exc))
+
+
+def _close_fds_except(keep: tuple[int, ...]) -> None:
+    low = 3
+    for fd in sorted(k for k in keep if k >= 3):
+        os.closerange(low, fd)
+        low = fd + 1
+    os.closerange(low, os.sysconf("SC_OPEN_MAX"))
 
 
 class McapRecorder:
-    """Writes one run as it happens: `write(row)` per sample, `close(summary)` at the end."""
+    """Writes one run as it happens: `write(row)` per sample or `write_block(block)`,
+    `close(summary)` at the end.
+
+    The encoding and writing happen in a writer process (forked once the file's header is
+    written, so a bad path fails here, at once): the loop only hands it blocks of
+    `BLOCK_SAMPLES` samples. At most one block is in flight: before a block is sent, the one
+    before it is on disk (written, flushed, acknowledged). So a SIGKILL of the twin and its
+    writer together loses at most the block being filled and the block being written; a kill
+    of the twin process alone loses only the block being filled, and the writer closes the
+    file with what it was sent (a valid MCAP that reads as incomplete).
+    """
 
     def __init__(self, path: Path, *, scenario_text: str, plant: str, sheet: str,
                  nip_half_span_m: float, wheel_radius_m: float) -> None:  # fmt: skip
@@ -89,39 +407,33 @@ class McapRecorder:
         #: Written here, renamed to `path` when closed: a complete recording is never replaced
         #: by a partial one, and a killed process leaves `NAME.mcap.partial` (readable).
         self.partial_path = path.with_name(path.name + PARTIAL_SUFFIX)
+        self._plant, self._b, self._r = plant, nip_half_span_m, wheel_radius_m
+        self._metadata: dict[str, dict[str, str]] = {
+            "scenario": {"toml": scenario_text},
+            "run": {"plant": plant, "sheet": sheet, "nip_half_span_m": repr(nip_half_span_m),
+                    "wheel_radius_m": repr(wheel_radius_m)},
+        }  # fmt: skip
         path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: IO[bytes] = self.partial_path.open("wb")
-        self._writer = Writer(
-            self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD, enable_crcs=True
-        )
-        self._writer.start(profile="", library=LIBRARY)
-        #: What the file holds, kept as the reader would decode it (`recording()`): the
-        #: replay is built from it instead of reading the file back.
-        self._mirror = Recording(path=path, complete=False)
-        self._metadata("scenario", {"toml": scenario_text})
-        self._metadata("versions", versions())
-        self._metadata("run", {
-            "plant": plant, "sheet": sheet, "nip_half_span_m": repr(nip_half_span_m),
-            "wheel_radius_m": repr(wheel_radius_m)})  # fmt: skip
-        self.b, self.r = nip_half_span_m, wheel_radius_m
-        self._channels: dict[str, int] = {}
-        topics = [t for t in TOPICS if plant == "mujoco" or t not in TWIN_ONLY]
-        for topic in topics:
-            name, fields = TOPICS[topic]
-            schema = self._writer.register_schema(name, "jsonschema", _signal_schema(name, fields))
-            self._channels[topic] = self._writer.register_channel(topic, "json", schema)
-        for topic, name in (
-            ("/tf", "foxglove.FrameTransforms"),
-            ("/scene", "foxglove.SceneUpdate"),
-        ):
-            schema = self._writer.register_schema(
-                name, "jsonschema", _schema(name, FOXGLOVE_SCHEMAS[name])
-            )
-            self._channels[topic] = self._writer.register_channel(topic, "json", schema)
-        self._sequence = 0
-        self._next_scene_ns = 0
-        self._templates = dict(_TEMPLATES)
-        self._layouts = {topic: _layout(fields) for topic, (_, fields) in TOPICS.items()}
+        file = self.partial_path.open("wb")
+        try:
+            encoder = _Encoder(file, path, self._metadata, plant, nip_half_span_m,
+                               wheel_radius_m)  # fmt: skip
+            context = multiprocessing.get_context("fork")
+            self._conn, theirs = context.Pipe()
+            self._process = context.Process(
+                target=_serve, args=(encoder, theirs, (theirs.fileno(), file.fileno())),
+                name="nipstwin-recorder",
+            )  # fmt: skip
+            self._process.start()
+            theirs.close()
+        finally:
+            file.close()  # the writer process has its own descriptor
+        self._layouts = _Layouts(plant)  # the controller's layout checked here, at once
+        self._rows: list[dict[str, Any]] = []
+        self._blocks: list[dict[str, Any]] = []  # what was sent: the replay's source
+        self._in_flight = 0
+        self._mirror: Recording | None = None
+        self._closing: dict[str, dict[str, str]] | None = None  # the metadata close wrote
         self.closed = False
 
     @classmethod
@@ -145,162 +457,89 @@ class McapRecorder:
         if not self.closed:
             self.close(None, error=f"{kind.__name__}: {exc}" if kind else None)
 
-    def _metadata(self, name: str, data: dict[str, str]) -> None:
-        self._writer.add_metadata(name, data)
-        self._mirror.metadata[name] = dict(data)
+    def write(self, row: dict[str, Any]) -> None:
+        """One sample: the keys of a loop row (`time_s`, `p`, `pdot`, `u`, ...; twin rows also
+        `normal_force_n`, ..., `section`); written with the block it completes."""
+        self._rows.append(row)
+        if len(self._rows) == BLOCK_SAMPLES:
+            self._send_rows()
 
-    def _add(self, topic: str, t_ns: int, data: bytes, message: dict[str, Any]) -> None:
-        self._writer.add_message(self._channels[topic], t_ns, data, t_ns, self._sequence)
-        self._sequence += 1
-        self._mirror.times_ns.setdefault(topic, []).append(t_ns)
-        self._mirror.messages.setdefault(topic, []).append(message)
+    def write_block(self, block: dict[str, Any]) -> None:
+        """Samples as a block (`twin.recording.blocks`): the fast path's sink."""
+        self._send_rows()
+        self._send_block(block)
+
+    def _send_rows(self) -> None:
+        if self._rows:
+            rows, self._rows = self._rows, []
+            self._send_block(rows_block(rows))
+
+    def _send_block(self, block: dict[str, Any]) -> None:
+        self._layouts.controller(block)  # a bad signal name fails in the loop, not the writer
+        self._send(("block", block))
+        self._blocks.append(block)
+
+    def _send(self, message: tuple[Any, ...]) -> None:
+        if self._in_flight:  # the block before is on disk first: at most one in flight
+            self._reply("ack")
+        try:
+            self._conn.send(message)
+        except OSError as exc:  # the pipe: the writer process is gone
+            raise self._gone() from exc
+        self._in_flight = 1
+
+    def _reply(self, expected: str) -> Any:
+        try:
+            reply = self._conn.recv()
+        except (EOFError, OSError) as exc:
+            raise self._gone() from exc
+        if reply[0] == "failed":
+            self._abandon()
+            raise reply[1]
+        assert reply[0] == expected, reply[0]
+        self._in_flight = 0
+        return reply[1] if len(reply) > 1 else None
+
+    def _gone(self) -> RecordingError:
+        self._abandon()
+        code = self._process.exitcode
+        return RecordingError(f"the recording's writer process ended (exit code {code}) before "
+                              f"{str(self.partial_path)!r} was closed")  # fmt: skip
+
+    def _abandon(self) -> None:
+        self.closed = True
+        self._conn.close()
+        self._process.join(timeout=30)
 
     def recording(self) -> Recording:
         """The recording as `read_recording` would read the file back (tested equal), for
-        the replay: no second pass over the file."""
+        the replay, built from the blocks written (`mirror`): no second pass over the file.
+        Known once the file is closed."""
+        if not self.closed or self._closing is None:
+            raise RecordingError(f"{str(self.path)!r} is not closed")
+        if self._mirror is None:
+            meta = {**self._metadata, "versions": versions(), **self._closing}
+            self._mirror = mirror(self.path, meta, self._blocks, self._plant, self._b, self._r)
+            self._mirror.complete = True
         return self._mirror
-
-    def _put(self, topic: str, t_ns: int, message: dict[str, Any]) -> None:
-        data = json.dumps(message, sort_keys=True, separators=(",", ":")).encode()
-        self._add(topic, t_ns, data, message)
-
-    def _put_fields(self, topic: str, t_ns: int, values: dict[str, Any]) -> None:
-        """A signal message through its precompiled template (json.dumps of a dict costs
-        ~40 us; this ~5 us), keys sorted like json.dumps(sort_keys=True) would."""
-        template, _ = self._templates[topic]
-        flat: list[float] = []
-        for key, width in self._layouts[topic]:
-            value = values[key]
-            if width == 0:  # a number, numpy scalar or 0-d array
-                flat.append(float(value))
-            elif isinstance(value, np.ndarray) and value.dtype == np.float64:
-                flat.extend(value.tolist())
-            else:  # a list, or booleans (sliding, lost contact): as numbers
-                flat.extend(np.asarray(value, dtype=float).tolist())
-        text = template % tuple(flat)
-        if "nan" in text or "inf" in text:  # JSON has no NaN or Infinity: they are null
-            slots = tuple(repr(v) if math.isfinite(v) else "null" for v in flat)
-            text = template.replace("%r", "%s") % slots
-            values_read: list[float | None] = [v if math.isfinite(v) else None for v in flat]
-        else:
-            values_read = list(flat)
-        message: dict[str, Any] = {}
-        at = 0
-        for key, width in self._layouts[topic]:  # as the reader decodes the JSON
-            if width == 0:
-                message[key] = values_read[at]
-                at += 1
-            else:
-                message[key] = values_read[at : at + width]
-                at += width
-        self._add(topic, t_ns, text.encode(), message)
-
-    def write(self, row: dict[str, Any]) -> None:
-        """One sample: the keys of a loop row (`time_s`, `p`, `pdot`, `u`, ...; twin rows also
-        `normal_force_n`, ..., `section`)."""
-        t_ns = round(float(row["time_s"]) * 1e9)
-        p, pdot = np.asarray(row["p"], dtype=float), np.asarray(row["pdot"], dtype=float)
-        ref, ref_rate = row["reference"], row["reference_rate"]
-        names = list(TOPICS["/sheet/state"][1])
-        self._put_fields("/sheet/state", t_ns, dict(zip(names, [*p[:4], *pdot[:4]], strict=True)))
-        self._put_fields("/reference", t_ns, dict(zip(names, [*ref, *ref_rate], strict=True)))
-        self._put_fields("/wheels", t_ns, {
-            "roll_rad": p[4:6], "steer_rad": p[6:8], "roll_rate_rad_s": pdot[4:6],
-            "steer_rate_rad_s": pdot[6:8]})  # fmt: skip
-        signals = row.get("signals", {})
-        if CONTROLLER_TOPIC not in self._channels:  # laid out by the first command
-            fields = controller_fields(signals)
-            schema = self._writer.register_schema(
-                CONTROLLER_SCHEMA, "jsonschema", _signal_schema(CONTROLLER_SCHEMA, fields)
-            )
-            self._channels[CONTROLLER_TOPIC] = self._writer.register_channel(
-                CONTROLLER_TOPIC, "json", schema
-            )
-            self._templates[CONTROLLER_TOPIC] = _template(fields)
-            self._layouts[CONTROLLER_TOPIC] = _layout(fields)
-        self._put_fields(CONTROLLER_TOPIC, t_ns, {"u": row["u"], **signals})
-        if "/nips" in self._channels:
-            self._put_fields("/nips", t_ns, row)
-            self._put_fields(
-                "/sheet/buckle", t_ns, {"delta_m": p[3], "height_m": row["buckle_height_m"]}
-            )
-            analytic = np.asarray(row["analytic_p"], dtype=float)
-            self._put_fields("/analytic", t_ns, {
-                "x_m": analytic[0], "y_m": analytic[1], "phi_rad": analytic[2],
-                "delta_m": analytic[3], "divergence": p[:4] - analytic,
-                "reconstruction_residual": p[:4] - np.asarray(row["reconstruction_p"]),
-                "constraint_residual_m_s": row["constraint_residual"]})  # fmt: skip
-        if t_ns >= self._next_scene_ns:  # the 3-D scene at SCENE_PERIOD_S: plenty to watch
-            self._put("/tf", t_ns, self._frames(t_ns, p))
-            self._put("/scene", t_ns, self._scene(t_ns, row))
-            self._next_scene_ns = t_ns + round(SCENE_PERIOD_S * 1e9)
-
-    def _frames(self, t_ns: int, p: FloatArray) -> dict[str, Any]:
-        stamp = _time(t_ns)
-        transforms = [{
-            "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": "sheet",
-            "translation": {"x": float(p[0]), "y": float(p[1]), "z": 0.0},
-            "rotation": _yaw_quat(float(p[2]))}]  # fmt: skip
-        for k, side in enumerate(("left", "right")):
-            transforms.append(
-                {
-                    "timestamp": stamp,
-                    "parent_frame_id": "world",
-                    "child_frame_id": f"{side}_fork",
-                    "translation": {"x": (-self.b, self.b)[k], "y": 0.0, "z": self.r},
-                    "rotation": _yaw_quat(-float(p[6 + k])),
-                }
-            )  # steering is clockwise
-            transforms.append({
-                "timestamp": stamp, "parent_frame_id": f"{side}_fork",
-                "child_frame_id": f"{side}_wheel", "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
-                "rotation": _x_quat(float(p[4 + k]))})  # fmt: skip
-        return {"transforms": transforms}
-
-    def _scene(self, t_ns: int, row: dict[str, Any]) -> dict[str, Any]:
-        stamp, zero = _time(t_ns), {"sec": 0, "nsec": 0}
-        section = np.asarray(row["section"])
-        sheet = {
-            "timestamp": stamp, "frame_id": "world", "id": "sheet", "lifetime": zero,
-            "frame_locked": False, "metadata": [],
-            "lines": [{"type": 0, "pose": {"position": {"x": 0, "y": 0, "z": 0},
-                                           "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
-                       "thickness": 2.0, "scale_invariant": True,
-                       "points": [{"x": float(a), "y": float(b), "z": float(c)}
-                                  for a, b, c in section],
-                       "color": {"r": 0.95, "g": 0.95, "b": 0.85, "a": 1.0}, "colors": [],
-                       "indices": []}],
-            "spheres": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
-            "texts": [], "models": []}  # fmt: skip
-        wheels = []
-        for side in ("left", "right"):
-            wheels.append({
-                "timestamp": stamp, "frame_id": f"{side}_wheel", "id": f"{side}_wheel",
-                "lifetime": zero, "frame_locked": True, "metadata": [],
-                "spheres": [{"pose": {"position": {"x": 0, "y": 0, "z": 0},
-                                      "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
-                             "size": {"x": 2 * self.r, "y": 2 * self.r, "z": 2 * self.r},
-                             "color": {"r": 0.15, "g": 0.15, "b": 0.15, "a": 0.8}}],
-                "lines": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
-                "texts": [], "models": []})  # fmt: skip
-        return {"deletions": [], "entities": [sheet, *wheels]}
 
     def close(self, summary: Summary | None, error: str | None = None) -> None:
         """Finish the file: the run's summary as metadata (null when there is none; wall-clock
         figures left out so that the file stays reproducible), `error` (why a run that wrote
-        no summary stopped) as metadata "failure", then the summary section and footer."""
+        no summary stopped) as metadata "failure", then the summary section and footer; the
+        file is renamed to its final name."""
         if self.closed:
             return
-        if error is not None:
-            self._metadata("failure", {"error": error})
+        self._send_rows()
         clean = (
             None
             if summary is None
             else msgspec.structs.replace(summary, wall_time_s=None, real_time_factor=None)
         )
-        self._metadata("summary", {"json": json_text(clean, indent=None)})
-        self._writer.finish()
-        self._file.close()
+        closing = {} if error is None else {"failure": {"error": error}}
+        closing["summary"] = {"json": json_text(clean, indent=None)}
+        self._send(("close", closing))
+        self._reply("done")
+        self._abandon()
         os.replace(self.partial_path, self.path)
-        self._mirror.complete = True
-        self.closed = True
+        self._closing = closing

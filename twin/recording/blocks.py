@@ -1,0 +1,40 @@
+"""Blocks: a run's samples handed to a sink many at a time.
+
+A block is a loop row (`twin.loop.run_loop`'s keys: ``time_s``, ``p``, ``pdot``, ``u``,
+``reference``, ...) whose every value has a leading sample axis; ``signals`` is a dict of such
+arrays. The twin's fast path (`twin.fast_twin`) fills its table and hands the sinks a block
+every `BLOCK_SAMPLES`; a sink that takes rows gets them back one by one (`block_rows`), and the
+recorder turns rows into blocks (`rows_block`) to write them as the fast path's.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+#: Samples in a block: 20 ms of the paper scenario (5 kHz), the unit the recorder writes and
+#: flushes (`twin.recording.writer`).
+BLOCK_SAMPLES = 100
+
+
+def block_rows(block: dict[str, Any]) -> list[dict[str, Any]]:
+    """A block as its rows, one a sample (``time_s`` a float)."""
+    n = len(block["time_s"])
+    keys = [k for k in block if k != "signals"]
+    signals = block.get("signals", {})
+    return [
+        {**{k: (float(block[k][i]) if k == "time_s" else block[k][i]) for k in keys},
+         "signals": {k: v[i] for k, v in signals.items()}}
+        for i in range(n)
+    ]  # fmt: skip
+
+
+def rows_block(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Rows (all with the first's keys and shapes) as one block."""
+    first = rows[0]
+    block: dict[str, Any] = {k: np.array([r[k] for r in rows]) for k in first if k != "signals"}
+    block["signals"] = {
+        k: np.array([r["signals"][k] for r in rows]) for k in first.get("signals", {})
+    }
+    return block
