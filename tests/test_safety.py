@@ -446,3 +446,36 @@ def test_a_full_disk_is_one_line_with_exit_2(
                     capsys)  # fmt: skip
     assert code == 2 and "No space left on device" in err, err
     assert (tmp_path / "o" / "summary.json").is_file()  # the run's outputs are kept
+
+
+def test_figures_are_drawn_by_workers_and_a_failure_names_its_group(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`twin run` draws its figures in forked workers while it builds the replay: they are
+    all there when it returns, and a figure that fails stops the run's publishing with a
+    message naming the figures (exit 1), not a worker's traceback."""
+    from twin.config import load_scenario, parse_scenario, with_overrides
+    from twin.errors import TwinError
+    from twin.loop import run_mujoco
+    from twin.report import FigureDrawing
+
+    scenario = load_scenario("paper")
+    scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
+    result = run_mujoco(scenario)
+    drawing = FigureDrawing(result, tmp_path, "all")
+    assert len(drawing._workers) == (2 if (os.cpu_count() or 1) > 1 else 0)  # in parallel
+    drawing.wait()
+    names = {p.name for p in tmp_path.glob("*.png")}
+    assert names == {"fig5.png", "fig6.png", "fig7.png", "fig8.png", "slip.png", "buckle.png"}
+
+    import twin.figures
+
+    def broken(*args: object) -> None:
+        raise ValueError("no ink")
+
+    monkeypatch.setattr(twin.figures, "twin_figures", broken)  # the workers are forked
+    (tmp_path / "again").mkdir()
+    with pytest.raises(
+        TwinError, match="drawing the figures failed: twin figures: ValueError: no ink$"
+    ):
+        FigureDrawing(result, tmp_path / "again", "all").wait()

@@ -436,7 +436,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     # Imported here so that `twin scenarios` and bad input answer without loading matplotlib.
     from twin.loop import analytic_rows, run_analytic, run_mujoco
     from twin.recording import McapRecorder
-    from twin.report import write_outputs
+    from twin.report import FigureDrawing, write_records
     from twin.rerun_view import write_rrd
     from twin.stop import stop_on_signals
 
@@ -457,10 +457,14 @@ def _main(argv: Sequence[str] | None = None) -> int:
                     progress = Progress(estimate.samples, "twin", args.quiet)
                     result = run_mujoco(scenario, sinks=[recorder, ProgressSink(progress)])
                     progress.close()
-                summary = write_outputs(result, out.staging, args.figures)
+                summary = write_records(result, out.staging)
+                # Drawn by forked workers while the replay is built (before Rerun starts
+                # its threads).
+                drawing = FigureDrawing(result, out.staging, args.figures)
                 recorder.close(summary)
             # The replay from what the recorder wrote (equal to reading the file back).
             write_rrd(recorder.recording(), out.staging / f"{scenario.name}.rrd")
+            drawing.wait()
         except TwinError as exc:
             if isinstance(exc, ConfigError):
                 raise

@@ -6,11 +6,16 @@ false, "error") and its figures describe the trajectory up to the failure.
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+from multiprocessing.connection import Connection
 from pathlib import Path
+from typing import Any
 
 import msgspec
 
 from twin.config import Scenario
+from twin.errors import TwinError
 from twin.schema import convert, to_builtins
 from twin.summary import Summary, summarise, summarise_twin
 from twin.trajectory import RunResult
@@ -83,22 +88,86 @@ FIGURES = ("none", "paper", "all")
 
 def write_outputs(result: RunResult, out_dir: Path, figures: str = "all") -> Summary:
     """Write summary.json, scenario.toml (the scenario as run), trajectory.npz (twin.npz for
-    the MuJoCo plant), fig5-8.png (`figures` "paper" or "all") and slip.png, buckle.png (the
-    MuJoCo plant, "all"); returns the summary."""
+    the MuJoCo plant) and the figures (`FigureDrawing`, waited for); returns the summary."""
+    summary = write_records(result, out_dir)
+    FigureDrawing(result, out_dir, figures).wait()
+    return summary
+
+
+def write_records(result: RunResult, out_dir: Path) -> Summary:
+    """summary.json, scenario.toml and the trajectory's .npz files; returns the summary."""
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = run_summary(result)
     result.trajectory.save_npz(out_dir / "trajectory.npz")
     if result.twin is not None:
         result.twin.save_npz(out_dir / "twin.npz")
-    title = f"{result.scenario.name}, {result.plant} plant"
-    if figures != "none":  # matplotlib (0.5 s to import) only when a figure is drawn
-        from twin.figures import paper_figures
-
-        paper_figures(result.trajectory, out_dir, title)
-    if figures == "all" and result.twin is not None:
-        from twin.figures import twin_figures
-
-        twin_figures(result.trajectory, result.twin, out_dir, title)
     (out_dir / "summary.json").write_bytes(summary.encode())
     (out_dir / "scenario.toml").write_text(result.scenario.source_text, encoding="utf-8")
     return summary
+
+
+def _draw(group: str, result: RunResult, out_dir: Path) -> None:
+    """One group of figures: "paper" (fig5-8.png) or "twin" (slip.png, buckle.png)."""
+    title = f"{result.scenario.name}, {result.plant} plant"
+    if group == "paper":
+        from twin.figures import paper_figures
+
+        paper_figures(result.trajectory, out_dir, title)
+    else:
+        from twin.figures import twin_figures
+
+        assert result.twin is not None
+        twin_figures(result.trajectory, result.twin, out_dir, title)
+
+
+def _draw_in_worker(group: str, result: RunResult, out_dir: Path, conn: Connection) -> None:
+    try:
+        _draw(group, result, out_dir)
+        conn.send(None)
+    except Exception as exc:  # named in the command's process
+        conn.send(f"{type(exc).__name__}: {exc}")
+
+
+class FigureDrawing:
+    """A run's figures (`figures`: "none", "paper": the paper's Figs 5-8, "all": those and,
+    for the MuJoCo plant, slip.png and buckle.png), drawn while the command goes on.
+
+    Rendering is most of a `twin run` (about 0.35 s a figure and 0.5 s to import matplotlib,
+    here): each group is drawn by a forked worker, which inherits the result, in parallel
+    with the recording's replay and with the other group. `wait()` before the outputs are
+    published; a figure that fails is a `TwinError` naming it. On one core, or with
+    `background` false, they are drawn here, one after the other."""
+
+    def __init__(self, result: RunResult, out_dir: Path, figures: str,
+                 background: bool = True) -> None:  # fmt: skip
+        groups = [] if figures == "none" or len(result.trajectory) < 2 else ["paper"]
+        if figures == "all" and result.twin is not None and len(result.trajectory) >= 2:
+            groups.append("twin")
+        self._workers: list[tuple[str, Any, Connection]] = []
+        if not background or (os.cpu_count() or 1) < 2:
+            for group in groups:
+                _draw(group, result, out_dir)
+            return
+        context = multiprocessing.get_context("fork")
+        for group in groups:
+            mine, theirs = context.Pipe(duplex=False)
+            worker = context.Process(target=_draw_in_worker, args=(group, result, out_dir, theirs),
+                                     name=f"nipstwin-figures-{group}")  # fmt: skip
+            worker.start()
+            theirs.close()
+            self._workers.append((group, worker, mine))
+
+    def wait(self) -> None:
+        """Every figure written, or a `TwinError` naming the group that failed."""
+        failures = []
+        for group, worker, conn in self._workers:
+            try:
+                problem = conn.recv()
+            except EOFError:
+                problem = "the worker ended without a word"
+            worker.join()
+            if problem is not None:
+                failures.append(f"{group} figures: {problem}")
+        self._workers = []
+        if failures:
+            raise TwinError(f"drawing the figures failed: {'; '.join(failures)}")
