@@ -476,6 +476,6 @@ def test_figures_are_drawn_by_workers_and_a_failure_names_its_group(
     monkeypatch.setattr(twin.figures, "twin_figures", broken)  # the workers are forked
     (tmp_path / "again").mkdir()
     with pytest.raises(
-        TwinError, match="drawing the figures failed: twin figures: ValueError: no ink$"
+        TwinError, match=r"drawing the figures failed: twin figures: ValueError: no ink$"
     ):
         FigureDrawing(result, tmp_path / "again", "all").wait()
