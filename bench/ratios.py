@@ -1,13 +1,14 @@
 """Benchmark: the four performance ratios of the twin, each measured against its own baseline
 in the same run (absolute times depend on the machine; the ratios are what is tracked).
 
-1. loop / raw: the twin's closed loop on the paper scenario (`run_mujoco`, no recording)
-   against `mujoco.rollout` of the same model for the same physics steps (controls held at
-   their t = 0 values: the physics alone). Target <= 1.3.
+1. loop / raw: the twin's closed loop on the paper scenario (`run_mujoco`, the fast path, no
+   recording) against `mujoco.rollout` of the same model for the same physics steps (controls
+   held at their t = 0 values: the physics alone). Target <= 1.3. Printed beside it: the time
+   the loop spends inside MuJoCo's own calls on its own trajectory, the floor of the ratio.
 2. recording overhead: the same loop with the MCAP recorder against without. Target <= 5 %.
 3. command / loop: the whole `twin run paper --plant mujoco` (a fresh process: imports,
    building, settling, the loop, the outputs, exit) against the loop's own wall time, as the
-   command's summary reports it. Target <= 2.
+   command's summary reports it. Target <= 2. Also with `--figures none`.
 4. sweep overhead / integration: an analytic sweep's wall time per run on one worker, less
    the run's own integration time, against that integration time. Target <= 0.5.
 
@@ -32,26 +33,32 @@ TARGETS = {"loop_over_raw": 1.3, "recording_overhead": 0.05, "command_over_loop"
 
 def _loop_and_recording(repeats: int) -> dict[str, float]:
     from bench.recording import bench as recording
-    from bench.twin import _raw_stepping
+    from bench.twin import _raw_stepping, physics_in_loop
+    from twin.config import load_scenario
 
     rec = recording(repeats)
     raw, _ = _raw_stepping(repeats)
+    timed = [physics_in_loop(load_scenario("paper")) for _ in range(repeats)]
+    physics = statistics.median(t[0] for t in timed)
+    loop = statistics.median(t[1] for t in timed)
     return {
-        "loop_s": rec["run_s"],
+        "loop_s": loop,
         "raw_s": raw,
-        "loop_over_raw": rec["run_s"] / raw,
+        "loop_over_raw": loop / raw,
+        "physics_in_loop_s": physics,
+        "physics_in_loop_over_raw": physics / raw,
         "recording_overhead": rec["recording_overhead"],
     }
 
 
-def _command(repeats: int) -> dict[str, float]:
+def _command(repeats: int, figures: str = "all") -> dict[str, float]:
     walls, loops = [], []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
             done = subprocess.run(
                 [sys.executable, "-m", "twin.cli", "run", "paper", "--plant", "mujoco",
-                 "--out", str(Path(tmp) / "out"), "--quiet"],
+                 "--out", str(Path(tmp) / "out"), "--quiet", "--figures", figures],
                 capture_output=True, text=True, check=False,
             )  # fmt: skip
             walls.append(time.perf_counter() - start)
@@ -60,7 +67,9 @@ def _command(repeats: int) -> dict[str, float]:
             summary = json.loads((Path(tmp) / "out" / "summary.json").read_text())
             loops.append(summary["wall_time_s"])
     wall, loop = statistics.median(walls), statistics.median(loops)
-    return {"command_s": wall, "command_loop_s": loop, "command_over_loop": wall / loop}
+    suffix = "" if figures == "all" else f"_figures_{figures}"
+    return {f"command{suffix}_s": wall, f"command{suffix}_loop_s": loop,
+            f"command{suffix}_over_loop": wall / loop}  # fmt: skip
 
 
 def _sweep(n: int) -> dict[str, float]:
@@ -91,7 +100,8 @@ def _sweep(n: int) -> dict[str, float]:
 
 
 def bench(repeats: int = 3, sweep_runs: int = 400) -> dict[str, Any]:
-    return {**_loop_and_recording(repeats), **_command(repeats), **_sweep(sweep_runs)}
+    return {**_loop_and_recording(repeats), **_command(repeats), **_command(repeats, "none"),
+            **_sweep(sweep_runs)}  # fmt: skip
 
 
 def main() -> None:
@@ -114,6 +124,15 @@ def main() -> None:
         value, target = res[key], TARGETS[key]
         verdict = "at target" if value <= target else "above target"
         print(f"  {label:<30} {value:7.3f}  (<= {target:g}: {verdict}; {detail})")
+    print("what bounds them:")
+    print(
+        f"  MuJoCo's own calls inside the loop: {res['physics_in_loop_s']:.3f} s, "
+        f"{res['physics_in_loop_over_raw']:.2f}x the rollout (the loop's floor)"
+    )
+    print(
+        f"  command with --figures none: {res['command_figures_none_s']:.2f} s, "
+        f"{res['command_figures_none_over_loop']:.2f}x its loop"
+    )
     if args.json:
         args.json.write_text(json.dumps(res, indent=2) + "\n")
 

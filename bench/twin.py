@@ -4,6 +4,9 @@ the same run, on one core.
 
 - twin: `run_mujoco(paper)`: the controller, the servo targets, the measurement of the sheet
   and the nips, the analytic side-by-side and the recording, every control period.
+- reference: the same run on the reference path (`run_mujoco(fast=False)`, Python).
+- physics in the loop: the time the fast loop spends inside MuJoCo's calls (mj_step1, mj_step2,
+  mj_referenceConstraint) on its own trajectory: the floor a loop with no work of its own has.
 - raw: the same model from the same initial state, the same number of physics steps, its
   controls held at their t = 0 values (no controller), stepped by `mujoco.rollout`.
 - solver: the twin on MuJoCo's own soft friction (no creep-law update per physics step).
@@ -48,6 +51,36 @@ def _raw_stepping(repeats: int) -> tuple[float, int]:
     return statistics.median(times), n_steps
 
 
+def physics_in_loop(scenario: Scenario) -> tuple[float, float]:
+    """(seconds inside MuJoCo's physics calls, the loop's wall time) of one fast-path run:
+    what the loop would take with no work of its own, on the trajectory it really follows."""
+    import twin.fast_twin as fast
+
+    real, spent = fast.mujoco, [0.0]
+    timed = {"mj_step1", "mj_step2", "mj_referenceConstraint"}
+
+    class Timed:
+        def __getattr__(self, name: str) -> Any:
+            function = getattr(real, name)
+            if name not in timed:
+                return function
+
+            def call(*args: Any) -> Any:
+                start = time.perf_counter()
+                out = function(*args)
+                spent[0] += time.perf_counter() - start
+                return out
+
+            return call
+
+    fast.mujoco = Timed()
+    try:
+        result = run_mujoco(scenario)
+    finally:
+        fast.mujoco = real
+    return spent[0], result.wall_time_s
+
+
 def _variant(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
     return parse_scenario(with_overrides(scenario.source_text, overrides))
 
@@ -56,6 +89,11 @@ def bench(repeats: int = 3) -> dict[str, Any]:
     scenario = load_scenario("paper")
     runs = [run_mujoco(scenario) for _ in range(repeats)]
     twin_wall = statistics.median(r.wall_time_s for r in runs)
+    reference_wall = statistics.median(
+        run_mujoco(scenario, fast=False).wall_time_s for _ in range(repeats)
+    )
+    physics = [physics_in_loop(scenario) for _ in range(repeats)]
+    physics_s = statistics.median(p[0] for p in physics)
     raw_wall, n_steps = _raw_stepping(repeats)
     simulated = scenario.duration_s
     solver = _variant(scenario, {"contact.creep": "solver"})
@@ -77,6 +115,10 @@ def bench(repeats: int = 3) -> dict[str, Any]:
         "raw_real_time_factor": simulated / raw_wall,
         "raw_us_per_step": raw_wall / n_steps * 1e6,
         "loop_overhead": twin_wall / raw_wall,
+        "reference_wall_s": reference_wall,
+        "fast_path_speedup": reference_wall / twin_wall,
+        "physics_in_loop_s": physics_s,
+        "physics_in_loop_over_raw": physics_s / raw_wall,
         "solver_creep_wall_s": solver_wall,
         "creep_law_cost": twin_wall / solver_wall,
         "shell_wall_s": shell_wall,
@@ -102,7 +144,15 @@ def main() -> None:
         f"  raw stepping (mujoco.rollout):   {res['raw_wall_s']:.3f} s wall, "
         f"real-time factor {res['raw_real_time_factor']:.2f}, {res['raw_us_per_step']:.1f} us/step"
     )
-    print(f"  loop overhead: {res['loop_overhead']:.2f}x raw stepping (target <= 2x)")
+    print(f"  loop overhead: {res['loop_overhead']:.2f}x raw stepping")
+    print(
+        f"  of which physics (MuJoCo's calls inside the loop): {res['physics_in_loop_s']:.3f} s, "
+        f"{res['physics_in_loop_over_raw']:.2f}x raw stepping"
+    )
+    print(
+        f"  reference path (Python, fast=False): {res['reference_wall_s']:.3f} s: the fast path "
+        f"is {res['fast_path_speedup']:.1f}x faster"
+    )
     print(f"  the creep law's per-step update: {res['creep_law_cost']:.2f}x the solver-creep twin")
     print(f"  shell sheet (controller + measurement): {res['shell_wall_s']:.1f} s wall, "
           f"real-time factor {res['shell_real_time_factor']:.3f}")  # fmt: skip
