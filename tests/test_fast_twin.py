@@ -146,18 +146,25 @@ def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all(
     assert rows.rows[0]["section"].shape == (scenario.sheet.n_strips + 1, 3)
 
 
-def test_the_recording_is_the_same_file(tmp_path: Path) -> None:
+def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """What the recorder writes from the fast path's blocks is byte-identical to what it
-    writes from the reference's rows."""
+    writes from the reference's rows, and to what it writes without a writer process (in a
+    daemonic pool worker, which may not start one)."""
+    import twin.recording.writer as writer
+
     scenario = _scenario(duration_s=0.05)
     files = []
-    for fast in (False, True):
-        path = tmp_path / f"fast-{fast}.mcap"
+    for fast, daemon in ((False, False), (True, False), (True, True)):
+        if daemon:
+            worker = type("Worker", (), {"daemon": True})()
+            monkeypatch.setattr(writer.multiprocessing, "current_process", lambda w=worker: w)
+        path = tmp_path / f"fast-{fast}-{daemon}.mcap"
         with McapRecorder.for_scenario(path, scenario, "mujoco") as recorder:
+            assert (recorder._process is None) == daemon
             run_mujoco(scenario, sinks=[recorder], fast=fast)
             recorder.close(None)
         files.append(path.read_bytes())
-    assert files[0] == files[1]
+    assert files[0] == files[1] == files[2]
 
 
 @pytest.mark.slow  # the shell settles for 12 s

@@ -65,6 +65,10 @@ def test_twin_recording_has_every_channel_and_is_deterministic(
         assert _run(["run", str(path), "--plant", "mujoco", "--out", str(tmp_path / out)]) == 0
     a, b = (tmp_path / out / "paper.mcap" for out in ("a", "b"))
     assert a.read_bytes() == b.read_bytes()
+    if RERUN.exists():  # the twin's file too, written block by block by the writer process
+        check = subprocess.run([str(RERUN), "mcap", "check", str(a)], capture_output=True,
+                               text=True, check=False)  # fmt: skip
+        assert check.returncode == 0, check.stdout + check.stderr
     rec = read_recording(a)
     assert set(rec.messages) == {"/sheet/state", "/reference", "/wheels", "/controller", "/nips",
                                  "/sheet/buckle", "/analytic", "/tf", "/scene"}  # fmt: skip

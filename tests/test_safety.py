@@ -358,8 +358,10 @@ def test_runs_killed_at_random_points_leave_files_every_command_reads(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """Real twin runs killed (SIGKILL) at seeded random times: the directory keeps no partial
-    output, the staging folder holds the recording so far, and `twin info` and `twin replay`
-    read it (exit 0) or say that nothing is readable (exit 2)."""
+    output, the staging folder holds the recording so far (still `.partial` when the kill
+    came in the loop, its writer closing it; closed when it came while the figures were
+    drawn), and `twin info` and `twin replay` read it (exit 0) or say that nothing is
+    readable (exit 2)."""
     rng = np.random.default_rng(11)
     for k, delay in enumerate(rng.uniform(2.0, 6.0, 3)):
         out = tmp_path / f"run{k}"
@@ -372,13 +374,15 @@ def test_runs_killed_at_random_points_leave_files_every_command_reads(
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
         assert not (out / "paper.mcap").exists()
-        partial = out / f".staging-{proc.pid}" / "paper.mcap.partial"
-        left = partial.exists()  # not yet, when the kill came while the model was building
-        if left:
-            _info_and_replay(partial, capsys)
+        staging = out / f".staging-{proc.pid}"
+        left = staging.is_dir()  # not yet, when the kill came while the model was building
+        recordings = [p for p in (staging / "paper.mcap.partial", staging / "paper.mcap")
+                      if p.exists()]  # fmt: skip
+        if recordings:
+            _info_and_replay(recordings[0], capsys)
         code, err = cli(["run", "paper", "--out", str(out)], capsys)
         assert code == 0 and ("was killed" in err) == left  # named, and kept
-        assert partial.exists() == left and (out / "paper.mcap").is_file()
+        assert staging.is_dir() == left and (out / "paper.mcap").is_file()
 
 
 def test_spawn_finds_the_viewer_the_package_installed() -> None:

@@ -46,7 +46,7 @@ from twin.config import Scenario
 from twin.errors import ModelError, SimulationError
 from twin.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
 from twin.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION
-from twin.plant_mujoco import MujocoPlant
+from twin.plant_mujoco import MujocoPlant, advance_targets
 from twin.recording.blocks import BLOCK_SAMPLES, block_rows
 from twin.sheets import StripSheet
 from twin.sheets.layout import missing
@@ -147,13 +147,7 @@ def before_step(u, tg, ff, ctrl, idx, prm, bodies, cvel, xpos, subtree_com, root
     """`MujocoPlant.step` before each `mj_step2`: the servo targets advanced by one step of
     u held, written with the feedforward torques, and the platen drag (`StripSheet.
     apply_drag`)."""
-    h = prm[P_H]
-    tg[0] += u[0] * h
-    tg[1] += u[1] * h
-    tg[2] += tg[4] * h + 0.5 * u[2] * h * h
-    tg[3] += tg[5] * h + 0.5 * u[3] * h * h
-    tg[4] += u[2] * h
-    tg[5] += u[3] * h
+    advance_targets(tg, u, prm[P_H])
     for k in range(2):
         ctrl[idx[I_DRIVE, k]] = tg[k]
         ctrl[idx[I_STEER, k]] = tg[2 + k]

@@ -224,3 +224,14 @@ def read_journal(path: Path) -> list[dict[str, Any]]:
         if isinstance(row, dict):
             rows.append(row)
     return rows
+
+
+def release_inherited(keep: tuple[int, ...] = ()) -> None:
+    """In a forked helper process (the recording's writer, a figure worker): close every
+    descriptor it inherited but stdio and `keep`, above all the output directory's lock, so
+    that a helper that outlives a killed twin process never holds the directory."""
+    low = 3
+    for fd in sorted(k for k in keep if k >= 3):
+        os.closerange(low, fd)
+        low = fd + 1
+    os.closerange(low, os.sysconf("SC_OPEN_MAX"))

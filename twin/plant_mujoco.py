@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from twin.config import Scenario, check_period
 from twin.errors import ConfigError, SimulationError
+from twin.kernel import kernel
 from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual
 from twin.names import ModelIds
@@ -59,6 +60,18 @@ SETTLE_S = 0.15
 #: impratio while settling: the soft friction's creep ~1e-4 of impratio 1's, a few nm in all.
 SETTLE_IMPRATIO = 1e4
 SETTLE_FRICTION = 100.0
+
+
+@kernel
+def advance_targets(tg: FloatArray, u: FloatArray, h: float) -> None:
+    """The servo targets (th1d_ref, th2d_ref, phi1_ref, phi2_ref, phi1d_ref, phi2d_ref) moved
+    by one physics step h with the accelerations u held (the fast path compiles the same)."""
+    tg[0] += u[0] * h
+    tg[1] += u[1] * h
+    tg[2] += tg[4] * h + 0.5 * u[2] * h * h
+    tg[3] += tg[5] * h + 0.5 * u[3] * h * h
+    tg[4] += u[2] * h
+    tg[5] += u[3] * h
 
 
 @dataclass(frozen=True)
@@ -310,12 +323,7 @@ class MujocoPlant:
         self._feedforward[:] = self._inertia * u
         roll, velocity, where = np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2))
         for i in range(self.n_substeps):
-            tg[0] += u[0] * h
-            tg[1] += u[1] * h
-            tg[2] += tg[4] * h + 0.5 * u[2] * h * h
-            tg[3] += tg[5] * h + 0.5 * u[3] * h * h
-            tg[4] += u[2] * h
-            tg[5] += u[3] * h
+            advance_targets(tg, u, h)
             self._write_targets()
             self._apply_drag()
             mujoco.mj_step2(m, d)

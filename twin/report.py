@@ -6,8 +6,11 @@ false, "error") and its figures describe the trajectory up to the failure.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -120,7 +123,21 @@ def _draw(group: str, result: RunResult, out_dir: Path) -> None:
         twin_figures(result.trajectory, result.twin, out_dir, title)
 
 
+def _die_with_parent() -> None:
+    """Linux: the kernel kills this worker when the twin process dies (its figures would
+    go into a staging folder nobody publishes)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+_PR_SET_PDEATHSIG = 1
+
+
 def _draw_in_worker(group: str, result: RunResult, out_dir: Path, conn: Connection) -> None:
+    from twin.outdir import release_inherited
+
+    release_inherited((conn.fileno(),))  # the directory's lock is the twin process's
+    _die_with_parent()
     try:
         _draw(group, result, out_dir)
         conn.send(None)
@@ -134,7 +151,9 @@ class FigureDrawing:
 
     Rendering is most of a `twin run` (about 0.35 s a figure and 0.5 s to import matplotlib,
     here): each group is drawn by a forked worker, which inherits the result, in parallel
-    with the recording's replay and with the other group. `wait()` before the outputs are
+    with the recording's replay and with the other group. Forked before Rerun starts its
+    threads; the workers use matplotlib only (not numba or MuJoCo, which the fork may catch
+    mid-way). `wait()` before the outputs are
     published; a figure that fails is a `TwinError` naming it. On one core, or with
     `background` false, they are drawn here, one after the other."""
 

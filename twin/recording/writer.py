@@ -21,6 +21,7 @@ from mcap.writer import CompressionType, Writer
 
 from twin import __version__
 from twin.config import Scenario
+from twin.outdir import release_inherited
 from twin.recording.blocks import BLOCK_SAMPLES, rows_block
 from twin.recording.reader import Recording
 from twin.recording.schema import (
@@ -349,7 +350,7 @@ def _serve(encoder: _Encoder, conn: Connection, keep: tuple[int, ...]) -> None:
     sent is finished as a valid, closed MCAP without a summary (`ORPHANED`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    _close_fds_except(keep)  # e.g. the output directory's lock: it is the twin process's
+    release_inherited(keep)  # the output directory's lock above all: it is the twin's
     try:
         encoder.add_metadata("versions", versions())  # here: `git` takes 10 ms
         while True:
@@ -380,12 +381,32 @@ def _report(conn: Connection, exc: Exception) -> None:
         conn.send(("failed", exc))
 
 
-def _close_fds_except(keep: tuple[int, ...]) -> None:
-    low = 3
-    for fd in sorted(k for k in keep if k >= 3):
-        os.closerange(low, fd)
-        low = fd + 1
-    os.closerange(low, os.sysconf("SC_OPEN_MAX"))
+class _InProcess:
+    """The writer's side in this process, for a process that may not start one (a daemonic
+    pool worker: a sweep's or a study's run): the same messages, answered at once."""
+
+    def __init__(self, encoder: _Encoder) -> None:
+        self.encoder = encoder
+        self._replies: list[tuple[Any, ...]] = []
+        encoder.add_metadata("versions", versions())
+
+    def send(self, message: tuple[Any, ...]) -> None:
+        try:
+            if message[0] == "block":
+                self.encoder.write_block(message[1])
+                self._replies.append(("ack",))
+            else:
+                self.encoder.finish(message[1])
+                self._replies.append(("done",))
+        except OSError as exc:
+            path = str(self.encoder.file_path)
+            self._replies.append(("failed", OSError(exc.errno, exc.strerror, path)))
+
+    def recv(self) -> tuple[Any, ...]:
+        return self._replies.pop(0)
+
+    def close(self) -> None:
+        pass
 
 
 class McapRecorder:
@@ -394,7 +415,10 @@ class McapRecorder:
 
     The encoding and writing happen in a writer process (forked once the file's header is
     written, so a bad path fails here, at once): the loop only hands it blocks of
-    `BLOCK_SAMPLES` samples. At most one block is in flight: before a block is sent, the one
+    `BLOCK_SAMPLES` samples. Forked, not spawned (a spawned interpreter takes ~0.3 s to
+    import its way to the first block): the writer uses neither numba nor MuJoCo, whose
+    state a fork may catch mid-way (the sweep's pool spawns for that reason), only mcap
+    and msgspec. At most one block is in flight: before a block is sent, the one
     before it is on disk (written, flushed, acknowledged). So a SIGKILL of the twin and its
     writer together loses at most the block being filled and the block being written; a kill
     of the twin process alone loses only the block being filled, and the writer closes the
@@ -415,19 +439,23 @@ class McapRecorder:
         }  # fmt: skip
         path.parent.mkdir(parents=True, exist_ok=True)
         file = self.partial_path.open("wb")
-        try:
-            encoder = _Encoder(file, path, self._metadata, plant, nip_half_span_m,
-                               wheel_radius_m)  # fmt: skip
-            context = multiprocessing.get_context("fork")
-            self._conn, theirs = context.Pipe()
-            self._process = context.Process(
-                target=_serve, args=(encoder, theirs, (theirs.fileno(), file.fileno())),
-                name="nipstwin-recorder",
-            )  # fmt: skip
-            self._process.start()
-            theirs.close()
-        finally:
-            file.close()  # the writer process has its own descriptor
+        encoder = _Encoder(file, path, self._metadata, plant, nip_half_span_m, wheel_radius_m)
+        self._process: Any = None
+        self._conn: Any
+        if multiprocessing.current_process().daemon:  # may not have children: write here
+            self._conn = _InProcess(encoder)
+        else:
+            try:
+                context = multiprocessing.get_context("fork")
+                self._conn, theirs = context.Pipe()
+                self._process = context.Process(
+                    target=_serve, args=(encoder, theirs, (theirs.fileno(), file.fileno())),
+                    name="nipstwin-recorder",
+                )  # fmt: skip
+                self._process.start()
+                theirs.close()
+            finally:
+                file.close()  # the writer process has its own descriptor
         self._layouts = _Layouts(plant)  # the controller's layout checked here, at once
         self._rows: list[dict[str, Any]] = []
         self._blocks: list[dict[str, Any]] = []  # what was sent: the replay's source
@@ -502,14 +530,15 @@ class McapRecorder:
 
     def _gone(self) -> RecordingError:
         self._abandon()
-        code = self._process.exitcode
+        code = self._process.exitcode if self._process is not None else None
         return RecordingError(f"the recording's writer process ended (exit code {code}) before "
                               f"{str(self.partial_path)!r} was closed")  # fmt: skip
 
     def _abandon(self) -> None:
         self.closed = True
         self._conn.close()
-        self._process.join(timeout=30)
+        if self._process is not None:
+            self._process.join(timeout=30)
 
     def recording(self) -> Recording:
         """The recording as `read_recording` would read the file back (tested equal), for
