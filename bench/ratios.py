@@ -36,7 +36,7 @@ def _loop_and_recording(repeats: int) -> dict[str, float]:
     from bench.twin import _raw_stepping, physics_in_loop
     from twin.config import load_scenario
 
-    rec = recording(repeats)
+    rec = recording(7)  # paired runs: the overhead is a few percent of a drifting machine
     raw, _ = _raw_stepping(repeats)
     timed = [physics_in_loop(load_scenario("paper")) for _ in range(repeats)]
     physics = statistics.median(t[0] for t in timed)

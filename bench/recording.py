@@ -1,5 +1,6 @@
 """Benchmark: the cost of recording. The paper scenario on the twin, without and with the
-MCAP recorder streaming every sample (same process, alternating runs, median of each), the
+MCAP recorder streaming every sample (same process, each recorded run between two bare ones,
+the median of the pairs), the
 MCAP-to-Rerun conversion, and the files' sizes per simulated second.
 """
 
@@ -19,21 +20,31 @@ from twin.recording import McapRecorder, read_recording
 from twin.rerun_view import write_rrd
 
 
-def bench(repeats: int = 3) -> dict[str, Any]:
+def _bare(scenario: Any) -> float:
+    start = time.perf_counter()
+    run_mujoco(scenario)
+    return time.perf_counter() - start
+
+
+def bench(repeats: int = 7) -> dict[str, Any]:
+    """Paired: each recorded run between two bare ones, the overhead the median of the
+    pairs' ratios (this machine's speed drifts by 20 % within a minute: a median of all bare
+    runs against a median of all recorded ones moved by more than the overhead)."""
     scenario = load_scenario("paper")
-    bare, recorded, convert = [], [], []
+    bare, recorded, ratios, convert = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         mcap, rrd = Path(tmp) / "paper.mcap", Path(tmp) / "paper.rrd"
         run_mujoco(scenario)  # warm up (imports, caches)
         for _ in range(repeats):
-            start = time.perf_counter()
-            run_mujoco(scenario)
-            bare.append(time.perf_counter() - start)
+            before = _bare(scenario)
             start = time.perf_counter()
             with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
                 run_mujoco(scenario, sinks=[recorder])
                 recorder.close(None)
             recorded.append(time.perf_counter() - start)
+            after = _bare(scenario)
+            bare += [before, after]
+            ratios.append(recorded[-1] / ((before + after) / 2.0) - 1.0)
             start = time.perf_counter()
             write_rrd(read_recording(mcap), rrd)
             convert.append(time.perf_counter() - start)
@@ -42,7 +53,8 @@ def bench(repeats: int = 3) -> dict[str, Any]:
     return {
         "run_s": b,
         "run_with_mcap_s": r,
-        "recording_overhead": r / b - 1.0,
+        "recording_overhead": statistics.median(ratios),
+        "recording_overhead_spread": (min(ratios), max(ratios)),
         "mcap_to_rrd_s": statistics.median(convert),
         "mcap_bytes_per_sim_s": sizes[0] / scenario.duration_s,
         "rrd_bytes_per_sim_s": sizes[1] / scenario.duration_s,
@@ -51,14 +63,16 @@ def bench(repeats: int = 3) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     res = bench(args.repeats)
     print(f"recording the paper scenario on the twin (median of {args.repeats})")
     print(
         f"  run without recording {res['run_s']:.3f} s, with MCAP {res['run_with_mcap_s']:.3f} s:"
-        f" overhead {res['recording_overhead']:.0%} (target <= 5 %)"
+        f" overhead {res['recording_overhead']:.1%} (median of {args.repeats} pairs, from "
+        f"{res['recording_overhead_spread'][0]:.0%} to {res['recording_overhead_spread'][1]:.0%};"
+        f" target <= 5 %)"
     )
     print(f"  MCAP -> Rerun conversion {res['mcap_to_rrd_s']:.3f} s")
     print(f"  MCAP {res['mcap_bytes_per_sim_s'] / 1e6:.2f} MB and .rrd "

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-#: Samples in a block: 20 ms of the paper scenario (5 kHz), the unit the recorder writes and
+#: Samples in a block: 10 ms of the paper scenario (5 kHz), the unit the recorder writes and
 #: flushes (`twin.recording.writer`).
-BLOCK_SAMPLES = 100
+BLOCK_SAMPLES = 50
 
 
 def block_rows(block: dict[str, Any]) -> list[dict[str, Any]]:

@@ -122,7 +122,7 @@ def _values(layout: list[tuple[str, int]], fields: dict[str, Any], n: int) -> Fl
 
 
 #: JSON in C: shortest round-trip floats, NaN and infinities as null (JSON has neither),
-#: dict keys sorted (as `_template` sorts them): 4x faster than %r through a template and 20x
+#: dict keys sorted (as `_template` sorts them): 4x faster than %r through a template and 10x
 #: faster than json.dumps (measured on this model's messages).
 _JSON = msgspec.json.Encoder(order="sorted")
 
@@ -157,6 +157,18 @@ def _scene_samples(times_ns: list[int], next_ns: int) -> tuple[list[bool], int]:
         if t >= next_ns:
             next_ns = t + period
     return out, next_ns
+
+
+def _scenes(block: dict[str, Any], times: list[int], b: float,
+            r: float) -> dict[int, tuple[tuple[str, dict[str, Any]], ...]]:  # fmt: skip
+    """The /tf and /scene messages of a block's scene samples, by sample index: `scene` marks
+    them and `section` holds theirs only (`McapRecorder._send_block`)."""
+    out: dict[int, tuple[tuple[str, dict[str, Any]], ...]] = {}
+    for j, i in enumerate(np.flatnonzero(block["scene"]).tolist()):
+        p = np.asarray(block["p"][i], dtype=float)
+        out[i] = (("/tf", frames(times[i], p, b, r)),
+                  ("/scene", scene(times[i], block["section"][j], b, r)))  # fmt: skip
+    return out
 
 
 def _slots(template: str) -> bytes:
@@ -208,7 +220,6 @@ class _Encoder:
         ):
             self._register(topic, name, _schema(name, FOXGLOVE_SCHEMAS[name]))
         self._sequence = 0
-        self._next_scene_ns = 0
         self._file.flush()  # the header is on disk before the writer process takes over
 
     def _register(self, topic: str, name: str, schema: bytes) -> None:
@@ -232,19 +243,15 @@ class _Encoder:
                                            _values(layouts.layouts[topic], per_topic[topic], n)))
             for topic in layouts.topics
         ]  # fmt: skip
-        scenes, self._next_scene_ns = _scene_samples(times, self._next_scene_ns)
+        scenes = _scenes(block, times, self.b, self.r)
         add = self._writer.add_message
         for i, t_ns in enumerate(times):
             for channel, topic_texts in texts:
                 add(channel, t_ns, topic_texts[i], t_ns, self._sequence)
                 self._sequence += 1
-            if scenes[i]:  # the 3-D scene at SCENE_PERIOD_S: plenty to watch
-                p = np.asarray(block["p"][i], dtype=float)
-                for topic, message in (("/tf", frames(t_ns, p, self.b, self.r)),
-                                       ("/scene", scene(t_ns, block["section"][i], self.b,
-                                                        self.r))):  # fmt: skip
-                    add(self._channels[topic], t_ns, _JSON.encode(message), t_ns, self._sequence)
-                    self._sequence += 1
+            for topic, message in scenes.get(i, ()):
+                add(self._channels[topic], t_ns, _JSON.encode(message), t_ns, self._sequence)
+                self._sequence += 1
         self._writer.flush()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -264,7 +271,7 @@ def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[st
     of them back (tested equal), built from the blocks: the replay needs no second pass
     over the file."""
     rec = Recording(path=path, complete=False, metadata={k: dict(v) for k, v in metadata.items()})
-    layouts, next_ns = _Layouts(plant), 0
+    layouts = _Layouts(plant)
     for block in blocks:
         layouts.controller(block)
         n = len(block["time_s"])
@@ -274,15 +281,10 @@ def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[st
             values = _values(layouts.layouts[topic], per_topic[topic], n)
             rec.messages.setdefault(topic, []).extend(_messages(layouts.layouts[topic], values))
             rec.times_ns.setdefault(topic, []).extend(times)
-        scenes, next_ns = _scene_samples(times, next_ns)
-        for i in np.flatnonzero(scenes).tolist():
-            p = np.asarray(block["p"][i], dtype=float)
-            for topic, message in (
-                ("/tf", frames(times[i], p, b, r)),
-                ("/scene", scene(times[i], block["section"][i], b, r)),
-            ):
+        for i, messages in _scenes(block, times, b, r).items():
+            for topic, message in messages:
                 rec.messages.setdefault(topic, []).append(message)
-                rec.times_ns.setdefault(topic, []).append(times[i])  # fmt: skip
+                rec.times_ns.setdefault(topic, []).append(times[i])
     return rec
 
 
@@ -460,6 +462,7 @@ class McapRecorder:
         self._rows: list[dict[str, Any]] = []
         self._blocks: list[dict[str, Any]] = []  # what was sent: the replay's source
         self._in_flight = 0
+        self._next_scene_ns = 0
         self._mirror: Recording | None = None
         self._closing: dict[str, dict[str, str]] | None = None  # the metadata close wrote
         self.closed = False
@@ -503,7 +506,13 @@ class McapRecorder:
             self._send_block(rows_block(rows))
 
     def _send_block(self, block: dict[str, Any]) -> None:
+        """The block sent with its scene samples marked (`scene`, at SCENE_PERIOD_S) and the
+        sheet's section of those only (a fifth of the samples, half the block's bytes)."""
         self._layouts.controller(block)  # a bad signal name fails in the loop, not the writer
+        times = [round(t * 1e9) for t in np.asarray(block["time_s"], dtype=float).tolist()]
+        marks, self._next_scene_ns = _scene_samples(times, self._next_scene_ns)
+        scene = np.array(marks, dtype=bool)
+        block = {**block, "scene": scene, "section": np.asarray(block["section"])[scene]}
         self._send(("block", block))
         self._blocks.append(block)
 
