@@ -57,12 +57,17 @@ def assert_same_run(ref: RunResult, fast: RunResult) -> None:
             assert x == y, f.name
 
 
-def test_the_paper_scenario_is_the_same_to_the_bit() -> None:
+def test_the_paper_scenario_is_the_same_to_the_bit(monkeypatch: pytest.MonkeyPatch) -> None:
+    import twin.fast_twin
+
+    calls = []
+    real = twin.fast_twin.run_fast
+    monkeypatch.setattr(twin.fast_twin, "run_fast", lambda *a: calls.append(1) or real(*a))
     scenario = _scenario()
     ref, fast = run_mujoco(scenario, fast=False), run_mujoco(scenario, fast=True)
+    assert calls == [1]  # the reference never took the fast path, the fast run did
     assert ref.completed and len(fast.trajectory) == 2001
     assert_same_run(ref, fast)
-    assert fast.wall_time_s < ref.wall_time_s  # not a timing target: the path really is other
 
 
 def test_the_creep_robust_law_compiled_is_the_same_to_the_bit() -> None:

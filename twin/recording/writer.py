@@ -360,22 +360,28 @@ def _serve(encoder: _Encoder, conn: Connection, keep: tuple[int, ...]) -> None:
                 message = conn.recv()
             except (EOFError, OSError):
                 break
-            closing = message[0] == "close"
-            if closing:
-                encoder.finish(message[1])
-            else:
-                encoder.write_block(message[1])
+            reply = _answer(encoder, message)
             try:
-                conn.send(("done",) if closing else ("ack",))
+                conn.send(reply)
             except OSError:
                 break
-            if closing:
+            if reply == ("done",):
                 return
         encoder.finish({"failure": {"error": ORPHANED}})
     except OSError as exc:  # a full disk, say: named with the file, for `twin.errors.writing`
         _report(conn, OSError(exc.errno, exc.strerror, str(encoder.file_path)))
     except Exception as exc:
         _report(conn, RecordingError(f"the recording's writer failed: {exc!r}"))
+
+
+def _answer(encoder: _Encoder, message: tuple[Any, ...]) -> tuple[str]:
+    """A block written ("ack") or the file finished ("done"): the writer's one job, in the
+    writer process (`_serve`) or in this one (`_InProcess`)."""
+    if message[0] == "block":
+        encoder.write_block(message[1])
+        return ("ack",)
+    encoder.finish(message[1])
+    return ("done",)
 
 
 def _report(conn: Connection, exc: Exception) -> None:
@@ -394,12 +400,7 @@ class _InProcess:
 
     def send(self, message: tuple[Any, ...]) -> None:
         try:
-            if message[0] == "block":
-                self.encoder.write_block(message[1])
-                self._replies.append(("ack",))
-            else:
-                self.encoder.finish(message[1])
-                self._replies.append(("done",))
+            self._replies.append(_answer(self.encoder, message))
         except OSError as exc:
             path = str(self.encoder.file_path)
             self._replies.append(("failed", OSError(exc.errno, exc.strerror, path)))
