@@ -10,7 +10,6 @@ import numpy as np
 from twin import __version__
 from twin.errors import TwinError
 
-CHUNK_BYTES = 64 * 1024
 #: The 3-D scene (/tf, /scene) is written at 1 kHz, the signals at every sample: encoding the
 #: scene at the twin's 5 kHz doubled the run time.
 SCENE_PERIOD_S = 1e-3

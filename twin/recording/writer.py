@@ -4,12 +4,19 @@ and crash-safe."""
 from __future__ import annotations
 
 import contextlib
+import functools
+import gc
 import math
+import mmap
 import multiprocessing
 import os
+import pickle
 import platform
+import re
 import signal
+import struct
 import subprocess
+from collections.abc import Callable
 from importlib import metadata
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -17,16 +24,15 @@ from typing import IO, Any
 
 import msgspec
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
 from twin import __version__
 from twin.config import Scenario
 from twin.outdir import release_inherited
-from twin.recording.blocks import BLOCK_SAMPLES, rows_block
+from twin.recording.blocks import BLOCK_SAMPLES, pack, rows_block, unpack
+from twin.recording.chunks import ChunkWriter
 from twin.recording.reader import Recording
 from twin.recording.schema import (
     _TEMPLATES,
-    CHUNK_BYTES,
     CONTROLLER_SCHEMA,
     CONTROLLER_TOPIC,
     FOXGLOVE_SCHEMAS,
@@ -48,14 +54,6 @@ FloatArray = np.ndarray
 
 def _time(t_ns: int) -> dict[str, int]:
     return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
-
-
-def _yaw_quat(angle: float) -> dict[str, float]:
-    return {"x": 0.0, "y": 0.0, "z": math.sin(angle / 2.0), "w": math.cos(angle / 2.0)}
-
-
-def _x_quat(angle: float) -> dict[str, float]:
-    return {"x": math.sin(angle / 2.0), "y": 0.0, "z": 0.0, "w": math.cos(angle / 2.0)}
 
 
 def versions() -> dict[str, str]:
@@ -198,16 +196,15 @@ class _Encoder:
     """A run's messages, encoded and written to an MCAP stream block by block (in the writer
     process, `_serve`)."""
 
-    def __init__(self, file: IO[bytes], path: Path, metadata: dict[str, dict[str, str]],
-                 plant: str, b: float, r: float) -> None:  # fmt: skip
-        self._file, self.file_path = file, path
-        self._writer = Writer(
-            self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD, enable_crcs=True
-        )
-        self._writer.start(profile="", library=LIBRARY)
-        for name, data in metadata.items():
+    def __init__(self, file: IO[bytes], metadata: dict[str, dict[str, str]], plant: str,
+                 b: float, r: float) -> None:  # fmt: skip
+        self._file = file
+        self._writer = ChunkWriter(self._file, library=LIBRARY)
+        #: The run's software, found here (in the writer process: it takes 8 ms).
+        self.versions = versions()
+        for name, data in {**metadata, "versions": self.versions}.items():
             self._writer.add_metadata(name, data)
-        self.b, self.r = b, r
+        self._scene_texts = _SceneTexts(b, r)
         self._layouts = _Layouts(plant)
         self._channels: dict[str, int] = {}
         for topic in TOPICS:
@@ -219,17 +216,15 @@ class _Encoder:
             ("/scene", "foxglove.SceneUpdate"),
         ):
             self._register(topic, name, _schema(name, FOXGLOVE_SCHEMAS[name]))
-        self._sequence = 0
-        self._file.flush()  # the header is on disk before the writer process takes over
+        self._file.flush()
 
     def _register(self, topic: str, name: str, schema: bytes) -> None:
         schema_id = self._writer.register_schema(name, "jsonschema", schema)
         self._channels[topic] = self._writer.register_channel(topic, "json", schema_id)
 
     def write_block(self, block: dict[str, Any]) -> None:
-        """A block's samples (each sample's messages in `_ORDER`, then its scene), then the
-        chunk in progress finished and flushed: what a block holds is on disk once this
-        returns."""
+        """A block's samples as one chunk (each sample's messages in `_ORDER`, then its
+        scene), flushed: what a block holds is on disk once this returns."""
         layouts = self._layouts
         fields = layouts.controller(block)
         if fields is not None:
@@ -243,15 +238,22 @@ class _Encoder:
                                            _values(layouts.layouts[topic], per_topic[topic], n)))
             for topic in layouts.topics
         ]  # fmt: skip
-        scenes = _scenes(block, times, self.b, self.r)
-        add = self._writer.add_message
+        scene_samples = np.flatnonzero(block["scene"]).tolist()  # `section` holds theirs
+        scenes = dict(zip(scene_samples, range(len(scene_samples)), strict=True))
+        sample_channels = [channel for channel, _ in texts]
+        scene_channels = [self._channels["/tf"], self._channels["/scene"]]
+        channels: list[int] = []
+        at: list[int] = []
+        data: list[bytes] = []
         for i, t_ns in enumerate(times):
-            for channel, topic_texts in texts:
-                add(channel, t_ns, topic_texts[i], t_ns, self._sequence)
-                self._sequence += 1
-            for topic, message in scenes.get(i, ()):
-                add(self._channels[topic], t_ns, _JSON.encode(message), t_ns, self._sequence)
-                self._sequence += 1
+            data += [topic_texts[i] for _, topic_texts in texts]
+            channels += sample_channels
+            if i in scenes:
+                data += self._scene_texts(t_ns, block["p"][i], block["section"][scenes[i]])
+                channels += scene_channels
+            at += [t_ns] * (len(data) - len(at))
+        self._writer.add_chunk(np.array(channels, dtype=np.uint16),
+                               np.array(at, dtype=np.uint64), data)  # fmt: skip
         self._writer.flush()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -288,42 +290,57 @@ def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[st
     return rec
 
 
-def frames(t_ns: int, p: FloatArray, b: float, r: float) -> dict[str, Any]:
-    """The /tf message: the sheet's frame, each fork's steering and each wheel's rolling."""
-    stamp = _time(t_ns)
+def _frame_numbers(p: FloatArray) -> list[float]:
+    """The /tf message's numbers at pose `p`, in `_frames`'s order: the sheet's position and
+    yaw quaternion (z, w), then per side the fork's steering (z, w; clockwise) and the
+    wheel's rolling (x, w)."""
+    out = [float(p[0]), float(p[1]), *_half_turn(float(p[2]))]
+    for k in range(2):
+        out += [*_half_turn(-float(p[6 + k])), *_half_turn(float(p[4 + k]))]
+    return out
+
+
+def _half_turn(angle: float) -> tuple[float, float]:
+    """sin and cos of half `angle`, NaN for an angle that is not finite (a diverged run's
+    last sample: written as null, not a writer that fails)."""
+    if not math.isfinite(angle):
+        return math.nan, math.nan
+    return math.sin(angle / 2.0), math.cos(angle / 2.0)
+
+
+def _frames(stamp: dict[str, Any], v: list[Any], b: float, r: float) -> dict[str, Any]:
+    """The /tf message of `_frame_numbers` `v`."""
     transforms = [{
         "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": "sheet",
-        "translation": {"x": float(p[0]), "y": float(p[1]), "z": 0.0},
-        "rotation": _yaw_quat(float(p[2]))}]  # fmt: skip
+        "translation": {"x": v[0], "y": v[1], "z": 0.0},
+        "rotation": {"x": 0.0, "y": 0.0, "z": v[2], "w": v[3]}}]  # fmt: skip
     for k, side in enumerate(("left", "right")):
-        transforms.append(
-            {
-                "timestamp": stamp,
-                "parent_frame_id": "world",
-                "child_frame_id": f"{side}_fork",
-                "translation": {"x": (-b, b)[k], "y": 0.0, "z": r},
-                "rotation": _yaw_quat(-float(p[6 + k])),
-            }
-        )  # steering is clockwise
+        at = 4 + 4 * k
+        transforms.append({
+            "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": f"{side}_fork",
+            "translation": {"x": (-b, b)[k], "y": 0.0, "z": r},
+            "rotation": {"x": 0.0, "y": 0.0, "z": v[at], "w": v[at + 1]}})  # fmt: skip
         transforms.append({
             "timestamp": stamp, "parent_frame_id": f"{side}_fork",
             "child_frame_id": f"{side}_wheel", "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
-            "rotation": _x_quat(float(p[4 + k]))})  # fmt: skip
+            "rotation": {"x": v[at + 2], "y": 0.0, "z": 0.0, "w": v[at + 3]}})  # fmt: skip
     return {"transforms": transforms}
 
 
-def scene(t_ns: int, section: FloatArray, b: float, r: float) -> dict[str, Any]:
-    """The /scene message: the sheet's section at the nip line, the two wheels."""
-    stamp, zero = _time(t_ns), {"sec": 0, "nsec": 0}
-    section = np.asarray(section)
+def frames(t_ns: int, p: FloatArray, b: float, r: float) -> dict[str, Any]:
+    """The /tf message: the sheet's frame, each fork's steering and each wheel's rolling."""
+    return _frames(_time(t_ns), _frame_numbers(p), b, r)
+
+
+def _scene(stamp: dict[str, Any], points: Any, b: float, r: float) -> dict[str, Any]:
+    """The /scene message of the sheet's section's `points`."""
+    zero = {"sec": 0, "nsec": 0}
     sheet = {
         "timestamp": stamp, "frame_id": "world", "id": "sheet", "lifetime": zero,
         "frame_locked": False, "metadata": [],
         "lines": [{"type": 0, "pose": {"position": {"x": 0, "y": 0, "z": 0},
                                        "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
-                   "thickness": 2.0, "scale_invariant": True,
-                   "points": [{"x": float(a), "y": float(b), "z": float(c)}
-                              for a, b, c in section],
+                   "thickness": 2.0, "scale_invariant": True, "points": points,
                    "color": {"r": 0.95, "g": 0.95, "b": 0.85, "a": 1.0}, "colors": [],
                    "indices": []}],
         "spheres": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
@@ -342,49 +359,133 @@ def scene(t_ns: int, section: FloatArray, b: float, r: float) -> dict[str, Any]:
     return {"deletions": [], "entities": [sheet, *wheels]}
 
 
+def scene(t_ns: int, section: FloatArray, b: float, r: float) -> dict[str, Any]:
+    """The /scene message: the sheet's section at the nip line, the two wheels."""
+    points = [{"x": x, "y": y, "z": z} for x, y, z in np.asarray(section).tolist()]
+    return _scene(_time(t_ns), points, b, r)
+
+
+def _slotted(message: dict[str, Any]) -> bytes:
+    """A message's JSON with each ``"@@name@@"`` string a ``%(name)s`` slot."""
+    return re.sub(rb'"@@(\w+)@@"', rb"%(\1)s", _JSON.encode(message).replace(b"%", b"%%"))
+
+
+_POINT = b'{"x":%s,"y":%s,"z":%s}'
+
+
+class _SceneTexts:
+    """The /tf and /scene messages' JSON, written into templates made by msgspec of the
+    messages themselves (the numbers encoded by msgspec too): byte for byte what encoding
+    `frames` and `scene` gives (tested), 100 against 850 us a block of the paper scenario."""
+
+    def __init__(self, b: float, r: float) -> None:
+        stamp = {"sec": "@@sec@@", "nsec": "@@nsec@@"}
+        self._names = [b"sec", b"nsec", *[b"v%d" % i for i in range(12)]]
+        self._frames = _slotted(_frames(stamp, [f"@@v{i}@@" for i in range(12)], b, r))
+        self._scene = _slotted(_scene(stamp, "@@points@@", b, r))
+
+    def __call__(self, t_ns: int, p: FloatArray, section: FloatArray) -> tuple[bytes, bytes]:
+        numbers = [t_ns // 1_000_000_000, t_ns % 1_000_000_000, *_frame_numbers(p)]
+        slots = dict(zip(self._names, _JSON.encode(numbers)[1:-1].split(b","), strict=True))
+        rows = _JSON.encode(np.asarray(section).tolist())[2:-2]
+        slots[b"points"] = b"[%s]" % b",".join(
+            [_POINT % tuple(row.split(b",")) for row in rows.split(b"],[")] if rows else []
+        )
+        return self._frames % slots, self._scene % slots
+
+
 #: The failure a writer process records when its twin process ended without closing.
 ORPHANED = "the twin process ended before it closed the recording (killed?)"
 
 
-def _serve(encoder: _Encoder, conn: Connection, keep: tuple[int, ...]) -> None:
-    """The writer process: blocks in, each written and flushed, then acknowledged; "close"
-    finishes the file. If the twin process goes away (its end of the pipe closes), what it
-    sent is finished as a valid, closed MCAP without a summary (`ORPHANED`)."""
+class _Pipe:
+    """The pipe between the twin process and its writer: a block goes as its arrays' bytes
+    (`pack`, tag ``B``), any other message pickled (tag ``P``)."""
+
+    def __init__(self, conn: Connection) -> None:
+        self.conn = conn
+
+    def send(self, message: tuple[Any, ...]) -> None:
+        if message[0] == "block":
+            self.conn.send_bytes(b"B" + pack(message[1]))
+        else:
+            self.conn.send_bytes(b"P" + pickle.dumps(message, protocol=5))
+
+    def recv(self) -> tuple[Any, ...]:
+        data = memoryview(self.conn.recv_bytes())
+        if data[:1] == b"B":
+            return ("block", unpack(data[1:]))
+        return pickle.loads(data[1:])
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path: Path,
+           keep: tuple[int, ...]) -> None:  # fmt: skip
+    """The writer process: the file's header and metadata, then blocks in, each written and
+    flushed and counted in `written`; "sync" answered once everything before it is written,
+    "close" once the file is finished. If the twin process goes away (its end of the pipe
+    closes), what it sent is finished as a valid, closed MCAP without a summary
+    (`ORPHANED`)."""
+    gc.freeze()  # what the fork copied is not the writer's garbage (`_serve`'s note)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     release_inherited(keep)  # the output directory's lock above all: it is the twin's
     try:
-        encoder.add_metadata("versions", versions())  # here: `git` takes 10 ms
+        encoder = start()
         while True:
             try:
                 message = conn.recv()
             except (EOFError, OSError):
                 break
-            reply = _answer(encoder, message)
+            reply = _answer(encoder, message, written)
+            if reply is None:
+                continue
             try:
                 conn.send(reply)
             except OSError:
                 break
-            if reply == ("done",):
+            if reply[0] == "done":
                 return
         encoder.finish({"failure": {"error": ORPHANED}})
     except OSError as exc:  # a full disk, say: named with the file, for `twin.errors.writing`
-        _report(conn, OSError(exc.errno, exc.strerror, str(encoder.file_path)))
+        _report(conn, written, OSError(exc.errno, exc.strerror, str(path)))
     except Exception as exc:
-        _report(conn, RecordingError(f"the recording's writer failed: {exc!r}"))
+        _report(conn, written, RecordingError(f"the recording's writer failed: {exc!r}"))
 
 
-def _answer(encoder: _Encoder, message: tuple[Any, ...]) -> tuple[str]:
-    """A block written ("ack") or the file finished ("done"): the writer's one job, in the
-    writer process (`_serve`) or in this one (`_InProcess`)."""
+#: The writer's count of blocks written (`written`, shared with the twin process) once it
+#: failed: the twin process then reads why from the pipe.
+_FAILED = -1
+
+
+def _count(written: mmap.mmap, value: int | None = None) -> int:
+    """The blocks written so far, in memory both processes map (set when `value` is given):
+    the twin process reads it instead of waiting for an acknowledgement through the pipe
+    (each read or write of the pipe is a system call, 15-35 us on this machine)."""
+    if value is not None:
+        struct.pack_into("<q", written, 0, value)
+    return int(struct.unpack_from("<q", written)[0])
+
+
+def _answer(encoder: _Encoder, message: tuple[Any, ...],
+            written: mmap.mmap) -> tuple[Any, ...] | None:  # fmt: skip
+    """A block written (and counted; no answer), "sync" answered ("ack") or the file
+    finished ("done", with the versions it recorded): the writer's one job, in the writer
+    process (`_serve`) or in this one (`_InProcess`)."""
     if message[0] == "block":
         encoder.write_block(message[1])
+        _count(written, _count(written) + 1)
+        return None
+    if message[0] == "sync":
         return ("ack",)
     encoder.finish(message[1])
-    return ("done",)
+    return ("done", encoder.versions)
 
 
-def _report(conn: Connection, exc: Exception) -> None:
+def _report(conn: _Pipe, written: mmap.mmap, exc: Exception) -> None:
+    _count(written, _FAILED)
     with contextlib.suppress(OSError):  # the twin process may be gone too
         conn.send(("failed", exc))
 
@@ -393,17 +494,18 @@ class _InProcess:
     """The writer's side in this process, for a process that may not start one (a daemonic
     pool worker: a sweep's or a study's run): the same messages, answered at once."""
 
-    def __init__(self, encoder: _Encoder) -> None:
-        self.encoder = encoder
+    def __init__(self, start: Callable[[], _Encoder], written: mmap.mmap, path: Path) -> None:
+        self.encoder, self.written, self.path = start(), written, path
         self._replies: list[tuple[Any, ...]] = []
-        encoder.add_metadata("versions", versions())
 
     def send(self, message: tuple[Any, ...]) -> None:
         try:
-            self._replies.append(_answer(self.encoder, message))
+            reply = _answer(self.encoder, message, self.written)
         except OSError as exc:
-            path = str(self.encoder.file_path)
-            self._replies.append(("failed", OSError(exc.errno, exc.strerror, path)))
+            _count(self.written, _FAILED)
+            reply = ("failed", OSError(exc.errno, exc.strerror, str(self.path)))
+        if reply is not None:
+            self._replies.append(reply)
 
     def recv(self) -> tuple[Any, ...]:
         return self._replies.pop(0)
@@ -416,13 +518,14 @@ class McapRecorder:
     """Writes one run as it happens: `write(row)` per sample or `write_block(block)`,
     `close(summary)` at the end.
 
-    The encoding and writing happen in a writer process (forked once the file's header is
-    written, so a bad path fails here, at once): the loop only hands it blocks of
-    `BLOCK_SAMPLES` samples. Forked, not spawned (a spawned interpreter takes ~0.3 s to
-    import its way to the first block): the writer uses neither numba nor MuJoCo, whose
-    state a fork may catch mid-way (the sweep's pool spawns for that reason), only mcap
-    and msgspec. At most one block is in flight: before a block is sent, the one
-    before it is on disk (written, flushed, acknowledged). So a SIGKILL of the twin and its
+    The encoding and writing happen in a writer process (forked once the file is open, so a
+    bad path fails here, at once; the writer writes its header): the loop only hands it
+    blocks of `BLOCK_SAMPLES` samples. Forked, not spawned (a spawned interpreter takes
+    0.2-0.3 s to import its way to the first block): the writer uses neither numba nor
+    MuJoCo, whose state a fork may catch mid-way (the sweep's pool spawns for that reason),
+    only mcap, zstandard and msgspec. At most one block is in flight: before a block is sent,
+    the one before it is on disk (written and flushed: the writer's count of blocks written,
+    in shared memory, says so, or the twin waits for it). So a SIGKILL of the twin and its
     writer together loses at most the block being filled and the block being written; a kill
     of the twin process alone loses only the block being filled, and the writer closes the
     file with what it was sent (a valid MCAP that reads as incomplete).
@@ -442,17 +545,21 @@ class McapRecorder:
         }  # fmt: skip
         path.parent.mkdir(parents=True, exist_ok=True)
         file = self.partial_path.open("wb")
-        encoder = _Encoder(file, path, self._metadata, plant, nip_half_span_m, wheel_radius_m)
+        start = functools.partial(_Encoder, file, self._metadata, plant, nip_half_span_m,
+                                  wheel_radius_m)  # fmt: skip
+        self._written = mmap.mmap(-1, 8)  # shared with the writer process (`_count`)
         self._process: Any = None
         self._conn: Any
         if multiprocessing.current_process().daemon:  # may not have children: write here
-            self._conn = _InProcess(encoder)
+            self._conn = _InProcess(start, self._written, path)
         else:
             try:
                 context = multiprocessing.get_context("fork")
-                self._conn, theirs = context.Pipe()
+                ours, theirs = context.Pipe()
+                self._conn = _Pipe(ours)
+                keep = (theirs.fileno(), file.fileno())
                 self._process = context.Process(
-                    target=_serve, args=(encoder, theirs, (theirs.fileno(), file.fileno())),
+                    target=_serve, args=(start, _Pipe(theirs), self._written, path, keep),
                     name="nipstwin-recorder",
                 )  # fmt: skip
                 self._process.start()
@@ -462,7 +569,7 @@ class McapRecorder:
         self._layouts = _Layouts(plant)  # the controller's layout checked here, at once
         self._rows: list[dict[str, Any]] = []
         self._blocks: list[dict[str, Any]] = []  # what was sent: the replay's source
-        self._in_flight = 0
+        self._versions: dict[str, str] = {}  # what the writer recorded, once closed
         self._next_scene_ns = 0
         self._mirror: Recording | None = None
         self._closing: dict[str, dict[str, str]] | None = None  # the metadata close wrote
@@ -514,19 +621,20 @@ class McapRecorder:
         marks, self._next_scene_ns = _scene_samples(times, self._next_scene_ns)
         scene = np.array(marks, dtype=bool)
         block = {**block, "scene": scene, "section": np.asarray(block["section"])[scene]}
-        self._send(("block", block))
-        self._blocks.append(block)
-
-    def _send(self, message: tuple[Any, ...]) -> None:
-        if self._in_flight:  # the block before is on disk first: at most one in flight
-            self._reply("ack")
+        written = _count(self._written)
+        if written == _FAILED or written < len(self._blocks):  # the block before isn't on disk
+            self._ask(("sync",), "ack")
         try:
-            self._conn.send(message)
+            self._conn.send(("block", block))
         except OSError as exc:  # the pipe: the writer process is gone
             raise self._gone() from exc
-        self._in_flight = 1
+        self._blocks.append(block)
 
-    def _reply(self, expected: str) -> Any:
+    def _ask(self, message: tuple[Any, ...], expected: str) -> Any:
+        """`message` sent and the writer's answer to it (a writer that failed or went away
+        raises why: its last word is still in the pipe)."""
+        with contextlib.suppress(OSError):
+            self._conn.send(message)
         try:
             reply = self._conn.recv()
         except (EOFError, OSError) as exc:
@@ -535,7 +643,6 @@ class McapRecorder:
             self._abandon()
             raise reply[1]
         assert reply[0] == expected, reply[0]
-        self._in_flight = 0
         return reply[1] if len(reply) > 1 else None
 
     def _gone(self) -> RecordingError:
@@ -557,7 +664,7 @@ class McapRecorder:
         if not self.closed or self._closing is None:
             raise RecordingError(f"{str(self.path)!r} is not closed")
         if self._mirror is None:
-            meta = {**self._metadata, "versions": versions(), **self._closing}
+            meta = {**self._metadata, "versions": self._versions, **self._closing}
             self._mirror = mirror(self.path, meta, self._blocks, self._plant, self._b, self._r)
             self._mirror.complete = True
         return self._mirror
@@ -577,8 +684,10 @@ class McapRecorder:
         )
         closing = {} if error is None else {"failure": {"error": error}}
         closing["summary"] = {"json": json_text(clean, indent=None)}
-        self._send(("close", closing))
-        self._reply("done")
-        self._abandon()
+        self._versions = self._ask(("close", closing), "done")
+        # The file is finished: the writer exits on its own, reaped later (multiprocessing
+        # does at the next start and at exit), its exit (3-5 ms) off the run's path.
+        self.closed = True
+        self._conn.close()
         os.replace(self.partial_path, self.path)
         self._closing = closing

@@ -1,0 +1,123 @@
+"""The recorder's parts, each against an independent reading: the chunk writer against the
+mcap library's own reader (indexed and streamed), the scene's templates against msgspec's
+encoding of the messages, a block's bytes against the block."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+
+from twin.recording.blocks import pack, unpack
+from twin.recording.chunks import ChunkWriter
+from twin.recording.writer import _JSON, _SceneTexts, frames, scene
+
+
+def _file(chunks: list[list[tuple[int, int, bytes]]]) -> bytes:
+    out = io.BytesIO()
+    writer = ChunkWriter(out, library="test")
+    schema = writer.register_schema("s", "jsonschema", b"{}")
+    assert [writer.register_channel(t, "json", schema) for t in ("/a", "/b", "/c")] == [1, 2, 3]
+    writer.add_metadata("run", {"k": "v"})
+    for chunk in chunks:
+        channels, times, data = zip(*chunk, strict=True)
+        writer.add_chunk(np.array(channels, dtype=np.uint16), np.array(times, dtype=np.uint64),
+                         list(data))  # fmt: skip
+    writer.finish()
+    return out.getvalue()
+
+
+def test_the_chunk_writer_writes_what_the_mcap_library_reads_back() -> None:
+    """Every message, in order, with its channel, times and sequence; the summary's counts,
+    times and chunk indexes; the message indexes the indexed reader seeks by; the CRCs
+    checked by both readers."""
+    rng = np.random.default_rng(7)
+    chunks, sent = [], []
+    for k in range(5):
+        chunk = [(int(rng.integers(1, 4)), 1000 * k + i, rng.bytes(int(rng.integers(0, 300))))
+                 for i in range(int(rng.integers(1, 40)))]  # fmt: skip
+        chunks.append(chunk)
+        sent += chunk
+    data = _file(chunks)
+    reader = make_reader(io.BytesIO(data), validate_crcs=True)
+    read = [(c.id, m.log_time, m.publish_time, m.sequence, m.data)
+            for _, c, m in reader.iter_messages(log_time_order=False)]  # fmt: skip
+    assert read == [(c, t, t, i, d) for i, (c, t, d) in enumerate(sent)]
+    summary = reader.get_summary()
+    assert summary is not None and summary.statistics is not None
+    stats = summary.statistics
+    assert stats.message_count == len(sent) and stats.chunk_count == 5
+    assert (stats.message_start_time, stats.message_end_time) == (0, max(t for _, t, _ in sent))
+    assert stats.channel_message_counts == {
+        c: sum(1 for m in sent if m[0] == c) for c in {m[0] for m in sent}
+    }
+    assert [len(i.message_index_offsets) for i in summary.chunk_indexes] == [
+        len({m[0] for m in chunk}) for chunk in chunks
+    ]
+    only_b = [m.data for _, _, m in reader.iter_messages(topics=["/b"], log_time_order=False)]
+    assert only_b == [d for c, _, d in sent if c == 2]  # through the message indexes
+    assert [m.metadata for m in reader.iter_metadata()] == [{"k": "v"}]
+    stream = StreamReader(io.BytesIO(data), validate_crcs=True)
+    kinds = [type(r).__name__ for r in stream.records]
+    assert kinds.count("Message") == len(sent)  # streamed (out of the chunks) too
+    assert kinds.count("MessageIndex") == sum(len({m[0] for m in c}) for c in chunks)
+    assert kinds[-1] == "Footer"
+
+
+def test_a_torn_chunk_writer_file_streams_up_to_its_last_whole_chunk() -> None:
+    """A file cut where its third chunk begins (a writer killed there) streams the messages
+    of the first two, then ends."""
+    whole = _file([[(1, 0, b"a"), (2, 0, b"b")], [(1, 1, b"c")], [(3, 2, b"d")]])
+    summary = make_reader(io.BytesIO(whole)).get_summary()
+    assert summary is not None
+    cut = whole[: summary.chunk_indexes[2].chunk_start_offset]
+    messages = []
+    with pytest.raises(Exception):  # noqa: B017 - the stream ends without a footer
+        for record in StreamReader(io.BytesIO(cut), validate_crcs=True).records:
+            if type(record).__name__ == "Message":
+                messages.append(record.data)
+    assert messages == [b"a", b"b", b"c"]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_scene_templates_write_what_msgspec_writes_of_the_messages(seed: int) -> None:
+    """Byte for byte, non-finite numbers (null), signed zeros, extremes and an empty
+    section included: the replay's copy (`frames`, `scene`) is what the file holds."""
+    rng = np.random.default_rng(seed)
+    texts = _SceneTexts(0.1, 0.02)
+    specials = [math.nan, math.inf, -math.inf, -0.0, 1e-310, 1e300]
+    for n in (0, 1, 31):
+        p = rng.normal(size=8) * 10.0 ** rng.integers(-8, 3, size=8)
+        section = rng.normal(size=(n, 3))
+        if n:
+            p[rng.integers(0, 8)] = rng.choice(specials)
+            section[rng.integers(0, n), rng.integers(0, 3)] = rng.choice(specials)
+        t_ns = int(rng.integers(0, 10**13))
+        expected = (
+            _JSON.encode(frames(t_ns, p, 0.1, 0.02)),
+            _JSON.encode(scene(t_ns, section, 0.1, 0.02)),
+        )
+        assert texts(t_ns, p, section) == expected
+
+
+def test_a_block_goes_through_the_pipe_unchanged() -> None:
+    """Every array with its dtype and shape, signals included, views of a larger table too;
+    a value that is not numeric is refused, named."""
+    table = np.arange(60.0).reshape(10, 6)
+    block = {"time_s": table[2:7, 0], "p": table[2:7, 1:5], "sliding": table[2:7, 5:6] > 30,
+             "section": np.zeros((0, 31, 3)), "steps": np.arange(5, dtype=np.int32),
+             "signals": {"v": table[2:7, 2],
+                         "gain": np.ones((5, 2), dtype=np.float32)}}  # fmt: skip
+    back = unpack(pack(block))
+    assert back.keys() == block.keys() and back["signals"].keys() == block["signals"].keys()
+    for key, value in [*block.items(), *block["signals"].items()]:
+        if key == "signals":
+            continue
+        got = back[key] if key in back else back["signals"][key]
+        assert got.dtype == value.dtype and got.shape == value.shape and np.array_equal(got, value)
+    with pytest.raises(TypeError, match="'note'"):
+        pack({**block, "note": np.array(["x", None], dtype=object)})
