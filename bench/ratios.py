@@ -36,7 +36,7 @@ def _loop_and_recording(repeats: int) -> dict[str, float]:
     from bench.twin import _raw_stepping, physics_in_loop
     from twin.config import load_scenario
 
-    rec = recording(7)  # paired runs: the overhead is a few percent of a drifting machine
+    rec = recording(15)  # paired runs: the overhead is a few percent of a drifting machine
     raw, _ = _raw_stepping(repeats)
     timed = [physics_in_loop(load_scenario("paper")) for _ in range(repeats)]
     physics = statistics.median(t[0] for t in timed)
@@ -48,6 +48,7 @@ def _loop_and_recording(repeats: int) -> dict[str, float]:
         "physics_in_loop_s": physics,
         "physics_in_loop_over_raw": physics / raw,
         "recording_overhead": rec["recording_overhead"],
+        "idle_fork_overhead": rec["idle_fork_overhead"],
     }
 
 
@@ -128,6 +129,10 @@ def main() -> None:
     print(
         f"  MuJoCo's own calls inside the loop: {res['physics_in_loop_s']:.3f} s, "
         f"{res['physics_in_loop_over_raw']:.2f}x the rollout (the loop's floor)"
+    )
+    print(
+        f"  the loop beside an idle forked process: {res['idle_fork_overhead']:.1%} "
+        "(the recording's floor: any forked writer's copy-on-write faults)"
     )
     print(
         f"  command with --figures none: {res['command_figures_none_s']:.2f} s, "

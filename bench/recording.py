@@ -1,13 +1,15 @@
 """Benchmark: the cost of recording. The paper scenario on the twin, without and with the
 MCAP recorder streaming every sample (same process, each recorded run between two bare ones,
-the median of the pairs), the
-MCAP-to-Rerun conversion, and the files' sizes per simulated second.
+the median of the pairs), beside it the same loop with an idle forked process (what any
+forked writer costs: the fork and the copy-on-write faults it causes), the MCAP-to-Rerun
+conversion, and the files' sizes per simulated second.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import tempfile
 import time
@@ -26,12 +28,29 @@ def _bare(scenario: Any) -> float:
     return time.perf_counter() - start
 
 
-def bench(repeats: int = 7) -> dict[str, Any]:
-    """Paired: each recorded run between two bare ones, the overhead the median of the
-    pairs' ratios (this machine's speed drifts by 20 % within a minute: a median of all bare
-    runs against a median of all recorded ones moved by more than the overhead)."""
+def _beside_an_idle_fork(scenario: Any) -> float:
+    """The loop while a forked child of this process sleeps: every page the loop writes
+    that the two still share is copied first (3.5 us a page here)."""
+    start = time.perf_counter()
+    child = os.fork()
+    if child == 0:  # pragma: no cover - the child only waits to be killed
+        time.sleep(60)
+        os._exit(0)
+    try:
+        run_mujoco(scenario)
+        return time.perf_counter() - start
+    finally:
+        os.kill(child, 9)
+        os.waitpid(child, 0)
+
+
+def bench(repeats: int = 15) -> dict[str, Any]:
+    """Paired: each recorded run (and each run beside an idle fork) between two bare ones,
+    the overhead the median of the pairs' ratios (this machine's speed drifts by 20 % within
+    a minute: a median of all bare runs against a median of all recorded ones moved by more
+    than the overhead)."""
     scenario = load_scenario("paper")
-    bare, recorded, ratios, convert = [], [], [], []
+    bare, recorded, ratios, forked, convert = [], [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         mcap, rrd = Path(tmp) / "paper.mcap", Path(tmp) / "paper.rrd"
         run_mujoco(scenario)  # warm up (imports, caches)
@@ -42,9 +61,12 @@ def bench(repeats: int = 7) -> dict[str, Any]:
                 run_mujoco(scenario, sinks=[recorder])
                 recorder.close(None)
             recorded.append(time.perf_counter() - start)
+            idle = _beside_an_idle_fork(scenario)
             after = _bare(scenario)
             bare += [before, after]
             ratios.append(recorded[-1] / ((before + after) / 2.0) - 1.0)
+            forked.append(idle / ((before + after) / 2.0) - 1.0)
+        for _ in range(3):  # after the pairs: rerun's writer would disturb them
             start = time.perf_counter()
             write_rrd(read_recording(mcap), rrd)
             convert.append(time.perf_counter() - start)
@@ -55,6 +77,7 @@ def bench(repeats: int = 7) -> dict[str, Any]:
         "run_with_mcap_s": r,
         "recording_overhead": statistics.median(ratios),
         "recording_overhead_spread": (min(ratios), max(ratios)),
+        "idle_fork_overhead": statistics.median(forked),
         "mcap_to_rrd_s": statistics.median(convert),
         "mcap_bytes_per_sim_s": sizes[0] / scenario.duration_s,
         "rrd_bytes_per_sim_s": sizes[1] / scenario.duration_s,
@@ -63,7 +86,7 @@ def bench(repeats: int = 7) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     res = bench(args.repeats)
@@ -74,6 +97,8 @@ def main() -> None:
         f"{res['recording_overhead_spread'][0]:.0%} to {res['recording_overhead_spread'][1]:.0%};"
         f" target <= 5 %)"
     )
+    print(f"  the loop beside an idle forked process (the floor of a forked writer): "
+          f"{res['idle_fork_overhead']:.1%}")  # fmt: skip
     print(f"  MCAP -> Rerun conversion {res['mcap_to_rrd_s']:.3f} s")
     print(f"  MCAP {res['mcap_bytes_per_sim_s'] / 1e6:.2f} MB and .rrd "
           f"{res['rrd_bytes_per_sim_s'] / 1e6:.2f} MB per simulated second")  # fmt: skip

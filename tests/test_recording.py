@@ -359,3 +359,35 @@ def test_a_failing_writer_process_is_reported_in_the_twin_process(
     assert failed.value.errno == errno.ENOSPC
     assert str(failed.value.filename).endswith("full.mcap")
     assert recorder.closed and not (tmp_path / "full.mcap").exists()
+
+
+def test_the_writer_process_does_not_collect_what_it_inherited(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The forked writer freezes the objects it inherited (`gc.freeze`): its collections would
+    otherwise write to every page it shares with the twin process and copy it, while the loop
+    runs on the other core (13,000 page faults and a 25 % slower loop, measured with rerun
+    imported)."""
+    import gc
+
+    from twin.config import load_scenario, parse_scenario, with_overrides
+    from twin.loop import run_mujoco
+    from twin.recording import McapRecorder
+    from twin.recording.writer import _Encoder
+
+    seen = tmp_path / "frozen"
+    write_block = _Encoder.write_block
+
+    def spy(self: _Encoder, block: dict[str, object]) -> None:
+        seen.write_text(f"{os.getpid()} {gc.get_freeze_count()}")
+        write_block(self, block)
+
+    monkeypatch.setattr(_Encoder, "write_block", spy)  # the writer is forked: it has this
+    scenario = load_scenario("paper")
+    scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.004}))
+    with McapRecorder.for_scenario(tmp_path / "run.mcap", scenario, "mujoco") as recorder:
+        run_mujoco(scenario, sinks=[recorder])
+        recorder.close(None)
+    pid, frozen = map(int, seen.read_text().split())
+    assert pid != os.getpid() and gc.get_freeze_count() == 0
+    assert frozen > 10_000  # this process's objects, as the fork gave them

@@ -4,17 +4,20 @@ One message per topic per sample; message times are simulation time in nanosecon
 same run gives a byte-identical file. JSON messages with JSON schemas: the `nipstwin.*`
 topics carry the signals, `/tf` (foxglove.FrameTransforms) and `/scene`
 (foxglove.SceneUpdate) the 3-D scene, in Foxglove's well-known schemas so that its 3-D and
-Plot panels show a run without setup. Chunked (64 KiB), zstd-compressed, indexed, with CRCs.
+Plot panels show a run without setup. One chunk per block of samples, zstd-compressed, indexed,
+with CRCs.
 
 - `twin.recording.schema`: the topics, their JSON schemas and message templates;
-- `twin.recording.blocks`: samples many at a time (the unit the recorder writes);
+- `twin.recording.blocks`: samples many at a time (the unit the recorder writes), and their
+  bytes for the writer's pipe;
+- `twin.recording.chunks`: `ChunkWriter`, the MCAP file a chunk (a block's messages) at a time;
 - `twin.recording.writer`: `McapRecorder`, which writes a run as it happens;
 - `twin.recording.reader`: `read_recording`, which reads every intact message back.
 
-Off the hot path: the recorder forks a writer process once the file's header is written; the
-loop hands it a block of `BLOCK_SAMPLES` samples at a time (the fast path's table, or rows
-gathered), and the writer encodes them (the numbers of a block to JSON at once, in C), writes
-them and flushes the chunk, block by block. The replay is built from the blocks
+Off the hot path: the recorder opens the file and forks a writer process, which writes the
+header; the loop hands it a block of `BLOCK_SAMPLES` samples at a time (the fast path's table,
+or rows gathered), and the writer encodes them (the numbers of a block to JSON at once, in C),
+writes them as one chunk and flushes it, block by block. The replay is built from the blocks
 (`McapRecorder.recording`), not from the file.
 
 Crash safety: `McapRecorder` is a context manager that finishes the file on any exception;

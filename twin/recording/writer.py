@@ -428,7 +428,10 @@ def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path:
     "close" once the file is finished. If the twin process goes away (its end of the pipe
     closes), what it sent is finished as a valid, closed MCAP without a summary
     (`ORPHANED`)."""
-    gc.freeze()  # what the fork copied is not the writer's garbage (`_serve`'s note)
+    # What the fork gave the writer is the twin's, not garbage of the writer's: collecting it
+    # wrote to every page the two processes share, copying each (13,000 page faults with rerun
+    # imported) while the loop ran 25 % slower beside it.
+    gc.freeze()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     release_inherited(keep)  # the output directory's lock above all: it is the twin's
