@@ -1,12 +1,13 @@
 """The recorder's parts, each against an independent reading: the chunk writer against the
-mcap library's own reader (indexed and streamed), the scene's templates against msgspec's
-encoding of the messages, a block's bytes against the block."""
+mcap library's own readers (indexed and streamed), a block's bytes against the block, the
+scene of a diverged pose against JSON."""
 
 from __future__ import annotations
 
 import io
 import math
 
+import msgspec
 import numpy as np
 import pytest
 from mcap.reader import make_reader
@@ -14,7 +15,7 @@ from mcap.stream_reader import StreamReader
 
 from twin.recording.blocks import pack, unpack
 from twin.recording.chunks import ChunkWriter
-from twin.recording.writer import _JSON, _SceneTexts, frames, scene
+from twin.recording.writer import _JSON, frames
 
 
 def _file(chunks: list[list[tuple[int, int, bytes]]]) -> bytes:
@@ -83,25 +84,19 @@ def test_a_torn_chunk_writer_file_streams_up_to_its_last_whole_chunk() -> None:
     assert messages == [b"a", b"b", b"c"]
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_the_scene_templates_write_what_msgspec_writes_of_the_messages(seed: int) -> None:
-    """Byte for byte, non-finite numbers (null), signed zeros, extremes and an empty
-    section included: the replay's copy (`frames`, `scene`) is what the file holds."""
-    rng = np.random.default_rng(seed)
-    texts = _SceneTexts(0.1, 0.02)
-    specials = [math.nan, math.inf, -math.inf, -0.0, 1e-310, 1e300]
-    for n in (0, 1, 31):
-        p = rng.normal(size=8) * 10.0 ** rng.integers(-8, 3, size=8)
-        section = rng.normal(size=(n, 3))
-        if n:
-            p[rng.integers(0, 8)] = rng.choice(specials)
-            section[rng.integers(0, n), rng.integers(0, 3)] = rng.choice(specials)
-        t_ns = int(rng.integers(0, 10**13))
-        expected = (
-            _JSON.encode(frames(t_ns, p, 0.1, 0.02)),
-            _JSON.encode(scene(t_ns, section, 0.1, 0.02)),
-        )
-        assert texts(t_ns, p, section) == expected
+def test_a_pose_that_is_not_finite_is_written_as_null() -> None:
+    """A diverged run's last sample: its angles' quaternions are null in the /tf message
+    (JSON has no NaN), the finite ones kept; sin and cos of an infinite angle used to raise a
+    math domain error in the writer, which lost the run's recording."""
+    p = np.array([0.1, math.nan, math.inf, 0.0, -math.inf, 0.2, math.nan, 0.3])
+    sent = msgspec.json.decode(_JSON.encode(frames(5, p, 0.1, 0.02)))["transforms"]
+    rotation = {t["child_frame_id"]: t["rotation"] for t in sent}
+    assert sent[0]["translation"] == {"x": 0.1, "y": None, "z": 0.0}
+    assert rotation["sheet"] == {"x": 0.0, "y": 0.0, "z": None, "w": None}
+    assert rotation["left_wheel"]["x"] is None and rotation["left_fork"]["w"] is None
+    assert rotation["right_wheel"] == {"x": math.sin(0.1), "y": 0.0, "z": 0.0, "w": math.cos(0.1)}
+    assert rotation["right_fork"] == {"x": 0.0, "y": 0.0, "z": math.sin(-0.15),
+                                      "w": math.cos(-0.15)}  # fmt: skip
 
 
 def test_a_block_goes_through_the_pipe_unchanged() -> None:

@@ -44,9 +44,9 @@ def rows_block(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 def pack(block: dict[str, Any]) -> bytes:
     """A block as bytes for the writer's pipe: its layout (each array's key, dtype and shape,
-    ``signals`` flattened as ``("signals", name)``) pickled, then the arrays' bytes. 6x cheaper
-    than pickling the dict of arrays (40 against 240 us a block of the paper scenario), and
-    `unpack` reads the arrays in place."""
+    ``signals`` flattened as ``("signals", name)``) pickled, then the arrays' bytes: half the
+    cost of pickling the dict of arrays (120 against 240 us a block of the paper scenario in
+    the loop, 43 against 132 us alone), and `unpack` reads the arrays in place."""
     arrays: list[tuple[Any, np.ndarray]] = [
         (key, np.asarray(value)) for key, value in block.items() if key != "signals"
     ]

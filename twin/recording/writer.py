@@ -12,7 +12,6 @@ import multiprocessing
 import os
 import pickle
 import platform
-import re
 import signal
 import struct
 import subprocess
@@ -204,7 +203,7 @@ class _Encoder:
         self.versions = versions()
         for name, data in {**metadata, "versions": self.versions}.items():
             self._writer.add_metadata(name, data)
-        self._scene_texts = _SceneTexts(b, r)
+        self.b, self.r = b, r
         self._layouts = _Layouts(plant)
         self._channels: dict[str, int] = {}
         for topic in TOPICS:
@@ -238,19 +237,17 @@ class _Encoder:
                                            _values(layouts.layouts[topic], per_topic[topic], n)))
             for topic in layouts.topics
         ]  # fmt: skip
-        scene_samples = np.flatnonzero(block["scene"]).tolist()  # `section` holds theirs
-        scenes = dict(zip(scene_samples, range(len(scene_samples)), strict=True))
+        scenes = _scenes(block, times, self.b, self.r)
         sample_channels = [channel for channel, _ in texts]
-        scene_channels = [self._channels["/tf"], self._channels["/scene"]]
         channels: list[int] = []
         at: list[int] = []
         data: list[bytes] = []
         for i, t_ns in enumerate(times):
             data += [topic_texts[i] for _, topic_texts in texts]
             channels += sample_channels
-            if i in scenes:
-                data += self._scene_texts(t_ns, block["p"][i], block["section"][scenes[i]])
-                channels += scene_channels
+            for topic, message in scenes.get(i, ()):
+                data.append(_JSON.encode(message))
+                channels.append(self._channels[topic])
             at += [t_ns] * (len(data) - len(at))
         self._writer.add_chunk(np.array(channels, dtype=np.uint16),
                                np.array(at, dtype=np.uint64), data)  # fmt: skip
@@ -290,57 +287,55 @@ def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[st
     return rec
 
 
-def _frame_numbers(p: FloatArray) -> list[float]:
-    """The /tf message's numbers at pose `p`, in `_frames`'s order: the sheet's position and
-    yaw quaternion (z, w), then per side the fork's steering (z, w; clockwise) and the
-    wheel's rolling (x, w)."""
-    out = [float(p[0]), float(p[1]), *_half_turn(float(p[2]))]
-    for k in range(2):
-        out += [*_half_turn(-float(p[6 + k])), *_half_turn(float(p[4 + k]))]
-    return out
-
-
 def _half_turn(angle: float) -> tuple[float, float]:
     """sin and cos of half `angle`, NaN for an angle that is not finite (a diverged run's
-    last sample: written as null, not a writer that fails)."""
+    last sample: written as null, not a writer that fails on a math domain error)."""
     if not math.isfinite(angle):
         return math.nan, math.nan
     return math.sin(angle / 2.0), math.cos(angle / 2.0)
 
 
-def _frames(stamp: dict[str, Any], v: list[Any], b: float, r: float) -> dict[str, Any]:
-    """The /tf message of `_frame_numbers` `v`."""
-    transforms = [{
-        "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": "sheet",
-        "translation": {"x": v[0], "y": v[1], "z": 0.0},
-        "rotation": {"x": 0.0, "y": 0.0, "z": v[2], "w": v[3]}}]  # fmt: skip
-    for k, side in enumerate(("left", "right")):
-        at = 4 + 4 * k
-        transforms.append({
-            "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": f"{side}_fork",
-            "translation": {"x": (-b, b)[k], "y": 0.0, "z": r},
-            "rotation": {"x": 0.0, "y": 0.0, "z": v[at], "w": v[at + 1]}})  # fmt: skip
-        transforms.append({
-            "timestamp": stamp, "parent_frame_id": f"{side}_fork",
-            "child_frame_id": f"{side}_wheel", "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
-            "rotation": {"x": v[at + 2], "y": 0.0, "z": 0.0, "w": v[at + 3]}})  # fmt: skip
-    return {"transforms": transforms}
+def _yaw_quat(angle: float) -> dict[str, float]:
+    z, w = _half_turn(angle)
+    return {"x": 0.0, "y": 0.0, "z": z, "w": w}
+
+
+def _x_quat(angle: float) -> dict[str, float]:
+    x, w = _half_turn(angle)
+    return {"x": x, "y": 0.0, "z": 0.0, "w": w}
 
 
 def frames(t_ns: int, p: FloatArray, b: float, r: float) -> dict[str, Any]:
     """The /tf message: the sheet's frame, each fork's steering and each wheel's rolling."""
-    return _frames(_time(t_ns), _frame_numbers(p), b, r)
+    stamp = _time(t_ns)
+    transforms = [{
+        "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": "sheet",
+        "translation": {"x": float(p[0]), "y": float(p[1]), "z": 0.0},
+        "rotation": _yaw_quat(float(p[2]))}]  # fmt: skip
+    for k, side in enumerate(("left", "right")):
+        # the steering is clockwise
+        transforms.append({
+            "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": f"{side}_fork",
+            "translation": {"x": (-b, b)[k], "y": 0.0, "z": r},
+            "rotation": _yaw_quat(-float(p[6 + k]))})  # fmt: skip
+        transforms.append({
+            "timestamp": stamp, "parent_frame_id": f"{side}_fork",
+            "child_frame_id": f"{side}_wheel", "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "rotation": _x_quat(float(p[4 + k]))})  # fmt: skip
+    return {"transforms": transforms}
 
 
-def _scene(stamp: dict[str, Any], points: Any, b: float, r: float) -> dict[str, Any]:
-    """The /scene message of the sheet's section's `points`."""
-    zero = {"sec": 0, "nsec": 0}
+def scene(t_ns: int, section: FloatArray, b: float, r: float) -> dict[str, Any]:
+    """The /scene message: the sheet's section at the nip line, the two wheels."""
+    stamp, zero = _time(t_ns), {"sec": 0, "nsec": 0}
     sheet = {
         "timestamp": stamp, "frame_id": "world", "id": "sheet", "lifetime": zero,
         "frame_locked": False, "metadata": [],
         "lines": [{"type": 0, "pose": {"position": {"x": 0, "y": 0, "z": 0},
                                        "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
-                   "thickness": 2.0, "scale_invariant": True, "points": points,
+                   "thickness": 2.0, "scale_invariant": True,
+                   "points": [{"x": x, "y": y, "z": z}
+                              for x, y, z in np.asarray(section).tolist()],
                    "color": {"r": 0.95, "g": 0.95, "b": 0.85, "a": 1.0}, "colors": [],
                    "indices": []}],
         "spheres": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
@@ -357,41 +352,6 @@ def _scene(stamp: dict[str, Any], points: Any, b: float, r: float) -> dict[str, 
             "lines": [], "arrows": [], "cubes": [], "cylinders": [], "triangles": [],
             "texts": [], "models": []})  # fmt: skip
     return {"deletions": [], "entities": [sheet, *wheels]}
-
-
-def scene(t_ns: int, section: FloatArray, b: float, r: float) -> dict[str, Any]:
-    """The /scene message: the sheet's section at the nip line, the two wheels."""
-    points = [{"x": x, "y": y, "z": z} for x, y, z in np.asarray(section).tolist()]
-    return _scene(_time(t_ns), points, b, r)
-
-
-def _slotted(message: dict[str, Any]) -> bytes:
-    """A message's JSON with each ``"@@name@@"`` string a ``%(name)s`` slot."""
-    return re.sub(rb'"@@(\w+)@@"', rb"%(\1)s", _JSON.encode(message).replace(b"%", b"%%"))
-
-
-_POINT = b'{"x":%s,"y":%s,"z":%s}'
-
-
-class _SceneTexts:
-    """The /tf and /scene messages' JSON, written into templates made by msgspec of the
-    messages themselves (the numbers encoded by msgspec too): byte for byte what encoding
-    `frames` and `scene` gives (tested), 100 against 850 us a block of the paper scenario."""
-
-    def __init__(self, b: float, r: float) -> None:
-        stamp = {"sec": "@@sec@@", "nsec": "@@nsec@@"}
-        self._names = [b"sec", b"nsec", *[b"v%d" % i for i in range(12)]]
-        self._frames = _slotted(_frames(stamp, [f"@@v{i}@@" for i in range(12)], b, r))
-        self._scene = _slotted(_scene(stamp, "@@points@@", b, r))
-
-    def __call__(self, t_ns: int, p: FloatArray, section: FloatArray) -> tuple[bytes, bytes]:
-        numbers = [t_ns // 1_000_000_000, t_ns % 1_000_000_000, *_frame_numbers(p)]
-        slots = dict(zip(self._names, _JSON.encode(numbers)[1:-1].split(b","), strict=True))
-        rows = _JSON.encode(np.asarray(section).tolist())[2:-2]
-        slots[b"points"] = b"[%s]" % b",".join(
-            [_POINT % tuple(row.split(b",")) for row in rows.split(b"],[")] if rows else []
-        )
-        return self._frames % slots, self._scene % slots
 
 
 #: The failure a writer process records when its twin process ended without closing.
