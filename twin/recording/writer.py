@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import gc
 import math
 import mmap
 import multiprocessing
@@ -73,6 +72,11 @@ def versions() -> dict[str, str]:
     except (OSError, subprocess.SubprocessError):
         out["git_commit"] = "unknown"
     return out
+
+
+def _times_ns(block: dict[str, Any]) -> list[int]:
+    """A block's sample times in nanoseconds, the messages' log and publish times."""
+    return [round(t * 1e9) for t in np.asarray(block["time_s"], dtype=float).tolist()]
 
 
 def _layout(fields: dict[str, tuple[int, ...]]) -> list[tuple[str, int]]:
@@ -199,7 +203,7 @@ class _Encoder:
                  b: float, r: float) -> None:  # fmt: skip
         self._file = file
         self._writer = ChunkWriter(self._file, library=LIBRARY)
-        #: The run's software, found here (in the writer process: it takes 8 ms).
+        #: The run's software, found here (in the writer process: it takes 8-18 ms).
         self.versions = versions()
         for name, data in {**metadata, "versions": self.versions}.items():
             self._writer.add_metadata(name, data)
@@ -230,7 +234,7 @@ class _Encoder:
             self._register(CONTROLLER_TOPIC, CONTROLLER_SCHEMA,
                            _signal_schema(CONTROLLER_SCHEMA, fields))  # fmt: skip
         n = len(block["time_s"])
-        times = [round(t * 1e9) for t in np.asarray(block["time_s"], dtype=float).tolist()]
+        times = _times_ns(block)
         per_topic = block_fields(block, layouts.twin)
         texts = [
             (self._channels[topic], _texts(layouts.templates[topic],
@@ -253,9 +257,6 @@ class _Encoder:
                                np.array(at, dtype=np.uint64), data)  # fmt: skip
         self._writer.flush()
 
-    def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        self._writer.add_metadata(name, data)
-
     def finish(self, metadata: dict[str, dict[str, str]]) -> None:
         """The closing metadata (the failure, the summary), the summary section, the footer."""
         for name, data in metadata.items():
@@ -274,7 +275,7 @@ def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[st
     for block in blocks:
         layouts.controller(block)
         n = len(block["time_s"])
-        times = [round(t * 1e9) for t in np.asarray(block["time_s"], dtype=float).tolist()]
+        times = _times_ns(block)
         per_topic = block_fields(block, layouts.twin)
         for topic in layouts.topics:
             values = _values(layouts.layouts[topic], per_topic[topic], n)
@@ -388,13 +389,9 @@ def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path:
     "close" once the file is finished. If the twin process goes away (its end of the pipe
     closes), what it sent is finished as a valid, closed MCAP without a summary
     (`ORPHANED`)."""
-    # What the fork gave the writer is the twin's, not garbage of the writer's: collecting it
-    # wrote to every page the two processes share, copying each (13,000 page faults with rerun
-    # imported) while the loop ran 25 % slower beside it.
-    gc.freeze()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    release_inherited(keep)  # the output directory's lock above all: it is the twin's
+    release_inherited(keep)  # the directory's lock, the objects (not garbage of ours)
     try:
         encoder = start()
         while True:
@@ -580,7 +577,7 @@ class McapRecorder:
         """The block sent with its scene samples marked (`scene`, at SCENE_PERIOD_S) and the
         sheet's section of those only (a fifth of the samples, half the block's bytes)."""
         self._layouts.controller(block)  # a bad signal name fails in the loop, not the writer
-        times = [round(t * 1e9) for t in np.asarray(block["time_s"], dtype=float).tolist()]
+        times = _times_ns(block)
         marks, self._next_scene_ns = _scene_samples(times, self._next_scene_ns)
         scene = np.array(marks, dtype=bool)
         block = {**block, "scene": scene, "section": np.asarray(block["section"])[scene]}
