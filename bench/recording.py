@@ -18,7 +18,7 @@ from typing import Any
 
 from twin.config import load_scenario
 from twin.loop import run_mujoco
-from twin.recording import McapRecorder, read_recording
+from twin.recording import McapRecorder, read_recording, server
 from twin.rerun_view import write_rrd
 
 
@@ -54,6 +54,10 @@ def bench(repeats: int = 15) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         mcap, rrd = Path(tmp) / "paper.mcap", Path(tmp) / "paper.rrd"
         run_mujoco(scenario)  # warm up (imports, caches)
+        start = time.perf_counter()
+        server.start()  # once a process, off the loop (the CLI starts it while importing)
+        McapRecorder.for_scenario(mcap, scenario, "mujoco").close(None)
+        server_start = time.perf_counter() - start
         for _ in range(repeats):
             before = _bare(scenario)
             start = time.perf_counter()
@@ -78,6 +82,7 @@ def bench(repeats: int = 15) -> dict[str, Any]:
         "recording_overhead": statistics.median(ratios),
         "recording_overhead_spread": (min(ratios), max(ratios)),
         "idle_fork_overhead": statistics.median(forked),
+        "writer_server_start_s": server_start,
         "mcap_to_rrd_s": statistics.median(convert),
         "mcap_bytes_per_sim_s": sizes[0] / scenario.duration_s,
         "rrd_bytes_per_sim_s": sizes[1] / scenario.duration_s,
@@ -97,8 +102,10 @@ def main() -> None:
         f"{res['recording_overhead_spread'][0]:.0%} to {res['recording_overhead_spread'][1]:.0%};"
         f" target <= 5 %)"
     )
-    print(f"  the loop beside an idle forked process (the floor of a forked writer): "
-          f"{res['idle_fork_overhead']:.1%}")  # fmt: skip
+    print(f"  the loop beside an idle fork of its process (what a writer forked from the twin "
+          f"would cost before any work): {res['idle_fork_overhead']:.1%}")  # fmt: skip
+    print(f"  the writer server's start (once a process, before the pairs): "
+          f"{res['writer_server_start_s']:.3f} s")  # fmt: skip
     print(f"  MCAP -> Rerun conversion {res['mcap_to_rrd_s']:.3f} s")
     print(f"  MCAP {res['mcap_bytes_per_sim_s'] / 1e6:.2f} MB and .rrd "
           f"{res['rrd_bytes_per_sim_s'] / 1e6:.2f} MB per simulated second")  # fmt: skip

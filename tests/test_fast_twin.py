@@ -154,7 +154,7 @@ def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all(
 def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """What the recorder writes from the fast path's blocks is byte-identical to what it
     writes from the reference's rows, and to what it writes without a writer process (in a
-    daemonic pool worker, which may not start one)."""
+    daemonic pool worker, whose pool already uses every core)."""
     import twin.recording.writer as writer
 
     scenario = _scenario(duration_s=0.05)
@@ -165,7 +165,7 @@ def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.Monk
             monkeypatch.setattr(writer.multiprocessing, "current_process", lambda w=worker: w)
         path = tmp_path / f"fast-{fast}-{daemon}.mcap"
         with McapRecorder.for_scenario(path, scenario, "mujoco") as recorder:
-            assert (recorder._process is None) == daemon
+            assert (recorder.writer_pid is None) == daemon
             run_mujoco(scenario, sinks=[recorder], fast=fast)
             recorder.close(None)
         files.append(path.read_bytes())

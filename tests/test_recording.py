@@ -335,22 +335,18 @@ def test_a_kill_of_twin_and_writer_loses_at_most_two_blocks(tmp_path: Path) -> N
     assert 2 * BLOCK_SAMPLES <= len(rec.messages["/sheet/state"]) <= 3 * BLOCK_SAMPLES
 
 
-def test_a_failing_writer_process_is_reported_in_the_twin_process(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """A write that fails in the writer process (a full disk) reaches the loop as the
-    OSError, naming the file, at the next block: the run stops there."""
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (Linux)")
+def test_a_failing_writer_process_is_reported_in_the_twin_process(tmp_path: Path) -> None:
+    """A write that fails in the writer process (a full disk: the file being written is
+    /dev/full, where every write fails with ENOSPC) reaches the loop as the OSError, naming
+    the file, at the next block: the run stops there."""
     import errno
 
     from twin.config import load_scenario, parse_scenario, with_overrides
     from twin.loop import run_mujoco
     from twin.recording import McapRecorder
-    from twin.recording.writer import _Encoder
 
-    def full(self: _Encoder, block: dict[str, object]) -> None:
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(_Encoder, "write_block", full)  # the writer is forked: it has this
+    (tmp_path / "full.mcap.partial").symlink_to("/dev/full")
     scenario = load_scenario("paper")
     scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.1}))
     recorder = McapRecorder.for_scenario(tmp_path / "full.mcap", scenario, "mujoco")
@@ -361,33 +357,93 @@ def test_a_failing_writer_process_is_reported_in_the_twin_process(
     assert recorder.closed and not (tmp_path / "full.mcap").exists()
 
 
-def test_the_writer_process_does_not_collect_what_it_inherited(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """The forked writer freezes the objects it inherited (`gc.freeze`): its collections would
-    otherwise write to every page it shares with the twin process and copy it, while the loop
-    runs on the other core (13,000 page faults and a 25 % slower loop, measured with rerun
-    imported)."""
-    import gc
-
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
+def test_the_writer_process_shares_no_memory_with_the_twin_process(tmp_path: Path) -> None:
+    """The writer is forked from the writer server, not from the twin process: it maps
+    none of the twin's libraries (MuJoCo) and its parent is the server. A writer forked from
+    the twin would share every page of it, and the loop would copy each page it writes
+    first (1.7-3.6 % of the loop, measured against an idle fork)."""
     from twin.config import load_scenario, parse_scenario, with_overrides
     from twin.loop import run_mujoco
-    from twin.recording import McapRecorder
-    from twin.recording.writer import _Encoder
+    from twin.recording import McapRecorder, server
 
-    seen = tmp_path / "frozen"
-    write_block = _Encoder.write_block
+    seen: dict[str, str] = {}
 
-    def spy(self: _Encoder, block: dict[str, object]) -> None:
-        seen.write_text(f"{os.getpid()} {gc.get_freeze_count()}")
-        write_block(self, block)
+    class Look:  # while the writer runs
+        def write_block(self, block: dict[str, object]) -> None:
+            pid = recorder.writer_pid
+            seen.setdefault("maps", Path(f"/proc/{pid}/maps").read_text())
+            seen.setdefault("status", Path(f"/proc/{pid}/status").read_text())
 
-    monkeypatch.setattr(_Encoder, "write_block", spy)  # the writer is forked: it has this
     scenario = load_scenario("paper")
-    scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.004}))
+    scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.1}))
     with McapRecorder.for_scenario(tmp_path / "run.mcap", scenario, "mujoco") as recorder:
-        run_mujoco(scenario, sinks=[recorder])
+        run_mujoco(scenario, sinks=[recorder, Look()])
         recorder.close(None)
-    pid, frozen = map(int, seen.read_text().split())
-    assert pid != os.getpid() and gc.get_freeze_count() == 0
-    assert frozen > 10_000  # this process's objects, as the fork gave them
+    assert recorder.writer_pid not in (None, os.getpid())
+    assert "mujoco" in Path("/proc/self/maps").read_text()  # the twin has it
+    assert "mujoco" not in seen["maps"]
+    parent = int(seen["status"].split("PPid:")[1].split()[0])
+    assert server._server is not None and parent == server._server.pid
+    assert read_recording(tmp_path / "run.mcap").complete
+
+
+def _record_briefly(path: Path) -> None:
+    from twin.config import load_scenario, parse_scenario, with_overrides
+    from twin.loop import analytic_rows, run_analytic
+    from twin.recording import McapRecorder
+
+    scenario = load_scenario("paper")
+    scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
+    with McapRecorder.for_scenario(path, scenario, "analytic") as recorder:
+        for row in analytic_rows(run_analytic(scenario)):
+            recorder.write(row)
+        recorder.close(None)
+
+
+def test_a_writer_server_that_has_gone_is_replaced(tmp_path: Path) -> None:
+    """The server killed (by a user's kill of the wrong process, say): the next recording
+    starts a new one and is complete."""
+    from twin.recording import server
+
+    _record_briefly(tmp_path / "one.mcap")
+    assert server._server is not None
+    first = server._server.pid
+    os.kill(first, signal.SIGKILL)
+    _record_briefly(tmp_path / "two.mcap")
+    assert server._server.pid != first
+    assert read_recording(tmp_path / "two.mcap").complete
+
+
+_RECORD_AND_EXIT = """
+import sys
+from pathlib import Path
+sys.path.insert(0, sys.argv[2])
+from test_recording import _record_briefly
+from twin.recording import server
+_record_briefly(Path(sys.argv[1]))
+print(server._server.pid)
+"""
+
+
+def test_the_writer_server_ends_with_its_twin_process(tmp_path: Path) -> None:
+    """A twin process that exits leaves no server behind (it ends when its socket closes),
+    and the recording it made is complete."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _RECORD_AND_EXIT, str(tmp_path / "run.mcap"),
+         str(Path(__file__).parent)],
+        capture_output=True, text=True, timeout=120, check=True,
+    )  # fmt: skip
+    pid = int(proc.stdout.split()[-1])
+    deadline = time.monotonic() + 20
+    while Path(f"/proc/{pid}").exists() and "zombie" not in _state(pid):
+        assert time.monotonic() < deadline, f"the server {pid} is still running"
+        time.sleep(0.05)
+    assert read_recording(tmp_path / "run.mcap").complete
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split("\n")[0]
+    except (OSError, IndexError):
+        return "gone"

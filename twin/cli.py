@@ -433,9 +433,11 @@ def _main(argv: Sequence[str] | None = None) -> int:
         return _export(scenario, args.file)
     if args.command == "traction":
         return _traction(scenario, args.direction, args.out)
+    from twin.recording import McapRecorder, server
+
+    server.start()  # the recording's writer server boots while the rest is imported
     # Imported here so that `twin scenarios` and bad input answer without loading matplotlib.
     from twin.loop import analytic_rows, run_analytic, run_mujoco
-    from twin.recording import McapRecorder
     from twin.report import FigureDrawing, write_records
     from twin.rerun_view import write_rrd
     from twin.stop import stop_on_signals

@@ -12,12 +12,15 @@ with CRCs.
   bytes for the writer's pipe;
 - `twin.recording.chunks`: `ChunkWriter`, the MCAP file a chunk (a block's messages) at a time;
 - `twin.recording.writer`: `McapRecorder`, which writes a run as it happens;
+- `twin.recording.server`: the process every writer process is forked from;
 - `twin.recording.reader`: `read_recording`, which reads every intact message back.
 
-Off the hot path: the recorder opens the file and forks a writer process, which writes the
-header; the loop hands it a block of `BLOCK_SAMPLES` samples at a time (the fast path's table,
-or rows gathered), and the writer encodes them (the numbers of a block to JSON at once, in C),
-writes them as one chunk and flushes it, block by block. The replay is built from the blocks
+Off the hot path: the recorder opens the file and has a writer process forked from the
+writer server (`twin.recording.server`: a small process spawned once, so that the writer
+shares no memory with the twin), which writes the header; the loop hands it a block of
+`BLOCK_SAMPLES` samples at a time (the fast path's table, or rows gathered), and the writer
+encodes them (the numbers of a block to JSON at once, in C), writes them as one chunk and
+flushes it, block by block. The replay is built from the blocks
 (`McapRecorder.recording`), not from the file.
 
 Crash safety: `McapRecorder` is a context manager that finishes the file on any exception;

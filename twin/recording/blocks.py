@@ -15,9 +15,15 @@ from typing import Any
 
 import numpy as np
 
-#: Samples in a block: 10 ms of the paper scenario (5 kHz), the unit the recorder writes and
-#: flushes (`twin.recording.writer`).
-BLOCK_SAMPLES = 50
+#: Samples in a block: 40 ms of the paper scenario (5 kHz), the unit the recorder writes and
+#: flushes (`twin.recording.writer`) as one chunk of about 0.6 MB before compression, near
+#: the 1 MiB that mcap's own writer puts in a chunk. A block's hand-over and chunk cost the
+#: same whatever its size (the pipe's system calls, the writer's wake-up, a topic's numpy
+#: calls): 200 samples against 50 took the recorder's cost on the loop's CPU time from 8.3 %
+#: to 3.2 % (median of 15 pairs each), and the writer's own from 0.066 to 0.05 ms a sample.
+#: What it costs: what a SIGKILL can lose (the block being filled, and the one being written
+#: when the writer dies too) is up to 40 ms of simulated time a block instead of 10.
+BLOCK_SAMPLES = 200
 
 
 def block_rows(block: dict[str, Any]) -> list[dict[str, Any]]:

@@ -14,6 +14,7 @@ import platform
 import signal
 import struct
 import subprocess
+import tempfile
 from collections.abc import Callable
 from importlib import metadata
 from multiprocessing.connection import Connection
@@ -26,6 +27,7 @@ import numpy as np
 from twin import __version__
 from twin.config import Scenario
 from twin.outdir import release_inherited
+from twin.recording import server
 from twin.recording.blocks import BLOCK_SAMPLES, pack, rows_block, unpack
 from twin.recording.chunks import ChunkWriter
 from twin.recording.reader import Recording
@@ -200,11 +202,11 @@ class _Encoder:
     process, `_serve`)."""
 
     def __init__(self, file: IO[bytes], metadata: dict[str, dict[str, str]], plant: str,
-                 b: float, r: float) -> None:  # fmt: skip
+                 b: float, r: float, versions: dict[str, str]) -> None:  # fmt: skip
         self._file = file
         self._writer = ChunkWriter(self._file, library=LIBRARY)
-        #: The run's software, found here (in the writer process: it takes 8-18 ms).
-        self.versions = versions()
+        #: The run's software (`versions`, found once by the writer server).
+        self.versions = versions
         for name, data in {**metadata, "versions": self.versions}.items():
             self._writer.add_metadata(name, data)
         self.b, self.r = b, r
@@ -382,6 +384,18 @@ class _Pipe:
         self.conn.close()
 
 
+def serve_forked(fds: list[int], request: tuple[Any, ...], versions: dict[str, str]) -> None:
+    """The writer process, forked by the writer server (`twin.recording.server`): `fds` the
+    pipe, the file and the counter of blocks written (`McapRecorder`), `request` the
+    encoder's arguments."""
+    pipe, file, counter = fds
+    metadata, plant, b, r, path = request
+    written = mmap.mmap(counter, 8)
+    os.close(counter)
+    start = functools.partial(_Encoder, os.fdopen(file, "wb"), metadata, plant, b, r, versions)
+    _serve(start, _Pipe(Connection(pipe)), written, Path(path), keep=(pipe, file))
+
+
 def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path: Path,
            keep: tuple[int, ...]) -> None:  # fmt: skip
     """The writer process: the file's header and metadata, then blocks in, each written and
@@ -391,7 +405,7 @@ def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path:
     (`ORPHANED`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    release_inherited(keep)  # the directory's lock, the objects (not garbage of ours)
+    release_inherited(keep)  # the server's socket
     try:
         encoder = start()
         while True:
@@ -478,17 +492,19 @@ class McapRecorder:
     """Writes one run as it happens: `write(row)` per sample or `write_block(block)`,
     `close(summary)` at the end.
 
-    The encoding and writing happen in a writer process (forked once the file is open, so a
-    bad path fails here, at once; the writer writes its header): the loop only hands it
-    blocks of `BLOCK_SAMPLES` samples. Forked, not spawned (a spawned interpreter takes
-    0.2-0.3 s to import its way to the first block): the writer uses neither numba nor
-    MuJoCo, whose state a fork may catch mid-way (the sweep's pool spawns for that reason),
-    only mcap, zstandard and msgspec. At most one block is in flight: before a block is sent,
-    the one before it is on disk (written and flushed: the writer's count of blocks written,
-    in shared memory, says so, or the twin waits for it). So a SIGKILL of the twin and its
-    writer together loses at most the block being filled and the block being written; a kill
-    of the twin process alone loses only the block being filled, and the writer closes the
-    file with what it was sent (a valid MCAP that reads as incomplete).
+    The encoding and writing happen in a writer process, forked from this process's writer
+    server (`twin.recording.server`) once the file is open (so a bad path fails here, at
+    once; the writer writes its header): the loop only hands it blocks of `BLOCK_SAMPLES`
+    samples. Not forked from the twin process itself, which would then copy every page of
+    its memory that it writes while the writer lives (1.7-3.6 % of the loop, measured), nor
+    spawned (an interpreter takes 0.3 s to import its way to the first block): the server
+    has imported the writer's modules (mcap, zstandard, msgspec, numpy; neither numba nor
+    MuJoCo) once. At most one block is in flight: before a block is sent, the one before it
+    is on disk (written and flushed: the writer's count of blocks written, in shared memory,
+    says so, or the twin waits for it). So a SIGKILL of the twin and its writer together
+    loses at most the block being filled and the block being written; a kill of the twin
+    process alone loses only the block being filled, and the writer closes the file with
+    what it was sent (a valid MCAP that reads as incomplete).
     """
 
     def __init__(self, path: Path, *, scenario_text: str, plant: str, sheet: str,
@@ -505,27 +521,26 @@ class McapRecorder:
         }  # fmt: skip
         path.parent.mkdir(parents=True, exist_ok=True)
         file = self.partial_path.open("wb")
-        start = functools.partial(_Encoder, file, self._metadata, plant, nip_half_span_m,
-                                  wheel_radius_m)  # fmt: skip
-        self._written = mmap.mmap(-1, 8)  # shared with the writer process (`_count`)
-        self._process: Any = None
+        #: The writer's process id (None when it writes in this process).
+        self.writer_pid: int | None = None
         self._conn: Any
-        if multiprocessing.current_process().daemon:  # may not have children: write here
+        if multiprocessing.current_process().daemon:
+            # a pool worker: the pool's processes already use every core; written here
+            self._written = mmap.mmap(-1, 8)
+            start = functools.partial(_Encoder, file, self._metadata, plant, nip_half_span_m,
+                                      wheel_radius_m, versions())  # fmt: skip
             self._conn = _InProcess(start, self._written, path)
         else:
-            try:
-                context = multiprocessing.get_context("fork")
-                ours, theirs = context.Pipe()
+            with file, tempfile.TemporaryFile() as counter:  # the writer has its copies
+                os.ftruncate(counter.fileno(), 8)
+                self._written = mmap.mmap(counter.fileno(), 8)  # shared with it (`_count`)
+                ours, theirs = multiprocessing.Pipe()
+                with theirs:
+                    self.writer_pid = server.fork_writer(
+                        [theirs.fileno(), file.fileno(), counter.fileno()],
+                        (self._metadata, plant, nip_half_span_m, wheel_radius_m, str(path)),
+                    )  # fmt: skip
                 self._conn = _Pipe(ours)
-                keep = (theirs.fileno(), file.fileno())
-                self._process = context.Process(
-                    target=_serve, args=(start, _Pipe(theirs), self._written, path, keep),
-                    name="nipstwin-recorder",
-                )  # fmt: skip
-                self._process.start()
-                theirs.close()
-            finally:
-                file.close()  # the writer process has its own descriptor
         self._layouts = _Layouts(plant)  # the controller's layout checked here, at once
         self._rows: list[dict[str, Any]] = []
         self._blocks: list[dict[str, Any]] = []  # what was sent: the replay's source
@@ -607,15 +622,12 @@ class McapRecorder:
 
     def _gone(self) -> RecordingError:
         self._abandon()
-        code = self._process.exitcode if self._process is not None else None
-        return RecordingError(f"the recording's writer process ended (exit code {code}) before "
-                              f"{str(self.partial_path)!r} was closed")  # fmt: skip
+        return RecordingError(f"the recording's writer process (pid {self.writer_pid}) ended "
+                              f"before {str(self.partial_path)!r} was closed")  # fmt: skip
 
     def _abandon(self) -> None:
         self.closed = True
         self._conn.close()
-        if self._process is not None:
-            self._process.join(timeout=30)
 
     def recording(self) -> Recording:
         """The recording as `read_recording` would read the file back (tested equal), for
