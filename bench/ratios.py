@@ -131,8 +131,8 @@ def main() -> None:
         f"{res['physics_in_loop_over_raw']:.2f}x the rollout (the loop's floor)"
     )
     print(
-        f"  the loop beside an idle forked process: {res['idle_fork_overhead']:.1%} "
-        "(the recording's floor: any forked writer's copy-on-write faults)"
+        f"  the loop beside an idle fork of its own process: {res['idle_fork_overhead']:.1%} "
+        "(what the writer server saves: its writers are not forks of the twin)"
     )
     print(
         f"  command with --figures none: {res['command_figures_none_s']:.2f} s, "

@@ -24,7 +24,7 @@ from twin.fast_twin import run_fast
 from twin.loop import build_controller, run_loop, run_mujoco
 from twin.plant_mujoco import MujocoPlant
 from twin.recording import McapRecorder
-from twin.recording.blocks import BLOCK_SAMPLES
+from twin.recording.blocks import BLOCK_SAMPLES, TAIL_SAMPLES
 from twin.trajectory import RunResult
 
 
@@ -149,6 +149,23 @@ def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all(
                                   fast.trajectory.signals["t"])  # fmt: skip
     assert [r["time_s"] for r in rows.rows] == fast.trajectory.time_s.tolist()
     assert rows.rows[0]["section"].shape == (scenario.sheet.n_strips + 1, 3)
+
+
+def test_the_blocks_are_whole_but_short_at_the_end_of_a_run() -> None:
+    """A complete run's blocks: whole blocks while a quarter block of the run follows them,
+    then quarter blocks, so that the writer's last block is short (the run ends by waiting
+    for it); every sample sent once, in order."""
+    scenario = _scenario(duration_s=0.1)
+    blocks = _Blocks()
+    fast = run_fast(scenario, MujocoPlant(scenario), build_controller(scenario), [blocks])
+    sizes = [len(b["time_s"]) for b in blocks.blocks]
+    assert sum(sizes) == len(fast.trajectory) == 501
+    assert sizes == [BLOCK_SAMPLES, BLOCK_SAMPLES, TAIL_SAMPLES, TAIL_SAMPLES, 1]
+    ends = np.cumsum(sizes)
+    whole = ends[np.array(sizes) == BLOCK_SAMPLES]
+    assert (whole <= len(fast.trajectory) - TAIL_SAMPLES).all()
+    np.testing.assert_array_equal(np.concatenate([b["time_s"] for b in blocks.blocks]),
+                                  fast.trajectory.time_s)  # fmt: skip
 
 
 def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -14,8 +14,9 @@ Scope: the strip sheet (the shell sheet's flex measurement runs on the reference
 controller that is not built in runs through the same loop in Python (`GuardedController`):
 only its own step is then Python.
 
-Samples go into a preallocated table (`SampleTable`); the sinks receive it in blocks of
-`BLOCK_SAMPLES` (`write_block`), so that recording happens off the per-period path.
+Samples go into a preallocated table (`SampleTable`); the sinks receive it in blocks
+(`write_block`; `twin.recording.blocks.block_samples`), so that recording happens off the
+per-period path.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ from twin.errors import ModelError, SimulationError
 from twin.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
 from twin.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION
 from twin.plant_mujoco import MujocoPlant, advance_targets
-from twin.recording.blocks import BLOCK_SAMPLES, block_rows
+from twin.recording.blocks import block_rows, block_samples
 from twin.sheets import StripSheet
 from twin.sheets.layout import missing
 from twin.stop import check_stop
@@ -749,7 +750,7 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
                 signal_rows.append(step_signals)
                 fast.ff[:] = fast.inertia * u
             kept = i + 1
-            if sinks and (kept - sent >= BLOCK_SAMPLES or i == n_steps):
+            if sinks and (kept - sent >= block_samples(n_steps + 1 - sent) or i == n_steps):
                 sent = send(sent, kept)
             if i == n_steps:
                 break

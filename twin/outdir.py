@@ -228,15 +228,17 @@ def read_journal(path: Path) -> list[dict[str, Any]]:
 
 
 def release_inherited(keep: tuple[int, ...] = ()) -> None:
-    """The start of a forked helper process (the recording's writer, a figure worker): what
-    it inherited left to the twin process.
+    """The start of a forked helper process (a figure worker, forked from the twin process;
+    the recording's writer, forked from the writer server): what it inherited left to its
+    parent.
 
     - Every descriptor but stdio and `keep` is closed, above all the output directory's lock,
       so that a helper that outlives a killed twin process never holds the directory.
     - The inherited objects are frozen (`gc.freeze`): the helper's collections would write to
       every one of them and so copy every page the two processes share. Measured with rerun
-      imported: the writer's page faults 13,000 -> 2,800 (the loop beside it ran 25 % slower
-      before), the two figure workers' 44,500 -> 26,100 and their CPU 4.1 -> 3.3 s.
+      imported, when the writer was still forked from the twin process: its page faults
+      13,000 -> 2,800 (the loop beside it ran 25 % slower before); the two figure workers'
+      44,500 -> 26,100 and their CPU 4.1 -> 3.3 s.
     """
     gc.freeze()
     low = 3

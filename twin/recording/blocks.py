@@ -3,8 +3,9 @@
 A block is a loop row (`twin.loop.run_loop`'s keys: ``time_s``, ``p``, ``pdot``, ``u``,
 ``reference``, ...) whose every value has a leading sample axis; ``signals`` is a dict of such
 arrays. The twin's fast path (`twin.fast_twin`) fills its table and hands the sinks a block
-every `BLOCK_SAMPLES`; a sink that takes rows gets them back one by one (`block_rows`), and the
-recorder turns rows into blocks (`rows_block`) to write them as the fast path's.
+every `BLOCK_SAMPLES` (smaller at the run's end: `block_samples`); a sink that takes rows gets
+them back one by one (`block_rows`), and the recorder turns rows into blocks (`rows_block`) to
+write them as the fast path's.
 """
 
 from __future__ import annotations
@@ -24,6 +25,17 @@ import numpy as np
 #: What it costs: what a SIGKILL can lose (the block being filled, and the one being written
 #: when the writer dies too) is up to 40 ms of simulated time a block instead of 10.
 BLOCK_SAMPLES = 200
+#: The blocks at a run's end: the run ends by waiting for the writer to write the last block
+#: it was handed (0.05 ms a sample: 10-14 ms for a whole block, 2 % of the paper scenario's
+#: loop), so a whole block is handed over only where a quarter block of the run follows it.
+TAIL_SAMPLES = BLOCK_SAMPLES // 4
+
+
+def block_samples(left: int) -> int:
+    """The size of the next block when `left` samples of the run are still to be handed
+    over: `BLOCK_SAMPLES`, or `TAIL_SAMPLES` once a whole block would end less than
+    `TAIL_SAMPLES` before the run does."""
+    return BLOCK_SAMPLES if left >= BLOCK_SAMPLES + TAIL_SAMPLES else TAIL_SAMPLES
 
 
 def block_rows(block: dict[str, Any]) -> list[dict[str, Any]]:

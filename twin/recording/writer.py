@@ -25,10 +25,17 @@ import msgspec
 import numpy as np
 
 from twin import __version__
+from twin.budget import estimate_run
 from twin.config import Scenario
 from twin.outdir import release_inherited
 from twin.recording import server
-from twin.recording.blocks import BLOCK_SAMPLES, pack, rows_block, unpack
+from twin.recording.blocks import (
+    BLOCK_SAMPLES,
+    block_samples,
+    pack,
+    rows_block,
+    unpack,
+)
 from twin.recording.chunks import ChunkWriter
 from twin.recording.reader import Recording
 from twin.recording.schema import (
@@ -508,7 +515,11 @@ class McapRecorder:
     """
 
     def __init__(self, path: Path, *, scenario_text: str, plant: str, sheet: str,
-                 nip_half_span_m: float, wheel_radius_m: float) -> None:  # fmt: skip
+                 nip_half_span_m: float, wheel_radius_m: float,
+                 samples: int | None = None) -> None:  # fmt: skip
+        """`samples`: the run's samples, when known: rows (`write`) are then gathered into
+        the blocks the fast path hands over (`block_samples`), and the file is the same
+        whichever path wrote it; unknown, into whole blocks."""
         self.path = path
         #: Written here, renamed to `path` when closed: a complete recording is never replaced
         #: by a partial one, and a killed process leaves `NAME.mcap.partial` (readable).
@@ -543,6 +554,7 @@ class McapRecorder:
                 self._conn = _Pipe(ours)
         self._layouts = _Layouts(plant)  # the controller's layout checked here, at once
         self._rows: list[dict[str, Any]] = []
+        self._samples, self._sent = samples, 0  # the run's and those sent
         self._blocks: list[dict[str, Any]] = []  # what was sent: the replay's source
         self._versions: dict[str, str] = {}  # what the writer recorded, once closed
         self._next_scene_ns = 0
@@ -560,6 +572,7 @@ class McapRecorder:
             sheet=scenario.sheet.kind.value if plant == "mujoco" else "none",
             nip_half_span_m=scenario.mechanism.nip_half_span_m,
             wheel_radius_m=scenario.mechanism.wheel_radius_m,
+            samples=estimate_run(scenario, plant).samples,
         )
 
     def __enter__(self) -> McapRecorder:
@@ -575,7 +588,9 @@ class McapRecorder:
         """One sample: the keys of a loop row (`time_s`, `p`, `pdot`, `u`, ...; twin rows also
         `normal_force_n`, ..., `section`); written with the block it completes."""
         self._rows.append(row)
-        if len(self._rows) == BLOCK_SAMPLES:
+        samples = self._samples
+        size = BLOCK_SAMPLES if samples is None else block_samples(samples - self._sent)
+        if len(self._rows) >= size:
             self._send_rows()
 
     def write_block(self, block: dict[str, Any]) -> None:
@@ -604,6 +619,7 @@ class McapRecorder:
         except OSError as exc:  # the pipe: the writer process is gone
             raise self._gone() from exc
         self._blocks.append(block)
+        self._sent += len(block["time_s"])
 
     def _ask(self, message: tuple[Any, ...], expected: str) -> Any:
         """`message` sent and the writer's answer to it (a writer that failed or went away
