@@ -40,37 +40,43 @@ STEER_LIMIT_RAD = math.pi / 2.0
 OUTPUT_NAMES = ("x", "y", "phi", "delta")
 
 
-def _hermite(t0: float, t1: float, f0: float, f1: float, d0: float, d1: float,
-             s: FloatArray) -> FloatArray:  # fmt: skip
-    """Cubic Hermite interpolant on [t0, t1] at normalised positions s in [0, 1]."""
-    h = t1 - t0
-    s2, s3 = s * s, s * s * s
-    return (
-        (2 * s3 - 3 * s2 + 1) * f0
-        + (s3 - 2 * s2 + s) * h * d0
-        + (-2 * s3 + 3 * s2) * f1
-        + (s3 - s2) * h * d1
-    )
+def _cubic(t: FloatArray, f: FloatArray, df: FloatArray, i: int) -> tuple[float, ...]:
+    """(h, a3, a2, a1, a0): the cubic Hermite interpolant of f on [t[i], t[i+1]] as a
+    polynomial in the normalised position s in [0, 1] (plain floats: no numpy per call)."""
+    h = float(t[i + 1] - t[i])
+    f0, f1, d0, d1 = float(f[i]), float(f[i + 1]), float(df[i]) * h, float(df[i + 1]) * h
+    return h, 2 * f0 + d0 - 2 * f1 + d1, -3 * f0 - 2 * d0 + 3 * f1 - d1, d0, f0
 
 
 def _refine_root(t: FloatArray, f: FloatArray, df: FloatArray, i: int) -> float:
-    """The root of the Hermite interpolant of f on [t[i], t[i+1]] (a sign change there)."""
-    lo, hi = 0.0, 1.0
-    # Plain floats: the same interpolant as `_hermite`, without numpy's per-call cost.
-    h = float(t[i + 1] - t[i])
-    f0, f1, d0, d1 = float(f[i]), float(f[i + 1]), float(df[i]) * h, float(df[i + 1]) * h
-    f_lo = f0
-    for _ in range(60):  # bisection: robust, and 60 halvings reach float resolution
-        mid = 0.5 * (lo + hi)
-        s2 = mid * mid
-        s3 = s2 * mid
-        f_mid = ((2 * s3 - 3 * s2 + 1) * f0 + (s3 - 2 * s2 + mid) * d0
-                 + (-2 * s3 + 3 * s2) * f1 + (s3 - s2) * d1)  # fmt: skip
-        if (f_mid > 0) == (f_lo > 0):
-            lo, f_lo = mid, f_mid
+    """The root of the Hermite interpolant of f on [t[i], t[i+1]] (f[i] and f[i+1] of
+    opposite signs, or f[i+1] zero): regula falsi with the Illinois rule, which keeps the
+    bracket and converges superlinearly (5-8 steps to the float's resolution, where
+    bisection takes 53)."""
+    h, a3, a2, a1, a0 = _cubic(t, f, df, i)
+    lo, hi, f_lo, f_hi = 0.0, 1.0, a0, a3 + a2 + a1 + a0
+    s, last = 1.0, 0
+    for _ in range(100):
+        if f_hi == f_lo:
+            break
+        s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        if not lo < s < hi:  # no float strictly inside: the bracket is as small as it gets
+            s = lo if abs(f_lo) < abs(f_hi) else hi
+            break
+        f_s = ((a3 * s + a2) * s + a1) * s + a0
+        if f_s == 0.0:
+            break
+        if (f_s > 0) == (f_lo > 0):
+            lo, f_lo = s, f_s
+            if last == -1:
+                f_hi *= 0.5  # the same end kept twice: halve its weight (Illinois)
+            last = -1
         else:
-            hi = mid
-    return float(t[i] + 0.5 * (lo + hi) * (t[i + 1] - t[i]))
+            hi, f_hi = s, f_s
+            if last == 1:
+                f_lo *= 0.5
+            last = 1
+    return float(t[i]) + s * h
 
 
 def settling_time(t: FloatArray, err: FloatArray, err_dot: FloatArray, band: float) -> float:
@@ -88,17 +94,29 @@ def settling_time(t: FloatArray, err: FloatArray, err_dot: FloatArray, band: flo
 
 
 def peak(t: FloatArray, f: FloatArray, df: FloatArray) -> tuple[float, float]:
-    """(max f, time of max), refined inside the sampling interval around the largest sample."""
+    """(max f, time of max): the largest sample, or the maximum of the Hermite interpolant
+    on an interval beside it (where its derivative, a quadratic, vanishes)."""
     i = int(np.argmax(f))
     best_t, best_f = float(t[i]), float(f[i])
-    s = np.linspace(0.0, 1.0, 2001)
     for j in (i - 1, i):
         if 0 <= j < len(t) - 1:
-            vals = _hermite(t[j], t[j + 1], f[j], f[j + 1], df[j], df[j + 1], s)
-            k = int(np.argmax(vals))
-            if vals[k] > best_f:
-                best_f, best_t = float(vals[k]), float(t[j] + s[k] * (t[j + 1] - t[j]))
+            h, a3, a2, a1, a0 = _cubic(t, f, df, j)
+            for s in _quadratic_roots(3 * a3, 2 * a2, a1):
+                value = ((a3 * s + a2) * s + a1) * s + a0
+                if 0.0 < s < 1.0 and value > best_f:
+                    best_f, best_t = value, float(t[j]) + s * h
     return best_f, best_t
+
+
+def _quadratic_roots(a: float, b: float, c: float) -> list[float]:
+    """The real roots of a s^2 + b s + c (the stable form: no cancellation)."""
+    if a == 0.0:
+        return [] if b == 0.0 else [-c / b]
+    disc = b * b - 4 * a * c
+    if disc < 0.0:
+        return []
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+    return [q / a] if q == 0.0 else [q / a, c / q]
 
 
 class Buckle(Table, frozen=True):
