@@ -447,3 +447,20 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split("\n")[0]
     except (OSError, IndexError):
         return "gone"
+
+
+def test_samples_after_the_close_are_refused(tmp_path: Path) -> None:
+    """A sample written to a closed recorder is an error that names the file, not a
+    sample lost in silence."""
+    from twin.config import load_scenario, parse_scenario, with_overrides
+    from twin.loop import analytic_rows, run_analytic
+    from twin.recording import McapRecorder, RecordingError
+    from twin.recording.blocks import rows_block
+
+    scenario = load_scenario("paper")
+    scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
+    rows = list(analytic_rows(run_analytic(scenario)))
+    recorder = McapRecorder.for_scenario(tmp_path / "run.mcap", scenario, "analytic")
+    recorder.close(None)
+    with pytest.raises(RecordingError, match=r"run\.mcap.* is closed"):
+        recorder.write_block(rows_block(rows))

@@ -397,22 +397,21 @@ def serve_forked(fds: list[int], request: tuple[Any, ...], versions: dict[str, s
     encoder's arguments."""
     pipe, file, counter = fds
     metadata, plant, b, r, path = request
-    written = mmap.mmap(counter, 8)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    release_inherited((pipe, file, counter))  # the server's socket
+    written = mmap.mmap(counter, 8)  # (its own copy of the descriptor)
     os.close(counter)
     start = functools.partial(_Encoder, os.fdopen(file, "wb"), metadata, plant, b, r, versions)
-    _serve(start, _Pipe(Connection(pipe)), written, Path(path), keep=(pipe, file))
+    _serve(start, _Pipe(Connection(pipe)), written, Path(path))
 
 
-def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path: Path,
-           keep: tuple[int, ...]) -> None:  # fmt: skip
+def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path: Path) -> None:
     """The writer process: the file's header and metadata, then blocks in, each written and
     flushed and counted in `written`; "sync" answered once everything before it is written,
     "close" once the file is finished. If the twin process goes away (its end of the pipe
     closes), what it sent is finished as a valid, closed MCAP without a summary
     (`ORPHANED`)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    release_inherited(keep)  # the server's socket
     try:
         encoder = start()
         while True:
@@ -606,6 +605,8 @@ class McapRecorder:
     def _send_block(self, block: dict[str, Any]) -> None:
         """The block sent with its scene samples marked (`scene`, at SCENE_PERIOD_S) and the
         sheet's section of those only (a fifth of the samples, half the block's bytes)."""
+        if self.closed:
+            raise RecordingError(f"{str(self.path)!r} is closed: no more samples can be written")
         self._layouts.controller(block)  # a bad signal name fails in the loop, not the writer
         times = _times_ns(block)
         marks, self._next_scene_ns = _scene_samples(times, self._next_scene_ns)
@@ -644,6 +645,7 @@ class McapRecorder:
     def _abandon(self) -> None:
         self.closed = True
         self._conn.close()
+        self._written.close()
 
     def recording(self) -> Recording:
         """The recording as `read_recording` would read the file back (tested equal), for
@@ -677,5 +679,6 @@ class McapRecorder:
         # does at the next start and at exit), its exit (3-5 ms) off the run's path.
         self.closed = True
         self._conn.close()
+        self._written.close()
         os.replace(self.partial_path, self.path)
         self._closing = closing
