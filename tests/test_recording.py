@@ -362,7 +362,7 @@ def test_the_writer_process_shares_no_memory_with_the_twin_process(tmp_path: Pat
     """The writer is forked from the writer server, not from the twin process: it maps
     none of the twin's libraries (MuJoCo) and its parent is the server. A writer forked from
     the twin would share every page of it, and the loop would copy each page it writes
-    first (1.7-3.6 % of the loop, measured against an idle fork)."""
+    first (1.2-3.6 % of the loop, measured against an idle fork)."""
     from twin.config import load_scenario, parse_scenario, with_overrides
     from twin.loop import run_mujoco
     from twin.recording import McapRecorder, server
@@ -464,3 +464,24 @@ def test_samples_after_the_close_are_refused(tmp_path: Path) -> None:
     recorder.close(None)
     with pytest.raises(RecordingError, match=r"run\.mcap.* is closed"):
         recorder.write_block(rows_block(rows))
+
+
+@pytest.mark.skipif(not Path("/proc/self/fd").exists(), reason="needs /proc (Linux)")
+def test_the_writer_server_keeps_no_descriptor_of_the_twin(tmp_path: Path) -> None:
+    """A descriptor the twin process left inheritable (a library's, say; a lock would be the
+    harm) is closed in the server: it holds stdio and its socket only."""
+    from twin.recording import server
+
+    leaked = os.open(tmp_path / "lock", os.O_CREAT | os.O_RDWR)
+    os.set_inheritable(leaked, True)
+    try:
+        server.start()
+        assert server._server is not None
+        server._server.close()  # a fresh server, spawned with the descriptor open
+        server._server = None
+        _record_briefly(tmp_path / "run.mcap")  # the server is up once a writer is forked
+        assert server._server is not None
+        held = sorted(int(fd) for fd in os.listdir(f"/proc/{server._server.pid}/fd"))
+        assert len(held) == 4 and held[:3] == [0, 1, 2], held
+    finally:
+        os.close(leaked)

@@ -5,9 +5,10 @@ A writer forked from the twin process itself shares every page of the twin's mem
 until one of them writes the page: the loop then takes a copy-on-write fault (3.5 us a page
 here) for every page it touches first, about 1,900 in the paper scenario, plus the fork of a
 process of several hundred MB. Measured on this machine: the loop beside an idle fork of its
-own process runs 1.7-2.7 % slower (median of 12-15 pairs), beside an idle process that is not
-its fork 0.0 % (`bench/recording.py`). A spawned writer shares nothing, but an interpreter
-takes 0.3 s to import its way to the first block, longer than the loop's first ten blocks.
+own process runs 1.2-3.6 % slower (1.9 % in the median of nine runs of 12-15 pairs), beside
+an idle process that is not its fork 0.0 % (`bench/recording.py`). A spawned writer shares
+nothing, but an interpreter takes 0.3 s to import its way to the first block, longer than
+the loop's first ten blocks.
 
 So the server is spawned once (`start`, which the CLI calls first thing, so that it boots
 while the twin imports MuJoCo), imports the writer's modules and finds the run's software
@@ -41,8 +42,7 @@ _MAX_FDS = 8
 
 class _Server:
     """This process's end of the socket to its writer server, and the server's pid (spawned
-    with `os.posix_spawn`: it inherits only the descriptors Python marks inheritable, which
-    are stdio and its end of the socket)."""
+    with `os.posix_spawn`; it closes whatever it inherited but stdio and its socket)."""
 
     def __init__(self) -> None:
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
@@ -159,6 +159,9 @@ def main(fd: int) -> None:
     one forked writer per request until the twin process closes its end of the socket."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops its runs
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    from twin.outdir import release_inherited
+
+    release_inherited((fd,))  # a descriptor a library of the twin left inheritable
     sock = socket.socket(fileno=fd)
     from twin.recording import writer
 
