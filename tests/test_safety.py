@@ -483,3 +483,46 @@ def test_figures_are_drawn_by_workers_and_a_failure_names_its_group(
         TwinError, match=r"drawing the figures failed: twin figures: ValueError: no ink$"
     ):
         FigureDrawing(result, tmp_path / "again", "all").wait()
+
+
+def test_a_forked_helper_leaves_what_it_inherited_to_the_twin(tmp_path: Path) -> None:
+    """`release_inherited`, the first call of every forked helper (a figure worker, the
+    recording's writer): every descriptor but stdio and those kept is closed (the output
+    directory's lock above all), and the inherited objects are frozen, so that the helper's
+    garbage collections do not write to, and so copy, every page it shares with its parent."""
+    import gc
+
+    from twin.outdir import release_inherited
+
+    kept = os.open(tmp_path / "kept", os.O_CREAT | os.O_RDWR)
+    dropped = os.open(tmp_path / "lock", os.O_CREAT | os.O_RDWR)
+    read, write = os.pipe()
+    child = os.fork()
+    if child == 0:  # pragma: no cover - reports through the pipe
+        code = 1
+        try:
+            release_inherited((kept, write))
+            alive = [_open(fd) for fd in (kept, dropped, write)]
+            os.write(write, json.dumps([gc.get_freeze_count(), alive]).encode())
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(write)
+    report = b""
+    while chunk := os.read(read, 4096):
+        report += chunk
+    _, status = os.waitpid(child, 0)
+    for fd in (read, kept, dropped):
+        os.close(fd)
+    assert os.waitstatus_to_exitcode(status) == 0
+    frozen, alive = json.loads(report)
+    assert frozen > 1000 and gc.get_freeze_count() == 0  # the child's, not ours
+    assert alive == [True, False, True]
+
+
+def _open(fd: int) -> bool:
+    try:
+        os.fstat(fd)
+    except OSError:
+        return False
+    return True

@@ -188,4 +188,7 @@ def main(fd: int) -> None:
                 os._exit(code)
         for descriptor in fds:
             os.close(descriptor)
-        sock.sendall(_PID.pack(pid))
+        try:
+            sock.sendall(_PID.pack(pid))
+        except OSError:  # the twin process has gone since it asked
+            return
