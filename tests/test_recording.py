@@ -362,7 +362,7 @@ def test_the_writer_process_shares_no_memory_with_the_twin_process(tmp_path: Pat
     """The writer is forked from the writer server, not from the twin process: it maps
     none of the twin's libraries (MuJoCo) and its parent is the server. A writer forked from
     the twin would share every page of it, and the loop would copy each page it writes
-    first (1.2-3.6 % of the loop, measured against an idle fork)."""
+    first (1.2-3.7 % of the loop, measured against an idle fork)."""
     from twin.config import load_scenario, parse_scenario, with_overrides
     from twin.loop import run_mujoco
     from twin.recording import McapRecorder, server

@@ -5,7 +5,7 @@ A writer forked from the twin process itself shares every page of the twin's mem
 until one of them writes the page: the loop then takes a copy-on-write fault (3.5 us a page
 here) for every page it touches first, about 1,900 in the paper scenario, plus the fork of a
 process of several hundred MB. Measured on this machine: the loop beside an idle fork of its
-own process runs 1.2-3.6 % slower (1.9 % in the median of nine runs of 12-15 pairs), beside
+own process runs 1.2-3.7 % slower (1.9 % in the median of 12 runs of 12-15 pairs), beside
 an idle process that is not its fork 0.0 % (`bench/recording.py`). A spawned writer shares
 nothing, but an interpreter takes 0.3 s to import its way to the first block, longer than
 the loop's first ten blocks.
