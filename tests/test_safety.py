@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -353,31 +354,52 @@ def test_info_and_replay_survive_cuts_and_flipped_bytes_anywhere(
         _info_and_replay(path, capsys)
 
 
+def _kill_at(proc: subprocess.Popen[bytes], ready: Callable[[], bool], after_s: float) -> None:
+    """SIGKILL `proc` `after_s` seconds after `ready()` first holds; fails if the run ends
+    before that (the kill would then test a finished run, not a killed one)."""
+    deadline = time.monotonic() + 120.0
+    while not ready():
+        assert proc.poll() is None, "the run ended before the point it was to be killed at"
+        assert time.monotonic() < deadline, "the run never reached the point"
+        time.sleep(0.005)
+    time.sleep(after_s)
+    assert proc.poll() is None, "the run ended before the point it was to be killed at"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+
+
 @pytest.mark.slow
 def test_runs_killed_at_random_points_leave_files_every_command_reads(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Real twin runs killed (SIGKILL) at seeded random times: the directory keeps no partial
-    output, the staging folder holds the recording so far (still `.partial` when the kill
-    came in the loop, its writer closing it; closed when it came while the figures were
-    drawn), and `twin info` and `twin replay` read it (exit 0) or say that nothing is
-    readable (exit 2)."""
+    """Real twin runs killed (SIGKILL) at seeded random times in each of the run's phases:
+    while it starts (imports, the model), in the loop (the recording open: it stays `.partial`,
+    its writer closing it) and while the outputs are made (the recording closed, figures
+    drawn). The directory keeps no partial output, the staging folder holds the recording so
+    far, and `twin info` and `twin replay` read it (exit 0) or say that nothing is readable
+    (exit 2). The points are anchored to the files the run writes, not to times from its start:
+    the command's length moves with the machine (a kill at 6 s once came after the end)."""
     rng = np.random.default_rng(11)
-    for k, delay in enumerate(rng.uniform(2.0, 6.0, 3)):
+    for k, phase in enumerate(["starting", "loop", "outputs"]):
         out = tmp_path / f"run{k}"
         proc = subprocess.Popen(
             [sys.executable, "-m", "twin.cli", "run", "paper", "--plant", "mujoco",
              "--out", str(out)],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         )  # fmt: skip
-        time.sleep(float(delay))
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=30)
-        assert not (out / "paper.mcap").exists()
         staging = out / f".staging-{proc.pid}"
+        partial, closed = staging / "paper.mcap.partial", staging / "paper.mcap"
+        if phase == "starting":
+            _kill_at(proc, lambda: True, float(rng.uniform(0.1, 0.6)))
+        elif phase == "loop":
+            _kill_at(proc, partial.exists, float(rng.uniform(0.1, 0.3)))
+            assert partial.is_file() and not closed.exists()  # killed in the loop
+        else:
+            _kill_at(proc, closed.exists, float(rng.uniform(0.0, 0.5)))
+            assert closed.is_file() and not partial.exists()
+        assert not (out / "paper.mcap").exists()
         left = staging.is_dir()  # not yet, when the kill came while the model was building
-        recordings = [p for p in (staging / "paper.mcap.partial", staging / "paper.mcap")
-                      if p.exists()]  # fmt: skip
+        recordings = [p for p in (partial, closed) if p.exists()]
         if recordings:
             _info_and_replay(recordings[0], capsys)
         code, err = cli(["run", "paper", "--out", str(out)], capsys)
