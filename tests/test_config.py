@@ -168,7 +168,10 @@ def test_one_override_parser_for_studies_and_sweeps(paper_text: str) -> None:
 
 def test_overrides_on_the_parsed_base_equal_the_toml_round_trip(paper_text: str) -> None:
     """The sweep's fast path (no TOML read per run) gives the very scenario, source text
-    included, that writing and reading the TOML gives; the cached base is not changed."""
+    included, that writing and reading the TOML gives (a sweep's run, `with_text=False`, the
+    same but for the text, which it does not write); the cached base is not changed."""
+    from msgspec.structs import replace
+
     from twin.config import parse_scenario, scenario_with_overrides, with_overrides
 
     cases = [
@@ -180,6 +183,8 @@ def test_overrides_on_the_parsed_base_equal_the_toml_round_trip(paper_text: str)
         slow = parse_scenario(with_overrides(paper_text, overrides))
         fast = scenario_with_overrides(paper_text, overrides, origin="test")
         assert fast == slow and fast.source_text == slow.source_text
+        bare = scenario_with_overrides(paper_text, overrides, origin="test", with_text=False)
+        assert bare.source_text == "" and replace(bare, source_text=slow.source_text) == slow
     again = scenario_with_overrides(paper_text, {}, origin="test")
     assert again.controller["k"][3] == 600.0 and again.sheet.n_strips == 30
 

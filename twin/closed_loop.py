@@ -310,7 +310,9 @@ def sampled_fast(controller: PaperController, plant_params: FloatArray, s0: Floa
         float(period_s), int(n_sub),
     )  # fmt: skip
     signals = law_signals(sig[:done], robust)
-    return ps[:done].copy(), pdots[:done].copy(), us[:done].copy(), signals, int(status), t_fail
+    if done < len(ps):  # a failed run: its rows so far, not views of the whole tables
+        ps, pdots, us = ps[:done].copy(), pdots[:done].copy(), us[:done].copy()
+    return ps, pdots, us, signals, int(status), t_fail
 
 
 def compiled_law(controller: Any) -> tuple[int, FloatArray, FloatArray] | None:

@@ -298,7 +298,7 @@ def run_one(task: tuple[str, str, Criteria, dict[str, Any], str]) -> dict[str, A
     row: dict[str, Any] = {"key": key, **params}
     start = time.perf_counter()
     try:
-        scenario = scenario_with_overrides(base_text, params, origin=f"run {key}")
+        scenario = scenario_with_overrides(base_text, params, f"run {key}", with_text=False)
         result = run_analytic(scenario) if plant == "analytic" else run_mujoco(scenario)
         s = summarise(result.trajectory)
         ok, why = evaluate(criteria, s)

@@ -376,13 +376,15 @@ def _parsed(text: str) -> dict[str, Any]:
     return parse_toml(text, "base scenario")
 
 
-def scenario_with_overrides(base_text: str, overrides: dict[str, Any],
-                            origin: str) -> Scenario:  # fmt: skip
+def scenario_with_overrides(base_text: str, overrides: dict[str, Any], origin: str, *,
+                            with_text: bool = True) -> Scenario:  # fmt: skip
     """`parse_scenario(with_overrides(base_text, overrides))` without reading the TOML again:
-    a sweep's runs share one parsed base (`source_text` is still the overridden scenario's
-    TOML, as `with_overrides` writes it)."""
+    a sweep's runs share one parsed base. `source_text` is the overridden scenario's TOML, as
+    `with_overrides` writes it; with `with_text=False` it is left empty ("" as for a scenario
+    built in code): a sweep's run records nothing and its row holds its overrides, and writing
+    the TOML (tomli-w, 0.11 ms) was an eighth of the run's 1.4 ms of integration."""
     data = apply_overrides(_parsed(base_text), overrides)
-    return scenario_from_data(data, dump_toml(data, overrides), origin)
+    return scenario_from_data(data, dump_toml(data, overrides) if with_text else "", origin)
 
 
 def shipped_scenarios() -> list[str]:
