@@ -152,18 +152,19 @@ def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all(
 
 
 def test_the_blocks_are_whole_but_short_at_the_end_of_a_run() -> None:
-    """A complete run's blocks: whole blocks while a quarter block of the run follows them,
-    then quarter blocks, so that the writer's last block is short (the run ends by waiting
-    for it); every sample sent once, in order."""
+    """A complete run's blocks: whole blocks while two whole blocks of the run are left,
+    then each half of what is left, the last at most two `TAIL_SAMPLES`: each block is at
+    least a third of the one before it (the loop fills it while the writer writes that one,
+    4-5x faster a sample, so the loop never waits for the writer) and the writer's last block
+    is short (the run ends by waiting for it); every sample sent once, in order."""
     scenario = _scenario(duration_s=0.1)
     blocks = _Blocks()
     fast = run_fast(scenario, MujocoPlant(scenario), build_controller(scenario), [blocks])
     sizes = [len(b["time_s"]) for b in blocks.blocks]
     assert sum(sizes) == len(fast.trajectory) == 501
-    assert sizes == [BLOCK_SAMPLES, BLOCK_SAMPLES, TAIL_SAMPLES, TAIL_SAMPLES, 1]
-    ends = np.cumsum(sizes)
-    whole = ends[np.array(sizes) == BLOCK_SAMPLES]
-    assert (whole <= len(fast.trajectory) - TAIL_SAMPLES).all()
+    assert sizes == [BLOCK_SAMPLES, 151, 75, 38, 19, 18]
+    assert all(3 * b >= a for a, b in zip(sizes, sizes[1:], strict=False))
+    assert sizes[-1] <= 2 * TAIL_SAMPLES
     np.testing.assert_array_equal(np.concatenate([b["time_s"] for b in blocks.blocks]),
                                   fast.trajectory.time_s)  # fmt: skip
 

@@ -25,17 +25,24 @@ import numpy as np
 #: What it costs: what a SIGKILL can lose (the block being filled, and the one being written
 #: when the writer dies too) is up to 40 ms of simulated time a block instead of 10.
 BLOCK_SAMPLES = 200
-#: The blocks at a run's end: the run ends by waiting for the writer to write the last block
-#: it was handed (0.05 ms a sample: 10-14 ms for a whole block, 2 % of the paper scenario's
-#: loop), so a whole block is handed over only where a quarter block of the run follows it.
-TAIL_SAMPLES = BLOCK_SAMPLES // 4
+#: The blocks at a run's end. The run ends by waiting for the writer to write the last block
+#: it was handed, and a block is sent only once the one before it is on disk; the writer
+#: takes 0.05-0.065 ms a sample and the loop makes one in 0.19-0.32 ms (2026-12-17's two
+#: machines). So once under two whole blocks are left, each block is half of what is left
+#: (the writer finishes it while the loop fills the next, half its size) down to
+#: twice `TAIL_SAMPLES`: the run ends waiting for 11-20 samples, not 50 (4-8 ms) or 200.
+#: A quarter-block tail, the rule before, made the loop wait for the writer at its first
+#: short block once the loop ran at 0.19 ms a sample (1-2 waits of up to 4 ms a run).
+TAIL_SAMPLES = 10
 
 
 def block_samples(left: int) -> int:
     """The size of the next block when `left` samples of the run are still to be handed
-    over: `BLOCK_SAMPLES`, or `TAIL_SAMPLES` once a whole block would end less than
-    `TAIL_SAMPLES` before the run does."""
-    return BLOCK_SAMPLES if left >= BLOCK_SAMPLES + TAIL_SAMPLES else TAIL_SAMPLES
+    over: `BLOCK_SAMPLES` while at least two whole blocks are left, then half of what is
+    left (rounded up), and all of it once that is at most two `TAIL_SAMPLES`."""
+    if left >= 2 * BLOCK_SAMPLES:
+        return BLOCK_SAMPLES
+    return left if left <= 2 * TAIL_SAMPLES else -(-left // 2)
 
 
 def block_rows(block: dict[str, Any]) -> list[dict[str, Any]]:
