@@ -10,6 +10,7 @@ and catch little.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -163,7 +164,7 @@ def test_the_blocks_are_whole_but_short_at_the_end_of_a_run() -> None:
     sizes = [len(b["time_s"]) for b in blocks.blocks]
     assert sum(sizes) == len(fast.trajectory) == 501
     assert sizes == [BLOCK_SAMPLES, 151, 75, 38, 19, 18]
-    assert all(3 * b >= a for a, b in zip(sizes, sizes[1:], strict=False))
+    assert all(3 * b >= a for a, b in itertools.pairwise(sizes))
     assert sizes[-1] <= 2 * TAIL_SAMPLES
     np.testing.assert_array_equal(np.concatenate([b["time_s"] for b in blocks.blocks]),
                                   fast.trajectory.time_s)  # fmt: skip
