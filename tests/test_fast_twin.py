@@ -156,7 +156,7 @@ def test_the_blocks_are_whole_but_short_at_the_end_of_a_run() -> None:
     """A complete run's blocks: whole blocks while two whole blocks of the run are left,
     then each half of what is left, the last at most two `TAIL_SAMPLES`: each block is at
     least a third of the one before it (the loop fills it while the writer writes that one,
-    4-5x faster a sample, so the loop never waits for the writer) and the writer's last block
+    3-6x faster a sample, so the loop never waits for the writer) and the writer's last block
     is short (the run ends by waiting for it); every sample sent once, in order."""
     scenario = _scenario(duration_s=0.1)
     blocks = _Blocks()

@@ -726,6 +726,7 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
 
     FastTwin.warm_up(plant, compiled)
     kept = sent = 0  # samples with their command; samples given to the sinks
+    due = block_samples(n_steps + 1)  # the sample count at which the next block goes
     error: SimulationError | None = None
     start = time.perf_counter()
     try:
@@ -750,8 +751,9 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
                 signal_rows.append(step_signals)
                 fast.ff[:] = fast.inertia * u
             kept = i + 1
-            if sinks and (kept - sent >= block_samples(n_steps + 1 - sent) or i == n_steps):
+            if sinks and (kept >= due or i == n_steps):
                 sent = send(sent, kept)
+                due = sent + block_samples(n_steps + 1 - sent)
             if i == n_steps:
                 break
             fast.step(table.u[i])
