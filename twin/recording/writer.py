@@ -499,17 +499,17 @@ class McapRecorder:
     `close(summary)` at the end.
 
     The encoding and writing happen in a writer process, forked from this process's writer
-    server (`twin.recording.server`) once the file is open (so a bad path fails here, at
-    once; the writer writes its header): the loop only hands it blocks of `BLOCK_SAMPLES`
-    samples (smaller at the run's end, `block_samples`). Not forked from the twin process
-    itself, which would then copy every page of its memory that it writes while the writer
-    lives (1.2-3.7 % of the loop, measured), nor spawned (an interpreter takes 0.3 s to
-    import its way to the first block): the server has imported the writer's modules (mcap,
-    zstandard, msgspec, numpy; neither numba nor MuJoCo) once. At most one block is in flight: before a block is sent, the one before it
-    is on disk (written and flushed: the writer's count of blocks written, in shared memory,
-    says so, or the twin waits for it). So a SIGKILL of the twin and its writer together
-    loses at most the block being filled and the block being written; a kill of the twin
-    process alone loses only the block being filled, and the writer closes the file with
+    server (`twin.recording.server`) once the file is open (so a bad path fails here, at once;
+    the writer writes its header): the loop only hands it blocks of `BLOCK_SAMPLES` samples
+    (smaller at the run's end, `block_samples`). Not forked from the twin process itself, which
+    would then copy every page of its memory that it writes while the writer lives (1.2-3.7 % of
+    the loop, measured), nor spawned (an interpreter takes 0.3 s to import its way to the first
+    block): the server has imported the writer's modules (mcap, zstandard, msgspec, numpy;
+    neither numba nor MuJoCo) once. At most one block is in flight: before a block is sent, the
+    one before it is on disk (written and flushed: the writer's count of blocks written, in
+    shared memory, says so, or the twin waits for it). So a SIGKILL of the twin and its writer
+    together loses at most the block being filled and the block being written; a kill of the
+    twin process alone loses only the block being filled, and the writer closes the file with
     what it was sent (a valid MCAP that reads as incomplete).
     """
 
