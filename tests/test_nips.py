@@ -14,7 +14,6 @@ from twin.config import Scenario
 from twin.contact_theory import bending_rigidity_n_m, ruck
 from twin.errors import ConfigError
 from twin.model import DELTA, NipModel, sheet_rates
-from twin.nips import auto_impratio, reach_n
 from twin.plant_mujoco import MujocoPlant
 
 
@@ -78,58 +77,36 @@ def test_a_lifted_wheel_has_lost_contact(straight: Scenario) -> None:
     assert m.nips.normal_force_n[0] == 0.0
 
 
-def _steady_creepage(scenario: Scenario, load_n: float) -> float:
-    """Creepage of nip 1 after 0.12 s under a drag of 2 x load_n, feeding straight."""
+def _held(scenario: Scenario, periods: int, load_n: float = 0.0) -> MujocoPlant:
+    """The plant fed straight for `periods` control periods under a drag of 2 x load_n."""
     plant = MujocoPlant(scenario)
     plant.hold(np.array([25.0, 25.0]), np.zeros(2))
-    for _ in range(600):
+    for _ in range(periods):
         plant.sheet.apply_load(np.array([0.0, -2.0 * load_n]))
         plant.step(np.zeros(4), 2e-4)
-    m = plant.measure()
-    return float(-m.nips.slip_along_m_s[0] / (0.02 * m.pdot[4]))
+    return plant
 
 
-@pytest.mark.slow
 def test_the_creep_law_does_not_move_with_impratio(straight: Scenario) -> None:
-    """impratio scales the friction rows' R and the law's damping follows it: the steady
-    creepage is F / K at impratio 1 and 5 alike (MuJoCo's own creep goes as 1 / impratio).
-    Only the build-up time moves (0.6 ms at 1, 1.2 ms at 5, measured)."""
-    k = straight.contact.creep_coefficients_n()[0]
-    for impratio in (1.0, 5.0):
-        xi = _steady_creepage(variant(straight, **{"simulation.impratio": impratio}), 0.6)
-        assert xi == pytest.approx(0.6 / k, rel=1e-4), impratio
+    """impratio only scales MuJoCo's friction rows' R, which the law writes itself: the run
+    is the same to the bit at impratio 1 and 5 (MuJoCo's own creep goes as 1 / impratio)."""
+    runs = [_held(variant(straight, **{"simulation.impratio": i}), 50, 0.6) for i in (1.0, 5.0)]
+    a, b = (p.measure() for p in runs)
+    assert np.array_equal(a.p, b.p) and np.array_equal(a.pdot, b.pdot)
+    assert np.array_equal(a.nips.traction_along_n, b.nips.traction_along_n)
+    assert np.array_equal(runs[0].nips.state, runs[1].nips.state)
 
 
-def test_a_coefficient_beyond_reach_is_refused_naming_the_limit(paper: Scenario) -> None:
-    """K above V / (R h) at the initial speed cannot be mapped: refused at reset, naming
-    K_max and the impratio that reaches it; that impratio then runs unsaturated."""
-    stiff = variant(paper, **{"contact.creep_coefficient_along_n": 1e5,
-                               "simulation.impratio": 1.0})  # fmt: skip
-    with pytest.raises(ConfigError, match=r"K_max = V / \(R h\) = [0-9.e+]+ N") as info:
-        MujocoPlant(stiff)
-    needed = float(str(info.value).split("impratio >= ")[1].split(" ")[0])
-    plant = MujocoPlant(variant(stiff, **{"simulation.impratio": math.ceil(needed * 2.5)}))
-    plant.hold(np.array([25.0, 25.0]), np.zeros(2))
-    for _ in range(20):  # rolling at the initial speed: no step needs b clamped
-        plant.step(np.zeros(4), 2e-4)
-    assert plant.nips.updated_steps > 0 and plant.nips.saturated_fraction == 0.0
-
-
-def test_a_wheel_too_slow_for_its_coefficient_is_clamped_and_counted(paper: Scenario) -> None:
-    """Reachable at the initial speed, not when a wheel slows to a fifth of it: b is held at
-    1/h (the creep softer than stated) and the steps are counted."""
-    square = {"simulation.impratio": 1.0, "initial.x_m": 0.0, "initial.phi_deg": 0.0}
-    plant = MujocoPlant(variant(paper, **square))
-    r = plant.nips.friction_r(plant.data)
-    limit = reach_n(r, 1e-4, 0.5)
-    k = {"contact.creep_coefficient_along_n": 0.9 * limit}
-    plant = MujocoPlant(variant(paper, **square, **k))
-    plant.hold(np.array([5.0, 5.0]), np.zeros(2))  # a fifth of the initial 25 rad/s
-    for _ in range(50):
-        plant.step(np.zeros(4), 2e-4)
-    assert plant.nips.saturated_fraction > 0.3  # the along rows of both nips
-    assert auto_impratio(1e5, r, 1e-4, 0.5) == pytest.approx(1e5 * r * 1e-4 / 0.2)
-    assert math.isclose(auto_impratio(10.0, r, 1e-4, 0.5), 1.0)
+def test_any_coefficient_is_reached(straight: Scenario) -> None:
+    """The law has no stiffest K (the old mapping onto the rows' damping stopped at
+    V / (R h)): K = 1e5 N creeps by F / K after 0.12 s of a 0.6 N drag per nip."""
+    stiff = variant(straight, **{"contact.creep_coefficient_along_n": 1e5,
+                                  "contact.relaxation_length_along_m": 1e-3})  # fmt: skip
+    plant = _held(stiff, 600, 0.6)
+    m = plant.measure()
+    creepage = -m.nips.slip_along_m_s / (0.02 * m.pdot[4:6])
+    np.testing.assert_allclose(m.nips.traction_along_n, [0.6, 0.6], rtol=1e-3)
+    np.testing.assert_allclose(creepage, 0.6 / 1e5, rtol=0.02)
 
 
 def test_a_rolling_equilibrium_start_holds_the_ruck_against_creep(paper: Scenario) -> None:

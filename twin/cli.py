@@ -135,6 +135,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     traction.add_argument("scenario", help="a shipped scenario name or a TOML file")
     traction.add_argument("--direction", choices=("along", "across"), default="along")
+    traction.add_argument(
+        "--step", action="store_true",
+        help="a step in creepage instead of the curve: the traction's response time against "
+             "sigma / V (step.json, step.png)",
+    )  # fmt: skip
     traction.add_argument("--out", type=Path, required=True)
     creep = sub.add_parser(
         "creep-coefficient", help="K of a rubber roller from rolling-contact theory"
@@ -358,9 +363,24 @@ def _info(path: Path) -> int:
     return EXIT_OK
 
 
-def _traction(scenario: Scenario, direction: str, out: Path) -> int:
-    from twin.traction import write_traction
+def _traction(scenario: Scenario, direction: str, out: Path, step: bool) -> int:
+    from twin.traction import write_step, write_traction
 
+    if step:
+        try:
+            result = write_step(scenario, direction, out)
+        except TwinError as exc:
+            return _failed(exc, "traction step rig")
+        print(f"  creepage step {direction}: V = {result['speed_m_s']:g} m/s, "
+              f"sigma = {result['relaxation_length_m'] * 1e3:.4g} mm, "
+              f"K = {result['creep_coefficient_n']:.4g} N")  # fmt: skip
+        print(f"  response time {result['response_time_s'] * 1e3:.4g} ms "
+              f"(sigma / V = {result['expected_response_time_s'] * 1e3:.4g} ms, "
+              f"the realised law's own lag {result['solver_lag_s'] * 1e6:.3g} us)")  # fmt: skip
+        print(f"  steady traction {result['steady_force_n']:.4g} N at creepage "
+              f"{result['steady_creepage']:.4g}")  # fmt: skip
+        print(f"  outputs in {out}/ (step.json, step.png)")
+        return EXIT_OK
     try:
         result = write_traction(scenario, direction, out)
     except TwinError as exc:
@@ -385,6 +405,7 @@ def _creep_coefficient(args: argparse.Namespace) -> int:
     try:
         roller = Roller(args.radius_m, args.modulus_pa, args.poisson, args.width_m)
         along, across = roller.creep_coefficients_n(args.load_n)
+        sigma_along, sigma_across = roller.relaxation_lengths_m(args.load_n)
     except ConfigError as exc:
         print(f"twin: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -394,6 +415,10 @@ def _creep_coefficient(args: argparse.Namespace) -> int:
     )
     print(f"  creep_coefficient_along_n = {along:.4g}")
     print(f"  creep_coefficient_across_n = {across:.4g}")
+    print(f"  relaxation_length_along_m = {sigma_along:.4g}")
+    print(f"  relaxation_length_across_m = {sigma_across:.4g}")
+    print(f"  (tangential stiffness of the contact patch K / sigma = {along / sigma_along:.4g} "
+          f"N/m along, {across / sigma_across:.4g} N/m across)")  # fmt: skip
     return EXIT_OK
 
 
@@ -432,7 +457,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     if args.command == "model":
         return _export(scenario, args.file)
     if args.command == "traction":
-        return _traction(scenario, args.direction, args.out)
+        return _traction(scenario, args.direction, args.out, args.step)
     from twin.recording import McapRecorder, server
 
     server.start()  # the recording's writer server boots while the rest is imported

@@ -41,9 +41,11 @@ __all__ = [
     "Ruck",
     "bending_rigidity_n_m",
     "default_creep_coefficients_n",
+    "default_relaxation_lengths_m",
     "hertz_point_radius_m",
     "kalker_circular_coefficients",
     "line_contact_creep_n",
+    "mindlin_tangential_stiffness_n_m",
     "point_contact_creep_n",
     "ruck",
     "ruck_excess_length_m",
@@ -149,6 +151,27 @@ def point_contact_creep_n(
     return g * a * a * c11, g * a * a * c22
 
 
+def mindlin_tangential_stiffness_n_m(
+    normal_force_n: float, radius_m: float, modulus_pa: float, poisson: float = 0.5
+) -> float:
+    """Tangential stiffness k_t in N/m of a Hertz point contact of a rubber sphere on a rigid flat.
+
+    Mindlin (1949): a tangential force Q on a circular contact of radius a displaces the
+    bodies by Q / k_t with k_t = 8 a / ((2 - nu1) / G1 + (2 - nu2) / G2), here
+    k_t = 8 G1 a / (2 - nu1) (the counter-surface rigid), G1 = E / (2 (1 + nu)) the rubber's
+    own shear modulus and a from `hertz_point_radius_m`. This is the compliance of the contact
+    patch that sits in series with the creep: it is why traction builds up over a rolled
+    distance (the relaxation length, `Roller.relaxation_lengths_m`) and does not jump with the
+    creepage. Sources: R. D. Mindlin, J. Appl. Mech. 16, 259 (1949); Johnson, "Contact
+    Mechanics" (1985) ch. 7. Example: R = 20 mm, E = 5 MPa, nu = 0.5, N = 2 N gives about
+    14.7 kN/m.
+    """
+    a = hertz_point_radius_m(normal_force_n, radius_m, modulus_pa, poisson)
+    nu = float(poisson)
+    g1 = float(modulus_pa) / (2.0 * (1.0 + nu))
+    return 8.0 * g1 * a / (2.0 - nu)
+
+
 def line_contact_creep_n(
     normal_force_n: float,
     radius_m: float,
@@ -217,6 +240,32 @@ class Roller:
         )
         return k, k
 
+    def relaxation_lengths_m(self, normal_force_n: float) -> tuple[float, float]:
+        """(sigma_along, sigma_across) in m: the distance the roller rolls while its traction
+        builds up to 1 - 1/e of a step in creepage (the first-order law of rolling contact,
+        (sigma / V) dF/dt + F = K x creepage; `twin.nip_law`).
+
+        The contact patch's tangential stiffness k_t sits in series with the creep, so
+        sigma = K / k_t in each direction. Point contact: k_t is Mindlin's
+        (`mindlin_tangential_stiffness_n_m`), and sigma = K / k_t is a multiple of the contact
+        radius (about 1.95 a along and 1.5 a across at nu = 0.5; 3.2 and 2.5 mm for the typical
+        roller at 2 N), as Kalker's and the tyre models' transient theory gives (Pacejka,
+        "Tire and Vehicle Dynamics" (2012) ch. 7; Johnson (1985) ch. 8). Line contact: the
+        patch has no finite 2-D tangential stiffness; sigma is taken as the contact width 2a
+        (Carter's transient reaches its steady state within about one contact width), an
+        approximation stated, in both directions.
+        """
+        if self.width_m is None:
+            along, across = self.creep_coefficients_n(normal_force_n)
+            k_t = mindlin_tangential_stiffness_n_m(
+                normal_force_n, self.radius_m, self.modulus_pa, self.poisson
+            )
+            return along / k_t, across / k_t
+        e_star = self.modulus_pa / (1.0 - self.poisson * self.poisson)
+        n = _positive("normal_force_n", normal_force_n)
+        a = math.sqrt(4.0 * (n / self.width_m) * self.radius_m / (math.pi * e_star))
+        return 2.0 * a, 2.0 * a
+
 
 #: A typical nip tyre: rubber (polyurethane or EPDM, Shore A ~60, Young's modulus ~5 MPa,
 #: incompressible nu = 0.5) of the paper's 20 mm roller radius, crowned so the contact is
@@ -225,6 +274,12 @@ TYPICAL_ROLLER = Roller(radius_m=0.020, modulus_pa=5e6)
 
 #: The nip's normal force, N.
 DEFAULT_NIP_FORCE_N = 2.0
+
+
+def default_relaxation_lengths_m() -> tuple[float, float]:
+    """(sigma_along, sigma_across) of `TYPICAL_ROLLER` at `DEFAULT_NIP_FORCE_N`: about
+    (3.2 mm, 2.5 mm). Source: `Roller.relaxation_lengths_m` (Hertz, Kalker, Mindlin)."""
+    return TYPICAL_ROLLER.relaxation_lengths_m(DEFAULT_NIP_FORCE_N)
 
 
 def default_creep_coefficients_n() -> tuple[float, float]:

@@ -46,7 +46,8 @@ from twin.closed_loop import OK as LAW_OK
 from twin.config import Scenario
 from twin.errors import ModelError, SimulationError
 from twin.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
-from twin.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION
+from twin import nip_law
+from twin.nips import LOST_CONTACT_FRACTION, MAX_ROWS, SLIDING_FRACTION
 from twin.plant_mujoco import MujocoPlant, advance_targets
 from twin.recording.blocks import block_rows, block_samples
 from twin.sheets import StripSheet
@@ -55,9 +56,6 @@ from twin.stop import check_stop
 from twin.trajectory import RunResult, Trajectory
 
 FloatArray = NDArray[np.float64]
-
-#: Most wheel-sheet contacts the rows hold (two a wheel while it crosses a strip hinge).
-MAX_ROWS = 16
 
 # Kernel statuses.
 OK, BAD_CONDIM, TOO_MANY_ROWS, NO_SHEET, WARNING, NON_FINITE_STATE = 0, 1, 2, 3, 4, 5
@@ -69,9 +67,8 @@ OK, BAD_CONDIM, TOO_MANY_ROWS, NO_SHEET, WARNING, NON_FINITE_STATE = 0, 1, 2, 3,
 (P_H, P_R, P_MU, P_NIP_FORCE, P_K_ALONG, P_K_ACROSS, P_B, P_DRAG, P_PHYSICAL, P_WIDTH,
  P_HALF_LENGTH, P_THICKNESS, P_SIGMA, P_PERIOD, P_C_LOCAL) = range(15)  # fmt: skip
 N_PRM = P_C_LOCAL + 3
-# ist: the integer state. The rows found, the creep law's counters, the strip last found
-# under each nip (`StripSheet._locate`'s hint).
-S_ROWS, S_SATURATED, S_UPDATED, S_HINT = 0, 1, 2, 3
+# ist: the integer state: the strip last found under each nip (`StripSheet._locate`'s hint).
+S_HINT = 0
 # The twin's columns of a table row (`MujocoPlant.sample`'s fields, then p, pdot, time).
 TWIN_COLUMNS: dict[str, tuple[int, int]] = {
     "normal_force_n": (0, 2), "slip_along_m_s": (2, 4), "slip_across_m_s": (4, 6),
@@ -169,115 +166,51 @@ def before_step(u, tg, ff, ctrl, idx, prm, bodies, cvel, xpos, subtree_com, root
 
 
 @_jit
-def read_forces(warnings, rows_k, rows_a, rows_rot, ist, efc_force, forces):
-    """`NipRows.forces` after the period's last `mj_step2`, once MuJoCo reported no warning
-    (an unstable step resets its data): forces = (normal 2, along 2, across 2)."""
+def step_solved(warnings, efc_force, count, rows_k, rows_a, rows_rot, qvel, roll_dof, law,
+                state, forces):  # fmt: skip
+    """`MujocoPlant.step` after each `mj_step2`, once MuJoCo reported no warning (an unstable
+    step resets its data and its rows): the nips' forces and law state (`nip_law.after_solve`)."""
     for w in warnings:
         if w:
             return WARNING
-    for j in range(6):
-        forces[j] = 0.0
-    for c in range(ist[S_ROWS]):
-        k, a = rows_k[c], rows_a[c]
-        rot = rows_rot[c]
-        forces[k] += efc_force[a]
-        forces[2 + k] += rot[0] * efc_force[a + 1] + rot[1] * efc_force[a + 2]
-        forces[4 + k] += rot[2] * efc_force[a + 1] + rot[3] * efc_force[a + 2]
+    nip_law.after_solve(efc_force, count, rows_k, rows_a, rows_rot, qvel, roll_dof, law, state,
+                        forces)  # fmt: skip
     return OK
 
 
 @_jit
-def update_rows(geom, dim, efc_address, frame, dist, cpos, is_sheet, idx, prm, qpos, qvel,
-                efc_j, nv, efc_r, efc_kbip, ist, rows_k, rows_a, rows_rot, rows_depth,
-                rows_pos):  # fmt: skip
-    """`NipRows.update` after `mj_step1`: each wheel-sheet contact's friction rows rotated
-    onto the wheel's heading and, for physical creep, their damping b = K R / V (at most
-    1/h, counted). The caller then calls `mj_referenceConstraint` (when there are contacts)."""
-    ist[S_ROWS] = 0
-    h = prm[P_H]
-    b_max = 1.0 / h
-    physical = prm[P_PHYSICAL] > 0.0
-    n = 0
+def step_rows(geom, dim, efc_address, frame, dist, cpos, friction, mu, is_sheet, wheel_geom,
+              steer_qpos, roll_dof, qpos, qvel, efc_j, nv, efc_vel, efc_aref, efc_r, efc_d, law,
+              state, count, rows_c, rows_k, rows_a, rows_rot, rows_depth, rows_pos):  # fmt: skip
+    """`NipRows.update` after each `mj_step1`: the wheel-sheet rows found and rotated onto the
+    headings (`nip_law.find_rows`), then set to the law's step (`nip_law.apply_law`)."""
+    on_sheet = np.zeros(geom.shape[0], dtype=np.bool_)
     for c in range(geom.shape[0]):
-        g0, g1 = geom[c, 0], geom[c, 1]
-        if not (is_sheet[g0] or is_sheet[g1]):
-            continue
-        wheel_first = g0 == idx[I_WHEEL_GEOM, 0] or g0 == idx[I_WHEEL_GEOM, 1]
-        if not (wheel_first or g1 == idx[I_WHEEL_GEOM, 0] or g1 == idx[I_WHEEL_GEOM, 1]):
-            continue
-        if dim[c] != 3 or efc_address[c] < 0:
-            return BAD_CONDIM
-        if n == rows_k.shape[0]:
-            return TOO_MANY_ROWS
-        wheel = g0 if wheel_first else g1
-        k = 0 if wheel == idx[I_WHEEL_GEOM, 0] else 1
-        a = efc_address[c]
-        sign = 1.0 if wheel_first else -1.0
-        f = frame[c]
-        psi = qpos[idx[I_STEER_QPOS, k]]
-        s, co = math.sin(psi), math.cos(psi)
-        ja, jb = s * f[3] + co * f[4], s * f[6] + co * f[7]
-        norm = math.sqrt(ja * ja + jb * jb)
-        ja, jb = ja / norm, jb / norm
-        ia, ib = -jb, ja
-        if ia * (co * f[3] - s * f[4]) + ib * (co * f[6] - s * f[7]) < 0.0:
-            ia, ib = jb, -ja
-        r00, r01, r10, r11 = sign * ja, sign * jb, sign * ia, sign * ib
-        rows_k[n], rows_a[n] = k, a
-        rows_depth[n] = max(-dist[c], 1e-12)
-        for j in range(3):
-            rows_pos[n, j] = cpos[c, j]
-        rows_rot[n, 0], rows_rot[n, 1], rows_rot[n, 2], rows_rot[n, 3] = 1.0, 0.0, 0.0, 1.0
-        n += 1
-        o1, o2 = (a + 1) * nv, (a + 2) * nv
-        for j in range(nv):
-            j1, j2 = efc_j[o1 + j], efc_j[o2 + j]
-            efc_j[o1 + j] = r00 * j1 + r01 * j2
-            efc_j[o2 + j] = r10 * j1 + r11 * j2
-        if physical:
-            speed = prm[P_R] * abs(qvel[idx[I_ROLL_DOF, k]])
-            for row, stiffness in ((a + 1, prm[P_K_ALONG]), (a + 2, prm[P_K_ACROSS])):
-                b = stiffness * efc_r[row] / speed if speed > 0.0 else math.inf
-                if b > b_max:
-                    b = b_max
-                    ist[S_SATURATED] += 1
-                efc_kbip[row, 1] = b
-            ist[S_UPDATED] += 2
-    ist[S_ROWS] = n
+        on_sheet[c] = is_sheet[geom[c, 0]] or is_sheet[geom[c, 1]]
+    status = nip_law.find_rows(geom, on_sheet, dim, efc_address, frame, dist, cpos, wheel_geom,
+                               steer_qpos, qpos, True, efc_j, nv, efc_vel, efc_aref, rows_c,
+                               rows_k, rows_a, rows_rot, rows_depth, rows_pos, count)  # fmt: skip
+    if status != nip_law.OK:
+        return BAD_CONDIM if status == nip_law.BAD_CONDIM else TOO_MANY_ROWS
+    if law[nip_law.L_PHYSICAL] > 0.0:
+        nip_law.apply_law(count, rows_c, rows_k, rows_a, rows_rot, rows_depth, qvel, roll_dof,
+                          law, state, efc_vel, efc_aref, efc_r, efc_d, friction, mu)  # fmt: skip
     return OK
-
-
-@_jit
-def _slip(ist, rows_k, rows_a, rows_rot, rows_depth, efc_vel, along, across):
-    """`NipRows.slip`: the penetration-weighted slip of each nip's contacts, (2,) each."""
-    weight = np.zeros(2)
-    along[:] = 0.0
-    across[:] = 0.0
-    for c in range(ist[S_ROWS]):
-        k, a, w = rows_k[c], rows_a[c], rows_depth[c]
-        rot = rows_rot[c]
-        along[k] += w * (rot[0] * efc_vel[a + 1] + rot[1] * efc_vel[a + 2])
-        across[k] += w * (rot[2] * efc_vel[a + 1] + rot[3] * efc_vel[a + 2])
-        weight[k] += w
-    for k in range(2):
-        if weight[k] > 0.0:
-            along[k] /= weight[k]
-            across[k] /= weight[k]
 
 
 @_jit
 def after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodies, efc_vel,
-               ist, rows_k, rows_a, rows_rot, rows_depth, rows_pos, acc):  # fmt: skip
+               ist, count, rows_k, rows_a, rows_rot, rows_depth, rows_pos, acc):  # fmt: skip
     """`MujocoPlant.step` after each `nips.update`: the rolling rates, each nip's contact
     point and the sheet's velocity there as the wheel side sees it (`MujocoPlant.
     _contact_velocities`) added to the period's sums acc = (roll 2, velocity 2 x 2, point
     2 x 2). Returns NO_SHEET when a lifted wheel has no sheet under it."""
     r = prm[P_R]
-    along, across = np.zeros(2), np.zeros(2)
-    _slip(ist, rows_k, rows_a, rows_rot, rows_depth, efc_vel, along, across)
+    along, across, depth = np.zeros(2), np.zeros(2), np.zeros(2)
+    nip_law.nip_slip(count, rows_k, rows_a, rows_rot, rows_depth, efc_vel, along, across, depth)
     points, weight = np.zeros((2, 3)), np.zeros(2)
     counts = np.zeros(2, dtype=np.int64)
-    for c in range(ist[S_ROWS]):
+    for c in range(count[0]):
         k, w = rows_k[c], rows_depth[c]
         for j in range(3):
             points[k, j] += w * rows_pos[c, j]
@@ -364,8 +297,9 @@ def _kinematics_step(prm, q, steer_start, steer_end, mean, with_slip, out):
 
 @_jit
 def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cvel,
-                subtree_com, rootid, bodies, efc_vel, warnings, ist, rows_k, rows_a, rows_rot,
-                rows_depth, forces, acc, n_sub, side, table, section):  # fmt: skip
+                subtree_com, rootid, bodies, efc_vel, warnings, ist, count, rows_k, rows_a,
+                rows_rot, rows_depth, forces, state, acc, n_sub, side, table,
+                section):  # fmt: skip
     """The period's end: `MujocoPlant._check_health`, `measure`, `side.advance` (when
     `advance`) and `sample` into table row i (`TWIN_COLUMNS`), and the sheet's section
     (`StripSheet.section`) when `section` has rows. acc (the period's sums) is reset."""
@@ -393,8 +327,8 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
     qw, qx, qy, qz = xquat[root, 0], xquat[root, 1], xquat[root, 2], xquat[root, 3]
     phi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     # The nips.
-    along, across = np.zeros(2), np.zeros(2)
-    _slip(ist, rows_k, rows_a, rows_rot, rows_depth, efc_vel, along, across)
+    along, across, depth = np.zeros(2), np.zeros(2), np.zeros(2)
+    nip_law.nip_slip(count, rows_k, rows_a, rows_rot, rows_depth, efc_vel, along, across, depth)
     points = np.empty((2, 3))
     material = np.empty((2, 2))
     v_mat = np.empty((2, 3))
@@ -418,7 +352,10 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
         row[6 + k] = math.sqrt(along[k] * along[k] + across[k] * across[k]) / max(
             r * abs(qvel[idx[I_ROLL_DOF, k]]), 1e-12
         )
-        row[8 + k] = 1.0 if (normal > 0.0 and friction >= SLIDING_FRACTION * mu * normal) else 0.0
+        if prm[P_PHYSICAL] > 0.0:
+            row[8 + k] = state[k, nip_law.SLIDING]
+        else:
+            row[8 + k] = 1.0 if (normal > 0.0 and friction >= SLIDING_FRACTION * mu * normal) else 0.0
         row[10 + k] = friction
         row[12 + k] = forces[2 + k]
         row[14 + k] = forces[4 + k]
@@ -581,24 +518,18 @@ class FastTwin:
         self.tg, self.ff = plant._targets, plant._feedforward
         if scratch:
             self.tg, self.ff = self.tg.copy(), self.ff.copy()
-        self.ist = np.zeros(S_HINT + 2, dtype=np.int64)
-        self.ist[S_HINT:] = -1
-        self.rows_k = np.zeros(MAX_ROWS, dtype=np.int64)
-        self.rows_a = np.zeros(MAX_ROWS, dtype=np.int64)
-        self.rows_rot = np.zeros((MAX_ROWS, 4))
-        self.rows_depth = np.zeros(MAX_ROWS)
-        self.rows_pos = np.zeros((MAX_ROWS, 3))
-        if len(plant.nips.rows) > MAX_ROWS:
-            raise ModelError(f"more than {MAX_ROWS} wheel-sheet contacts")
-        for c, ((k, a, rot), depth, pos) in enumerate(
-            zip(plant.nips.rows, plant.nips._depth, plant.nips._pos, strict=True)
-        ):
-            self.rows_k[c], self.rows_a[c] = k, a
-            self.rows_rot[c] = rot.ravel()
-            self.rows_depth[c], self.rows_pos[c] = depth, pos
-        self.ist[S_ROWS] = len(plant.nips.rows)
-        f = plant._forces
-        self.forces = np.concatenate([f.normal_n, f.along_n, f.across_n])
+        self.ist = np.full(S_HINT + 2, -1, dtype=np.int64)
+        # The nips' rows and law state: the plant's own arrays (`NipRows`), which the kernels
+        # of `twin.nip_law` move on (copies on a scratch run).
+        rows = plant.nips
+        own = (lambda a: a.copy()) if scratch else (lambda a: a)
+        self.count, self.rows_c, self.rows_k = own(rows.count), own(rows.rows_c), own(rows.rows_k)
+        self.rows_a, self.rows_rot = own(rows.rows_a), own(rows.rows_rot)
+        self.rows_depth, self.rows_pos = own(rows.rows_depth), own(rows.rows_pos)
+        self.law, self.state, self.forces = rows.prm, own(rows.state), own(rows.forces_n)
+        self.wheel_geom, self.steer_qpos, self.roll_dof = (
+            rows.wheel_geom, rows.steer_qpos, rows.roll_dof
+        )
         self.acc = np.zeros(10)
         self.side = np.zeros(10)
         self.side[0:4], self.side[4:8] = plant.side.analytic, plant.side.reconstruction
@@ -627,9 +558,9 @@ class FastTwin:
         status = measure_row(
             i, float(d.time), advance, self.idx, self.prm, self.qpos, self.qvel, self.xpos,
             self.xmat, self.xquat, self.cvel, self.subtree_com, self.rootid, self.bodies,
-            d.efc_vel, self.warnings, self.ist, self.rows_k, self.rows_a, self.rows_rot,
-            self.rows_depth, self.forces, self.acc, float(self.n_sub), self.side, table.twin,
-            table.section,
+            d.efc_vel, self.warnings, self.ist, self.count, self.rows_k, self.rows_a,
+            self.rows_rot, self.rows_depth, self.forces, self.state, self.acc, float(self.n_sub),
+            self.side, table.twin, table.section,
         )  # fmt: skip
         if status != OK:
             self._raise(status)
@@ -638,33 +569,31 @@ class FastTwin:
     def step(self, u: FloatArray) -> None:
         """One control period with u held (`MujocoPlant.step` up to its measurement)."""
         m, d = self.m, self.d
-        last = self.n_sub - 1
-        for i in range(self.n_sub):
+        for _ in range(self.n_sub):
             before_step(u, self.tg, self.ff, self.ctrl, self.idx, self.prm, self.bodies,
                         self.cvel, self.xpos, self.subtree_com, self.rootid, self.xfrc,
                         self._vel6)  # fmt: skip
             mujoco.mj_step2(m, d)
-            if i == last:
-                status = read_forces(self.warnings, self.rows_k, self.rows_a, self.rows_rot,
-                                     self.ist, d.efc_force, self.forces)  # fmt: skip
-                if status != OK:
-                    self._raise(status)
+            status = step_solved(self.warnings, d.efc_force, self.count, self.rows_k,
+                                 self.rows_a, self.rows_rot, self.qvel, self.roll_dof, self.law,
+                                 self.state, self.forces)  # fmt: skip
+            if status != OK:
+                self._raise(status)
             mujoco.mj_step1(m, d)
             contact = d.contact
-            status = update_rows(
+            status = step_rows(
                 contact.geom, contact.dim, contact.efc_address, contact.frame, contact.dist,
-                contact.pos, self.is_sheet, self.idx, self.prm, self.qpos, self.qvel, d.efc_J,
-                m.nv, d.efc_R, d.efc_KBIP, self.ist, self.rows_k, self.rows_a, self.rows_rot,
-                self.rows_depth, self.rows_pos,
+                contact.pos, contact.friction, contact.mu, self.is_sheet, self.wheel_geom,
+                self.steer_qpos, self.roll_dof, self.qpos, self.qvel, d.efc_J, m.nv, d.efc_vel,
+                d.efc_aref, d.efc_R, d.efc_D, self.law, self.state, self.count, self.rows_c,
+                self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos,
             )  # fmt: skip
             if status != OK:
                 self._raise(status)
-            if d.ncon:
-                mujoco.mj_referenceConstraint(m, d)
             status = after_step(
                 self.idx, self.prm, self.qpos, self.qvel, self.xpos, self.xmat, self.cvel,
-                self.subtree_com, self.rootid, self.bodies, d.efc_vel, self.ist, self.rows_k,
-                self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos, self.acc,
+                self.subtree_com, self.rootid, self.bodies, d.efc_vel, self.ist, self.count,
+                self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos, self.acc,
             )  # fmt: skip
             if status != OK:
                 self._raise(status)
@@ -683,10 +612,6 @@ class FastTwin:
         point = d.xpos[body] - np.array([0.0, 0.0, self.prm[P_R]])
         raise missing(point, float(d.time))
 
-    def finish_counters(self) -> None:
-        """The creep law's counters back on the plant (its `creep_report`)."""
-        self.plant.nips.saturated_steps = int(self.ist[S_SATURATED])
-        self.plant.nips.updated_steps = int(self.ist[S_UPDATED])
 
 
 def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
@@ -764,7 +689,6 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
     table.filled = kept
     if sinks and kept > sent:
         send(sent, kept)
-    fast.finish_counters()
     time_s = table.column("time_s")
     trajectory = Trajectory(
         time_s=time_s, p=table.column("p"), pdot=table.column("pdot"), u=table.u[:kept].copy(),

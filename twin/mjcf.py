@@ -16,12 +16,13 @@ platen touches: far fewer contacts than a box's four corners per strip).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 
 import mujoco
 
-from twin.config import CreepMode, Scenario
+from twin.config import CreepMode, Scenario, SheetKind
 from twin.errors import ConfigError, ModelError, writing
 from twin.names import SIDES
 from twin.sheets import sheet_model
@@ -65,6 +66,10 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
     spec.option.iterations = sim.iterations
     spec.option.tolerance = sim.tolerance
     spec.option.noslip_iterations = sim.noslip_iterations
+    if scenario.sheet.kind is SheetKind.STRIPS:
+        # The nips' rows are rotated onto the wheels' headings in the dense Jacobian
+        # (`twin.nip_law`); MuJoCo would go sparse past 60 dofs (41 at 30 strips).
+        spec.option.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
 
     b, r = scenario.mechanism.nip_half_span_m, scenario.mechanism.wheel_radius_m
     t = scenario.sheet.thickness_m
@@ -99,16 +104,22 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
 
 def scenario_impratio(scenario: Scenario) -> float:
     """The impratio the model is built with: the scenario's, else 100 for MuJoCo's own soft
-    friction and 1 for physical creep (the plant raises it if the creep law needs more,
-    `twin.nips.auto_impratio`)."""
+    friction and 1 for physical creep (which does not depend on it: the nip law sets its
+    rows' regularisation itself, `twin.nip_law`)."""
     if scenario.simulation.impratio is not None:
         return scenario.simulation.impratio
     return 1.0 if scenario.contact.creep is CreepMode.PHYSICAL else 100.0
 
 
-def compile_model(scenario: Scenario) -> mujoco.MjModel:
+def compile_model(scenario: Scenario,
+                  extend: Callable[[mujoco.MjSpec], None] | None = None) -> mujoco.MjModel:  # fmt: skip
+    """The scenario's model; `extend` adds to its spec first (a rig's fixtures,
+    `twin.traction`)."""
     try:
-        return build_spec(scenario).compile()
+        spec = build_spec(scenario)
+        if extend is not None:
+            extend(spec)
+        return spec.compile()
     except (ConfigError, ModelError):
         raise
     except Exception as exc:
@@ -125,7 +136,6 @@ def export_xml(scenario: Scenario, path: Path) -> Path:
 
     plant = MujocoPlant(scenario)  # reset to t = 0 on construction
     spec = build_spec(scenario)
-    spec.option.impratio = float(plant.model.opt.impratio)  # as the plant chose it
     d = plant.data
     spec.add_key(name="start", time=0.0, qpos=d.qpos.tolist(), qvel=d.qvel.tolist(),
                  ctrl=d.ctrl.tolist())  # fmt: skip

@@ -28,6 +28,7 @@ The nip creep law (`contact.creep`) is applied by `twin.nips.NipRows` after ever
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -41,14 +42,7 @@ from twin.kernel import kernel
 from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual
 from twin.names import ModelIds
-from twin.nips import (
-    LOST_CONTACT_FRACTION,
-    SLIDING_FRACTION,
-    NipForces,
-    NipRows,
-    auto_impratio,
-    reach_n,
-)
+from twin.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION, NipForces, NipRows
 from twin.sheets import ShellSheet, StripSheet, sheet_model
 from twin.side_by_side import SideBySide
 from twin.trajectory import TwinRecord
@@ -121,9 +115,11 @@ class MujocoPlant:
 
     name = "mujoco"
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario,
+                 extend: Callable[[mujoco.MjSpec], None] | None = None) -> None:  # fmt: skip
+        """`extend` adds a rig's fixtures to the model's spec (`twin.mjcf.compile_model`)."""
         self.scenario = scenario
-        self.model = compile_model(scenario)
+        self.model = compile_model(scenario, extend)
         self.data = mujoco.MjData(self.model)
         self.ids = ModelIds.resolve(self.model)
         self.sheet: StripSheet | ShellSheet = sheet_model(scenario.sheet.kind)(
@@ -169,8 +165,9 @@ class MujocoPlant:
         sheet, the sheet onto the idlers and platen, and gravity settles the initial arch
         (`sheet.initial_buckle_m`) into the ruck it makes on the platen, the nips holding it by
         MuJoCo's own (static) friction. Then the velocities are set, the clock restarts at 0,
-        and the creep law takes over the nips. For physical creep with no impratio stated, the
-        impratio is then set so that the law reaches the scenario's K (`twin.nips`).
+        and the creep law takes over the nips, their contact patches loaded with the traction
+        that holds the settled sheet (`twin.nip_law`). A sheet that pushes a nip beyond its cone
+        is refused (`ConfigError`): such a run would start sliding.
         """
         m, d, ids = self.model, self.data, self.ids
         mujoco.mj_resetData(m, d)
@@ -206,6 +203,7 @@ class MujocoPlant:
         m.opt.impratio = impratio
         m.geom_friction[wheels, 0] = friction
         self._check_health()
+        self._check_start(held)
         speed = self.scenario.initial.speed_m_s
         w0 = speed / self.scenario.mechanism.wheel_radius_m
         d.qvel[:] = 0.0
@@ -218,18 +216,10 @@ class MujocoPlant:
         self._targets[:] = [w0, w0, toe[0], toe[1], 0.0, 0.0]
         self._write_targets()
         d.time = 0.0
+        # The patches start loaded with the traction that holds the settled sheet.
+        self.nips.start(held)
         mujoco.mj_forward(m, d)
         self.nips.update(d)
-        if self.nips.physical and self.scenario.simulation.impratio is None:
-            r_1 = self.nips.friction_r(d) * m.opt.impratio
-            m.opt.impratio = auto_impratio(
-                max(self.nips.k_along, self.nips.k_across), r_1, m.opt.timestep, speed
-            )
-            mujoco.mj_forward(m, d)
-            self.nips.update(d)
-        if self.nips.physical:
-            self._check_reach(speed)
-        self.nips.saturated_steps = self.nips.updated_steps = 0
         self._forces = held
         points, velocity = self._contact_velocities()
         self.period_mean = PeriodMean(d.qvel[self._roll_dofs].copy(), velocity, points[:, :2])
@@ -256,32 +246,44 @@ class MujocoPlant:
             )
         return np.arcsin(ratio)
 
-    def _check_reach(self, speed: float) -> None:
-        """Refuse a creep coefficient the mapping cannot give at the initial rolling speed
-        (K > V / (R h)), naming the limit and the impratio that would reach it."""
-        m, nips = self.model, self.nips
-        r = nips.friction_r(self.data)
-        limit = reach_n(r, m.opt.timestep, speed)
-        k = max(nips.k_along, nips.k_across)
-        if k > limit:
-            needed = m.opt.impratio * k / limit
+    def _check_start(self, held: NipForces) -> None:
+        """Refuse a start the nips cannot hold: the settled sheet's push beyond the cone mu N
+        of a nip (the run would begin sliding, its buckle draining before any control)."""
+        sc = self.scenario
+        cone = sc.contact.wheel_friction * held.normal_n
+        push = held.tangential_n
+        worst = int(np.argmax(push / np.maximum(cone, 1e-300)))
+        if push[worst] > cone[worst]:
             raise ConfigError(
-                f"contact.creep_coefficient = {k:.4g} N is stiffer than the creep law can be "
-                f"mapped onto MuJoCo at the initial speed {speed:g} m/s: K_max = V / (R h) = "
-                f"{limit:.4g} N with simulation.impratio = {m.opt.impratio:g}; set "
-                f"simulation.impratio >= {needed:.3g} (or leave it unset: it is then chosen), or "
-                f"use contact.creep = 'solver'"
+                f"the settled sheet pushes nip {worst + 1} with {push[worst]:.3g} N, beyond its "
+                f"cone mu N = {cone[worst]:.3g} N (sheet.initial_buckle_m = "
+                f"{sc.sheet.initial_buckle_m:g} m, sheet.n_strips = {sc.sheet.n_strips}): the run "
+                f"would start sliding; raise contact.nip_force_n or the buckle (a small ruck "
+                f"pushes hardest, models/README.md)"
             )
 
     def creep_report(self) -> dict[str, Any]:
-        """The nips' creep law as the run applied it (for the summary)."""
-        along, across = self.nips.k_along, self.nips.k_across
+        """The nips' creep law as the run applied it (for the summary): K and sigma per
+        direction, the patch's tangential stiffness k_t = K / sigma, and the realised law's own
+        lag beyond sigma / V at the initial speed."""
+        nips = self.nips
+        physical = nips.physical
+        speed = self.scenario.initial.speed_m_s
         return {
             "mode": self.scenario.contact.creep.value,
-            "coefficient_along_n": along if self.nips.physical else None,
-            "coefficient_across_n": across if self.nips.physical else None,
+            "coefficient_along_n": nips.k_along if physical else None,
+            "coefficient_across_n": nips.k_across if physical else None,
+            "relaxation_length_along_m": nips.sigma_along if physical else None,
+            "relaxation_length_across_m": nips.sigma_across if physical else None,
+            "tangential_stiffness_along_n_m": nips.k_along / nips.sigma_along if physical else None,
+            "tangential_stiffness_across_n_m": (
+                nips.k_across / nips.sigma_across if physical else None
+            ),
+            "response_time_s": (
+                max(nips.sigma_along, nips.sigma_across) / speed if physical else None
+            ),
+            "solver_lag_s": nips.solver_lag_s(speed) if physical else None,
             "impratio": float(self.model.opt.impratio),
-            "saturated_fraction": self.nips.saturated_fraction,
         }
 
     def _write_targets(self) -> None:
@@ -322,16 +324,16 @@ class MujocoPlant:
         h = m.opt.timestep
         self._feedforward[:] = self._inertia * u
         roll, velocity, where = np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2))
-        for i in range(self.n_substeps):
+        for _ in range(self.n_substeps):
             advance_targets(tg, u, h)
             self._write_targets()
             self._apply_drag()
             mujoco.mj_step2(m, d)
-            if i == self.n_substeps - 1:
-                # An unstable step resets MuJoCo's data (and its constraint rows): the
-                # warning is reported before the rows are read.
+            # An unstable step resets MuJoCo's data (and its constraint rows): the warning is
+            # reported before the rows are read.
+            if d.warning.number.any():
                 self._check_health()
-                self._forces = self.nips.forces(d)
+            self._forces = self.nips.after_solve(d)
             mujoco.mj_step1(m, d)
             self.nips.update(d)
             roll += d.qvel[self._roll_dofs]
@@ -460,7 +462,10 @@ class MujocoPlant:
             material[k], v_mat[k] = self.sheet.material_at(points[k])
             slip = math.sqrt(along[k] * along[k] + across[k] * across[k])
             ratio[k] = slip / max(r * abs(d.qvel[nip.roll_dof]), 1e-12)
-        sliding = (normal > 0.0) & (friction >= SLIDING_FRACTION * mu * normal)
+        if self.nips.physical:
+            sliding = self.nips.sliding.copy()
+        else:
+            sliding = (normal > 0.0) & (friction >= SLIDING_FRACTION * mu * normal)
         lost = normal < LOST_CONTACT_FRACTION * sc.contact.nip_force_n
         # Sums written out, left to right (not BLAS's order): `twin.fast_twin` computes the
         # same to the bit.

@@ -4,6 +4,7 @@ that studies and sweeps apply to them (`twin.config.overrides`)."""
 from twin.config.overrides import OverrideKey, with_overrides
 from twin.config.scenario import (
     PHYSICAL_CREEP_INTEGRATORS,
+    PHYSICAL_CREEP_SOLVERS,
     SCENARIO_PACKAGE,
     ActuationConfig,
     AnalyticSettings,
@@ -26,6 +27,7 @@ from twin.config.scenario import (
 
 __all__ = [
     "PHYSICAL_CREEP_INTEGRATORS",
+    "PHYSICAL_CREEP_SOLVERS",
     "SCENARIO_PACKAGE",
     "ActuationConfig",
     "AnalyticSettings",

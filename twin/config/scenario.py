@@ -141,14 +141,21 @@ class ContactConfig(Table, frozen=True):
     idler_radius_m: Positive = 0.005  # the frictionless ball idler under each nip
     #: Soft-contact time constant of the nips and the platen; MuJoCo needs >= 2 timesteps.
     contact_timeconst_s: Positive = 2e-4
-    #: How a nip creeps: "physical", the linear rolling-contact law F = K x creepage up to the
-    #: cone mu N (twin/nips.py maps it onto MuJoCo's friction rows); "solver", MuJoCo's own
-    #: soft friction, kept as the comparison (models/README.md, "Nip creep").
+    #: How a nip creeps: "physical", the first-order law of rolling contact, (sigma / V) dF/dt
+    #: + F = K x creepage up to the cone mu N (`twin.nip_law`, realised in MuJoCo's friction
+    #: rows); "solver", MuJoCo's own soft friction, kept as the comparison (models/README.md,
+    #: "Nip creep").
     creep: CreepMode = CreepMode.PHYSICAL
     #: K of one nip, N per unit creepage, along and across the wheel's heading. None: a typical
     #: rubber roller (twin.contact_theory.TYPICAL_ROLLER) at this scenario's nip_force_n.
     creep_coefficient_along_n: Positive | None = None
     creep_coefficient_across_n: Positive | None = None
+    #: sigma of one nip, m: the distance rolled while the traction builds up to 1 - 1/e of a
+    #: step in creepage (sigma = K / k_t, k_t the contact patch's tangential stiffness). None:
+    #: the typical roller's at this scenario's nip_force_n (Mindlin's k_t; 3.2 mm along and
+    #: 2.5 mm across at 2 N), whatever K is stated: the patch's size, not its stiffness.
+    relaxation_length_along_m: Positive | None = None
+    relaxation_length_across_m: Positive | None = None
     #: The twin's wheels at t = 0: "unsteered" (the paper's start), or "rolling-equilibrium":
     #: toed in by asin(F / K_across) so that the rolling nips hold the settled ruck against
     #: their creep (unsteered, a creeping nip drains it within a fraction of a millisecond at
@@ -170,6 +177,17 @@ class ContactConfig(Table, frozen=True):
             across if self.creep_coefficient_across_n is None else self.creep_coefficient_across_n,
         )
 
+    def relaxation_lengths_m(self) -> tuple[float, float]:
+        """(sigma_along, sigma_across) of one nip: the scenario's, or the typical roller's at
+        its load."""
+        from twin.contact_theory import TYPICAL_ROLLER
+
+        along, across = TYPICAL_ROLLER.relaxation_lengths_m(self.nip_force_n)
+        return (
+            along if self.relaxation_length_along_m is None else self.relaxation_length_along_m,
+            across if self.relaxation_length_across_m is None else self.relaxation_length_across_m,
+        )
+
 
 class SimulationConfig(Table, frozen=True):
     """MuJoCo settings (optional `[simulation]`); chosen by measurement, models/README.md."""
@@ -180,8 +198,9 @@ class SimulationConfig(Table, frozen=True):
     #: mj_step2, which would overwrite the physical creep law's friction-row damping.
     integrator: Literal["discrete", "implicitfast", "implicit", "Euler", "RK4"] = "implicitfast"
     cone: Literal["elliptic", "pyramidal"] = "elliptic"
-    #: None: 100 for solver creep (keeps its creep small); for physical creep the smallest
-    #: value >= 1 that lets the mapping reach the scenario's K (twin/nips.py, `auto_impratio`).
+    #: None: 100 for solver creep (keeps its creep small), 1 for physical creep. Physical creep
+    #: does not depend on it: the nip law sets its friction rows' regularisation itself
+    #: (`twin.nip_law`); it then only affects contacts with friction other than the nips (none).
     impratio: Annotated[float, Meta(ge=1.0, le=1.7976931348623157e308)] | None = None
     solver: Literal["Newton", "CG", "PGS"] = "Newton"
     iterations: Annotated[int, Meta(ge=1, le=10000)] = 50
@@ -264,9 +283,13 @@ class Scenario(Table, frozen=True):
         )
 
 
-#: Integrators under which MuJoCo keeps the friction rows' reference damping that the physical
-#: creep law sets (measured, twin/nips.py).
+#: Integrators under which MuJoCo solves with the friction rows' regularisation and reference
+#: that the physical creep law writes after `mj_step1` (`twin.nip_law`; MuJoCo 4's "discrete"
+#: recomputes them inside `mj_step2`).
 PHYSICAL_CREEP_INTEGRATORS = ("implicitfast", "Euler")
+#: Solvers that read the rows the law writes (PGS solves on J M^-1 J' + R, assembled inside
+#: `mj_step1` before the law rotates and rewrites the rows).
+PHYSICAL_CREEP_SOLVERS = ("Newton", "CG")
 
 
 def check_period(control_period_s: float, timestep_s: float) -> int:
@@ -310,13 +333,19 @@ def _cross_checks(s: Scenario) -> None:
             raise ConfigError(
                 f"simulation.integrator = {sim.integrator!r} cannot run contact.creep = "
                 f"'physical': use one of {list(PHYSICAL_CREEP_INTEGRATORS)} (MuJoCo 4's "
-                f"{sim.integrator!r} recomputes the friction rows' damping, which carries the "
+                f"{sim.integrator!r} recomputes the friction rows' reference, which carries the "
                 f"creep law), or contact.creep = 'solver'"
+            )
+        if sim.solver not in PHYSICAL_CREEP_SOLVERS:
+            raise ConfigError(
+                f"simulation.solver = {sim.solver!r} cannot run contact.creep = 'physical': use "
+                f"one of {list(PHYSICAL_CREEP_SOLVERS)} (PGS solves a matrix assembled before "
+                f"the creep law writes the nips' rows), or contact.creep = 'solver'"
             )
         if sim.cone != "elliptic":
             raise ConfigError(
                 f"simulation.cone = {sim.cone!r} cannot run contact.creep = 'physical': the "
-                f"creep law is mapped onto elliptic friction rows"
+                f"creep law is realised in elliptic friction rows"
             )
     if contact.contact_timeconst_s < 2.0 * sim.timestep_s:
         raise ConfigError(
