@@ -189,14 +189,23 @@ class StripSheet:
         angles = arch_angles(scenario, u_nips)
         for i in range(n):
             if i > 0:
-                body = body.add_body(name=strip_body(i), pos=[w, 0.0, 0.0])
+                # Turned by the arch's angle about the hinge on the parent's edge: the strip's
+                # centre half a width on from the edge along its own, turned axis (with it at
+                # w along the parent's axis instead, an arched hinge would sit (w / 2) sin a
+                # off the parent's edge: steps of 15 um in a 5 um buckle's arch, which the flat
+                # sheet kept as a zig-zag of 1.5 mrad tilts and a -0.3 um delta floor).
+                a = angles[i - 1]
+                body = body.add_body(
+                    name=strip_body(i),
+                    pos=[w / 2.0 + w / 2.0 * math.cos(a), 0.0, -w / 2.0 * math.sin(a)],
+                    quat=[math.cos(a / 2.0), 0.0, math.sin(a / 2.0), 0.0],
+                )  # fmt: skip
                 body.add_joint(
                     name=strip_hinge(i), type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 1.0, 0.0],
                     pos=[-w / 2.0, 0.0, 0.0], stiffness=k, damping=k * sh.hinge_damping_s,
                     # Built arched (qpos0 = the arch), unstressed flat (springref 0): paper is flat.
-                    ref=angles[i - 1], springref=0.0,
+                    ref=a, springref=0.0,
                 )  # fmt: skip
-                body.quat = [math.cos(angles[i - 1] / 2.0), 0.0, math.sin(angles[i - 1] / 2.0), 0.0]
             body.add_geom(
                 name=strip_geom(i), type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[w / 2.0, sh.length_m / 2.0, t / 2.0],
