@@ -4,15 +4,12 @@ setting moves (impratio, timestep)."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
 from tests.conftest import random_states, variant
 from twin.config import Scenario
 from twin.contact_theory import bending_rigidity_n_m, ruck
-from twin.errors import ConfigError
 from twin.model import DELTA, NipModel, sheet_rates
 from twin.plant_mujoco import MujocoPlant
 

@@ -239,3 +239,26 @@ def test_the_ci_workflows_use_the_commands_as_they_are(workflow: str) -> None:
     for command in commands:
         args = shlex.split(command.replace('"$SCENARIO"', "s.toml").replace('"$BASELINE"', "b"))
         _parser().parse_args(args[1:])  # SystemExit (a usage error) fails the test
+
+
+def test_a_requirement_on_a_run_that_did_not_complete_fails(paper_text: str) -> None:
+    """A run stopped at 3.4 ms holds its buckle and was never stretched, so far: each of its
+    requirements fails all the same, naming where it stopped."""
+    from twin.config import parse_scenario
+    from twin.errors import SimulationError
+    from twin.loop import run_analytic
+    from twin.report import run_summary
+    from twin.trajectory import RunResult
+
+    scenario = parse_scenario(paper_text)
+    done = run_analytic(scenario)
+    tr = done.trajectory
+    keep = tr.time_s <= 3.4e-3 + 1e-12
+    partial = type(tr)(**{k: (v[keep] if k != "signals" else {n: a[keep] for n, a in v.items()})
+                          for k, v in vars(tr).items()})  # fmt: skip
+    result = RunResult(scenario, "analytic", partial, 0.01,
+                       SimulationError("stopped", time_s=3.4e-3))  # fmt: skip
+    verdicts = run_summary(result).requirements
+    assert verdicts and not any(v.passed for v in verdicts)
+    assert all("did not complete" in v.reason and "0.0034 s" in v.reason for v in verdicts)
+    assert all(v.passed for v in run_summary(done).requirements)

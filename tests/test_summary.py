@@ -8,7 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from twin.summary import _cubic, _refine_root, peak, settling_time
+from twin.summary import (
+    TWIN_STRETCH_THRESHOLD_M,
+    _cubic,
+    _refine_root,
+    peak,
+    settling_time,
+    summarise,
+)
+from twin.trajectory import Trajectory
 
 
 def test_a_settling_time_is_the_crossing_of_the_band() -> None:
@@ -61,3 +69,49 @@ def test_a_peak_is_the_interpolants_maximum() -> None:
     assert value == pytest.approx(1.0, abs=(1e-3 * w) ** 4 / 384)  # the interpolant's error
     assert when == pytest.approx(math.pi / (2 * w), abs=1e-7)
     assert value > np.sin(w * t).max()  # not at a sample
+
+
+def _trajectory(t: np.ndarray, x: np.ndarray, delta: np.ndarray) -> Trajectory:
+    """x and delta over t (the rest zero), against the reference x_d = 0, delta_d = 5 um."""
+    n = len(t)
+    p, pdot = np.zeros((n, 8)), np.zeros((n, 8))
+    p[:, 0], p[:, 3] = x, delta
+    p[:, 4:6] = 1.0  # the wheels roll
+    reference = np.zeros((n, 4))
+    reference[:, 3] = 5e-6
+    return Trajectory(time_s=t, p=p, pdot=pdot, u=np.zeros((n, 4)), reference=reference,
+                      reference_rate=np.zeros((n, 4)))  # fmt: skip
+
+
+def test_the_late_window_sees_a_limit_cycle_the_last_sample_hides() -> None:
+    """delta = 5 um + 1.15 um sin(2 pi 50 t) (a limit cycle) ending at a zero crossing: the
+    final error is 0, the late window over [0.3, 0.4] s has its 2.3 um peak to peak and
+    1.15 um largest error; x decays as 1 mm exp(-t / 20 ms): its peak to peak in the window is
+    x(0.3) - x(0.4), the largest error x(0.3)."""
+    t = np.arange(0.0, 0.4 + 1e-12, 2e-4)
+    x = 1e-3 * np.exp(-t / 0.02)
+    delta = 5e-6 + 1.15e-6 * np.sin(2 * math.pi * 50.0 * t)
+    s = summarise(_trajectory(t, x, delta))
+    assert abs(s.final_error.delta_m) < 1e-15
+    assert s.late.window_s == pytest.approx((0.3, 0.4), abs=1e-12)
+    assert s.late.peak_to_peak.delta_m == pytest.approx(2.3e-6, rel=1e-6)
+    assert s.late.max_abs_error.delta_m == pytest.approx(1.15e-6, rel=1e-6)
+    assert s.late.peak_to_peak.x_m == pytest.approx(x[t >= 0.3][0] - x[-1], rel=1e-12)
+    assert s.late.max_abs_error.x_m == pytest.approx(x[t >= 0.3][0], rel=1e-12)
+    assert s.late.peak_to_peak.phi_rad == 0.0
+    # The window is a scenario key: the last 10 % is [0.36, 0.4].
+    assert summarise(_trajectory(t, x, delta), late_fraction=0.1).late.window_s[0] == (
+        pytest.approx(0.36, abs=1e-12)
+    )
+
+
+def test_stretched_is_below_the_plants_floor() -> None:
+    """The analytic plant's delta is stretched below -1 nm; the twin's below its measured
+    floor, -10 nm (a sheet pulled flat between sliding nips reads -1 nm there)."""
+    t = np.arange(0.0, 0.01, 2e-4)
+    delta = np.where(t > 0.005, -2e-9, 5e-6)
+    assert summarise(_trajectory(t, 0 * t, delta)).buckle.stretched
+    twin = summarise(_trajectory(t, 0 * t, delta), stretch_threshold_m=TWIN_STRETCH_THRESHOLD_M)
+    assert not twin.buckle.stretched
+    assert summarise(_trajectory(t, 0 * t, delta - 2e-8),
+                     stretch_threshold_m=TWIN_STRETCH_THRESHOLD_M).buckle.stretched  # fmt: skip

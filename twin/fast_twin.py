@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controllers.interface import Controller, Observation
+from twin import nip_law
 from twin.closed_loop import (
     LAW_CREEP_ROBUST,
     N_PAPER_SIGNALS,
@@ -46,7 +47,6 @@ from twin.closed_loop import OK as LAW_OK
 from twin.config import Scenario
 from twin.errors import ModelError, SimulationError
 from twin.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
-from twin import nip_law
 from twin.nips import LOST_CONTACT_FRACTION, MAX_ROWS, SLIDING_FRACTION
 from twin.plant_mujoco import MujocoPlant, advance_targets
 from twin.recording.blocks import block_rows, block_samples
@@ -355,7 +355,9 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
         if prm[P_PHYSICAL] > 0.0:
             row[8 + k] = state[k, nip_law.SLIDING]
         else:
-            row[8 + k] = 1.0 if (normal > 0.0 and friction >= SLIDING_FRACTION * mu * normal) else 0.0
+            row[8 + k] = (
+                1.0 if (normal > 0.0 and friction >= SLIDING_FRACTION * mu * normal) else 0.0
+            )
         row[10 + k] = friction
         row[12 + k] = forces[2 + k]
         row[14 + k] = forces[4 + k]
@@ -528,7 +530,9 @@ class FastTwin:
         self.rows_depth, self.rows_pos = own(rows.rows_depth), own(rows.rows_pos)
         self.law, self.state, self.forces = rows.prm, own(rows.state), own(rows.forces_n)
         self.wheel_geom, self.steer_qpos, self.roll_dof = (
-            rows.wheel_geom, rows.steer_qpos, rows.roll_dof
+            rows.wheel_geom,
+            rows.steer_qpos,
+            rows.roll_dof,
         )
         self.acc = np.zeros(10)
         self.side = np.zeros(10)
@@ -611,7 +615,6 @@ class FastTwin:
         body = self.idx[I_WHEEL_BODY, k]
         point = d.xpos[body] - np.array([0.0, 0.0, self.prm[P_R]])
         raise missing(point, float(d.time))
-
 
 
 def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,

@@ -111,8 +111,9 @@ def scenario_impratio(scenario: Scenario) -> float:
     return 1.0 if scenario.contact.creep is CreepMode.PHYSICAL else 100.0
 
 
-def compile_model(scenario: Scenario,
-                  extend: Callable[[mujoco.MjSpec], None] | None = None) -> mujoco.MjModel:  # fmt: skip
+def compile_model(
+    scenario: Scenario, extend: Callable[[mujoco.MjSpec], None] | None = None
+) -> mujoco.MjModel:
     """The scenario's model; `extend` adds to its spec first (a rig's fixtures,
     `twin.traction`)."""
     try:

@@ -118,9 +118,9 @@ class NipRows:
         contact = d.contact
         status = nip_law.find_rows(
             contact.geom, self._touches(contact), contact.dim, contact.efc_address,
-            contact.frame, contact.dist, contact.pos, self.wheel_geom, self.steer_qpos, d.qpos, rotate,
-            d.efc_J, self.model.nv, d.efc_vel, d.efc_aref, self.rows_c, self.rows_k, self.rows_a,
-            self.rows_rot, self.rows_depth, self.rows_pos, self.count,
+            contact.frame, contact.dist, contact.pos, self.wheel_geom, self.steer_qpos, d.qpos,
+            rotate, d.efc_J, self.model.nv, d.efc_vel, d.efc_aref, self.rows_c, self.rows_k,
+            self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos, self.count,
         )  # fmt: skip
         if status == nip_law.BAD_CONDIM:
             raise ModelError("a wheel-sheet contact has condim != 3: the nips need condim 3")

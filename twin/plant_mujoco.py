@@ -32,12 +32,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any
 
+import msgspec
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from twin.config import Scenario, check_period
-from twin.errors import ConfigError, SimulationError
+from twin.errors import ConfigError, ModelError, SimulationError
 from twin.kernel import kernel
 from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual
@@ -48,9 +49,21 @@ from twin.side_by_side import SideBySide
 from twin.trajectory import TwinRecord
 
 FloatArray = NDArray[np.float64]
-#: Time the nips are loaded at rest before t = 0: the contacts settle in ~10 time constants and
-#: gravity settles the initial arch into a ruck (its slowest mode, ~15 Hz, damped in ~0.1 s).
-SETTLE_S = 0.15
+#: The nips are loaded at rest before t = 0 until the sheet is static (the contacts settle in
+#: ~10 time constants, gravity settles the initial arch into a ruck whose slowest mode, ~15 Hz,
+#: is damped in ~0.1 s), checked every `SETTLE_BLOCK_S`: between two checks the nips' push
+#: changes by less than `SETTLE_PUSH_TOL` of it and no part of the sheet moves faster than
+#: `SETTLE_SPEED_M_S` (a ruck on a floor is neutral to where it sits, so a large one keeps
+#: drifting along the platen at ~1 mm/s; the nips hold it by MuJoCo's static friction, whose
+#: creep drains a 5 um buckle by 0.2 um/s: the settle is kept short). A 5 um ruck settles in
+#: 0.1 s at 30 strips (the shortest settle: a shell takes 0.12 s), a 50 um one in 0.25 s.
+SETTLE_MIN_S = 0.1
+SETTLE_MAX_S = 1.0
+SETTLE_BLOCK_S = 0.01
+SETTLE_PUSH_TOL = 2e-3
+SETTLE_SPEED_M_S = 5e-3
+#: A settled buckle further than this from `sheet.initial_buckle_m` is built again, corrected.
+BUCKLE_START_TOL = 0.03
 #: impratio while settling: the soft friction's creep ~1e-4 of impratio 1's, a few nm in all.
 SETTLE_IMPRATIO = 1e4
 SETTLE_FRICTION = 100.0
@@ -117,9 +130,27 @@ class MujocoPlant:
 
     def __init__(self, scenario: Scenario,
                  extend: Callable[[mujoco.MjSpec], None] | None = None) -> None:  # fmt: skip
-        """`extend` adds a rig's fixtures to the model's spec (`twin.mjcf.compile_model`)."""
+        """`extend` adds a rig's fixtures to the model's spec (`twin.mjcf.compile_model`).
+
+        The sheet is built arched with the stated excess length and settles into its ruck
+        with the nips holding it; the settle keeps the excess to a few per cent (the nips'
+        static friction gives a little while the arch falls: +5 % at 1 um, -2 % at 1 mm with
+        30 strips). Off by more than `BUCKLE_START_TOL`, the sheet is built once more with
+        the arch's excess scaled by what the settle took, which starts it within 1 % (a
+        rebuild costs a compile and a settle, 0.1-0.2 s)."""
         self.scenario = scenario
-        self.model = compile_model(scenario, extend)
+        self._build(scenario, extend)
+        target = scenario.sheet.initial_buckle_m
+        got = float(self.measure().p[DELTA])
+        if target > 0.0 and got > 0.0 and abs(got - target) > BUCKLE_START_TOL * target:
+            sheet = msgspec.structs.replace(scenario.sheet, initial_buckle_m=target * target / got)
+            self._build(msgspec.structs.replace(scenario, sheet=sheet), extend)
+
+    def _build(self, built: Scenario, extend: Callable[[mujoco.MjSpec], None] | None) -> None:
+        """The model of `built` (the scenario, or it with the arch's excess corrected), reset
+        to t = 0."""
+        scenario = self.scenario
+        self.model = compile_model(built, extend)
         self.data = mujoco.MjData(self.model)
         self.ids = ModelIds.resolve(self.model)
         self.sheet: StripSheet | ShellSheet = sheet_model(scenario.sheet.kind)(
@@ -161,7 +192,7 @@ class MujocoPlant:
         """t = 0: sheet placed by the scenario, moving at V along y with the wheels rolling at
         V/r, unsteered, and the nips loaded, in static equilibrium.
 
-        The nips are loaded first, at rest, for `SETTLE_S`: the wheels come down onto the
+        The nips are loaded first, at rest, until the sheet is static: the wheels come down onto the
         sheet, the sheet onto the idlers and platen, and gravity settles the initial arch
         (`sheet.initial_buckle_m`) into the ruck it makes on the platen, the nips holding it by
         MuJoCo's own (static) friction. Then the velocities are set, the clock restarts at 0,
@@ -193,13 +224,7 @@ class MujocoPlant:
         friction = m.geom_friction[wheels, 0].copy()
         m.opt.impratio = SETTLE_IMPRATIO
         m.geom_friction[wheels, 0] = SETTLE_FRICTION
-        for _ in range(round(SETTLE_S / m.opt.timestep)):
-            mujoco.mj_step(m, d)
-        # The traction at t = 0 is what the sticking nips carry in this equilibrium (read with
-        # the settle's stiff friction: a soft row's first solve would report only part of it).
-        mujoco.mj_forward(m, d)
-        self.nips.update(d, rotate=False)
-        held = self.nips.forces(d)
+        held = self._settle()
         m.opt.impratio = impratio
         m.geom_friction[wheels, 0] = friction
         self._check_health()
@@ -245,6 +270,37 @@ class MujocoPlant:
                 f"= {self.nips.k_across:.4g} N can balance by steering"
             )
         return np.arcsin(ratio)
+
+    def _settle(self) -> NipForces:
+        """Step at rest until the sheet is static (`SETTLE_*`); the forces the nips then carry
+        (read with the settle's stiff friction: a soft row's first solve would report only part
+        of them). A sheet that does not come to rest is a `ModelError` naming what moved."""
+        m, d = self.model, self.data
+        block = round(SETTLE_BLOCK_S / m.opt.timestep)
+        last = None
+        while True:
+            for _ in range(block):
+                mujoco.mj_step(m, d)
+            mujoco.mj_forward(m, d)
+            self.nips.update(d, rotate=False)
+            held = self.nips.forces(d)
+            push = held.tangential_n
+            speed = float(np.abs(d.cvel[self.sheet.bodies, 3:]).max())
+            if (
+                last is not None
+                and d.time >= SETTLE_MIN_S - 1e-12
+                and np.all(np.abs(push - last) <= SETTLE_PUSH_TOL * np.maximum(push, 1e-3))
+                and speed < SETTLE_SPEED_M_S
+            ):
+                return held
+            if d.time >= SETTLE_MAX_S - 1e-12:
+                raise ModelError(
+                    f"the sheet did not come to rest in {SETTLE_MAX_S:g} s of settling (it still "
+                    f"moves at {speed:.3g} m/s, the nips' push changed from "
+                    f"{last} to {push} N in {SETTLE_BLOCK_S:g} s): a sheet this fine for the "
+                    f"timestep, or a buckle the nips cannot hold"
+                )
+            last = push
 
     def _check_start(self, held: NipForces) -> None:
         """Refuse a start the nips cannot hold: the settled sheet's push beyond the cone mu N

@@ -20,18 +20,26 @@ import msgspec
 from twin.config import Scenario
 from twin.errors import TwinError
 from twin.schema import convert, to_builtins
-from twin.summary import Summary, summarise, summarise_twin
+from twin.summary import (
+    STRETCH_THRESHOLD_M,
+    TWIN_STRETCH_THRESHOLD_M,
+    Summary,
+    summarise,
+    summarise_twin,
+)
 from twin.trajectory import RunResult
 
 
 def run_summary(result: RunResult) -> Summary:
     """The run's `Summary`: what ran, how far, and the figures of its trajectory."""
-    figures = summarise(result.trajectory)
+    threshold = STRETCH_THRESHOLD_M if result.twin is None else TWIN_STRETCH_THRESHOLD_M
+    figures = summarise(result.trajectory, result.scenario.summary.late_fraction, threshold)
     twin = (
         summarise_twin(result.trajectory, result.twin, result.scenario.contact.cone_n)
         if result.twin is not None
         else None
     )
+    sliding = 0.0 if twin is None else max(nip.sliding_fraction for nip in twin.slip.values())
     warnings = [*figures.warnings, *(twin.twin_warnings if twin is not None else ())]
     if result.error is not None:
         warnings.insert(0, f"run failed: {result.error}")
@@ -56,6 +64,7 @@ def run_summary(result: RunResult) -> Summary:
             ).value,
             "step_s": float(tr.time_s[1] - tr.time_s[0]) if len(tr) > 1 else None,
             **{k: v for k, v in to_builtins(figures).items() if k not in ("valid", "warnings")},
+            "sliding_fraction": sliding,
             **twin_fields,
             "valid": bool(figures.valid and result.completed and (twin is None or twin.twin_valid)),
             "warnings": warnings,

@@ -71,12 +71,17 @@ def check_plant(requirements: tuple[Requirement, ...], plant: str) -> None:
 
 
 def judge(requirements: tuple[Requirement, ...], summary: Summary) -> tuple[Verdict, ...]:
-    """Each requirement against the summary."""
+    """Each requirement against the summary. On a run that did not complete every requirement
+    fails: its figures describe only the part that ran (a run stopped at 3 ms still "holds the
+    buckle")."""
     out = []
     for req in requirements:
         value = value_at(to_builtins(summary), metric_steps(req.metric), None)
         reason = ""
-        if value is None or (isinstance(value, float) and math.isnan(value)):
+        if not summary.completed:
+            reason = (f"the run did not complete (it stopped at t = {summary.duration_s:.4g} s "
+                      f"of {summary.requested_duration_s:.4g} s)")  # fmt: skip
+        elif value is None or (isinstance(value, float) and math.isnan(value)):
             reason = f"{req.metric} has no value in this run (null)"
         else:
             for op, bound in req.bounds().items():

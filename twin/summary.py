@@ -29,6 +29,10 @@ SETTLING_FRACTION = 0.02
 #: delta below this is a stretched sheet (the paper: "any negative value for delta will mark
 #: or break the paper"); 1 nm keeps integration round-off from counting as stretch.
 STRETCH_THRESHOLD_M = -1e-9
+#: The twin's strips cannot stretch, and its delta, measured from the sheet's shape, has a
+#: floor: a sheet pulled flat between sliding nips reads -1.0 nm at its lowest, a flat sheet
+#: fed straight +2 to +4 nm (measured on the paper scenario). Below this it is stretched.
+TWIN_STRETCH_THRESHOLD_M = -10e-9
 #: The twin's run is not valid when a nip slides (traction on its cone) for more than this
 #: fraction of the samples: the paper's no-slip model is then not what ran.
 SLIDING_LIMIT = 0.05
@@ -150,6 +154,23 @@ class Pose(Table, frozen=True):
                    phi_rad=float(values[2]), delta_m=float(values[3]))  # fmt: skip
 
 
+class Outputs(Table, frozen=True):
+    """A figure of the registered outputs and the buckle, in SI."""
+
+    x_m: float
+    phi_rad: float
+    delta_m: float
+
+
+class Late(Table, frozen=True):
+    """The last part of the run (`[summary] late_fraction`): whether the outputs have settled
+    there, or still move (a limit cycle shows as a peak-to-peak that does not shrink)."""
+
+    window_s: tuple[float, float]
+    peak_to_peak: Outputs  # max - min of x, phi, delta over the window
+    max_abs_error: Outputs  # max |actual - reference| over the window
+
+
 class Range(Table, frozen=True):
     min: float
     max: float
@@ -168,6 +189,7 @@ class Figures(Table, frozen=True):
     buckle: Buckle
     settling_time_s: PerOutput
     final_error: Pose
+    late: Late
     steer_peak_rad: tuple[float, float]
     wheel_speed_rad_s: WheelRange
     valid: bool
@@ -250,8 +272,12 @@ class Summary(Table, frozen=True, kw_only=True, omit_defaults=True):
     buckle: Buckle
     settling_time_s: PerOutput
     final_error: Pose
+    late: Late
     steer_peak_rad: tuple[float, float]
     wheel_speed_rad_s: WheelRange
+    #: The larger of the two nips' sliding fractions (0 on the analytic plant: no-slip, or a
+    #: creeping nip that stops the run when it reaches its cone).
+    sliding_fraction: float
     slip: dict[str, NipSlip] | None = None
     traction_at_start: TractionAtStart | None = None
     model_divergence: Pose | None = None
@@ -278,8 +304,31 @@ class Summary(Table, frozen=True, kw_only=True, omit_defaults=True):
         return convert(nulls_as_nan(raw, cls), cls, "summary")
 
 
-def summarise(trajectory: Trajectory) -> Figures:
-    """The figures every plant reports: buckle, settling, final errors, steering, speeds."""
+def late_window(trajectory: Trajectory, fraction: float) -> Late:
+    """Peak-to-peak and largest errors of x, phi and delta over the last `fraction` of the
+    samples' time span (its start the first sample at or after t1 - fraction (t1 - t0))."""
+    t = trajectory.time_s
+    t0, t1 = (float(t[0]), float(t[-1])) if len(t) else (0.0, 0.0)
+    start = t1 - fraction * (t1 - t0)
+    keep = t >= start - 1e-12 * max(abs(t1), 1.0)
+    cols = [0, 2, 3]  # x, phi, delta
+    p, err = trajectory.p[keep][:, cols], trajectory.error[keep][:, cols]
+    span = np.ptp(p, axis=0) if len(p) else np.full(3, math.nan)
+    worst = np.abs(err).max(axis=0) if len(err) else np.full(3, math.nan)
+    return Late(
+        window_s=(float(t[keep][0]) if keep.any() else start, t1),
+        peak_to_peak=Outputs(x_m=float(span[0]), phi_rad=float(span[1]), delta_m=float(span[2])),
+        max_abs_error=Outputs(
+            x_m=float(worst[0]), phi_rad=float(worst[1]), delta_m=float(worst[2])
+        ),
+    )
+
+
+def summarise(trajectory: Trajectory, late_fraction: float = 0.25,
+              stretch_threshold_m: float = STRETCH_THRESHOLD_M) -> Figures:  # fmt: skip
+    """The figures every plant reports: buckle, settling, final errors, the late window,
+    steering, speeds. `stretch_threshold_m`: the plant's (`TWIN_STRETCH_THRESHOLD_M` for the
+    twin's measured delta)."""
     tr = trajectory
     t = tr.time_s
     delta, delta_dot = tr.p[:, DELTA], tr.pdot[:, DELTA]
@@ -305,7 +354,7 @@ def summarise(trajectory: Trajectory) -> Figures:
                 f"first at t = {first:.4g} s): physically meaningless, its contact point would "
                 f"have to run backwards"
             )
-    stretched = bool(np.min(delta) < STRETCH_THRESHOLD_M)
+    stretched = bool(np.min(delta) < stretch_threshold_m)
     if stretched:
         warnings.append(f"the sheet was stretched: min delta = {np.min(delta):.3g} m")
     return Figures(
@@ -318,6 +367,7 @@ def summarise(trajectory: Trajectory) -> Figures:
         ),
         settling_time_s=PerOutput(**{k: None if math.isnan(v) else v for k, v in settling.items()}),
         final_error=Pose.of(err[-1]),
+        late=late_window(tr, late_fraction),
         steer_peak_rad=(float(steer_peak[0]), float(steer_peak[1])),
         wheel_speed_rad_s=WheelRange(
             min=tuple(float(v) for v in wheel_speed.min(axis=0)),  # type: ignore[arg-type]

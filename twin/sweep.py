@@ -429,7 +429,7 @@ def refine_boundary(
         return []
     r = spec.refine
     others = sorted({v.key for v in spec.vary} - {r.along, r.across})
-    brackets = []  # [params without `along`, lo, hi, pass at lo]
+    brackets: list[list[Any]] = []  # [params without `along`, lo, hi, pass at lo]
     by_across: dict[float, list[dict[str, Any]]] = {}
     for row in rows:
         by_across.setdefault(row[r.across], []).append(row)

@@ -185,14 +185,25 @@ def _with_carriage(spec: Any) -> None:
     # of 0.9999 (a constraint of the default 0.9 gives way under the nips' traction: the
     # creepage then dips by 8 % while the traction builds).
     stiff = {"solref": [2.0 * h, 1.0], "solimp": [0.9999, 0.9999, 0.001, 0.5, 2.0]}
-    spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1=CARRIAGE, name2=strip_body(0),
-                      objtype=mujoco.mjtObj.mjOBJ_BODY, active=False, **stiff)
+    spec.add_equality(
+        type=mujoco.mjtEq.mjEQ_WELD,
+        name1=CARRIAGE,
+        name2=strip_body(0),
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+        active=False,
+        **stiff,
+    )
     for side in SIDES:
         spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=f"{side}_roll_joint",
                           name2=CARRIAGE, objtype=mujoco.mjtObj.mjOBJ_JOINT, active=False,
                           **stiff)  # fmt: skip
-        spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=f"{side}_steer_joint",
-                          objtype=mujoco.mjtObj.mjOBJ_JOINT, active=False, **stiff)
+        spec.add_equality(
+            type=mujoco.mjtEq.mjEQ_JOINT,
+            name1=f"{side}_steer_joint",
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            active=False,
+            **stiff,
+        )
 
 
 class _Rig:
@@ -268,8 +279,9 @@ def step_response(scenario: Scenario, direction: str) -> StepResponse:
     """The law's dynamics on the twin: the scenario's nips roll on a sheet held at the rolling
     speed V by the rig's carriage; at `STEP_AT_S` the creepage steps from 0 to xi, K xi =
     `STEP_CONE_FRACTION` mu N (along: both wheels rolling (1 + xi) V / r; across: both
-    steered by asin(xi)). The traction follows (sigma / V) dF/dt + F = K xi: `response_time_s`, to 63.2 %
-    of its steady change, is sigma / V plus the realised law's own lag (`solver_lag_s`)."""
+    steered by asin(xi)). The traction follows (sigma / V) dF/dt + F = K xi:
+    `response_time_s`, to 63.2 % of its steady change, is sigma / V plus the realised law's own
+    lag (`solver_lag_s`)."""
     from twin.plant_mujoco import MujocoPlant
 
     if direction not in DIRECTIONS:

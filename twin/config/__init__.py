@@ -3,9 +3,11 @@ that studies and sweeps apply to them (`twin.config.overrides`)."""
 
 from twin.config.overrides import OverrideKey, with_overrides
 from twin.config.scenario import (
+    HINGE_ARMATURE_FACTOR,
     PHYSICAL_CREEP_INTEGRATORS,
     PHYSICAL_CREEP_SOLVERS,
     SCENARIO_PACKAGE,
+    ZIGZAG_STEP_LIMIT,
     ActuationConfig,
     AnalyticSettings,
     ContactConfig,
@@ -18,6 +20,7 @@ from twin.config.scenario import (
     SheetConfig,
     SheetKind,
     SimulationConfig,
+    SummaryConfig,
     check_period,
     load_scenario,
     parse_scenario,
@@ -26,9 +29,11 @@ from twin.config.scenario import (
 )
 
 __all__ = [
+    "HINGE_ARMATURE_FACTOR",
     "PHYSICAL_CREEP_INTEGRATORS",
     "PHYSICAL_CREEP_SOLVERS",
     "SCENARIO_PACKAGE",
+    "ZIGZAG_STEP_LIMIT",
     "ActuationConfig",
     "AnalyticSettings",
     "ContactConfig",
@@ -42,6 +47,7 @@ __all__ = [
     "SheetConfig",
     "SheetKind",
     "SimulationConfig",
+    "SummaryConfig",
     "check_period",
     "load_scenario",
     "parse_scenario",

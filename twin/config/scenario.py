@@ -104,6 +104,19 @@ class SheetKind(enum.Enum):
     SHELL = "shell"  # a flexcomp dim=2 shell, elastic2d bending and stretching (sheets/shell.py)
 
 
+#: Each strip hinge carries this many times its strip's own rotary inertia m w^2 / 12 as
+#: armature: it halves the chain's fastest mode (neighbouring strips turning against each
+#: other, `SheetConfig.zigzag_rate_rad_s`), whose spring MuJoCo integrates explicitly, and
+#: changes the sheet's bending modes by nothing that survives refinement (a strip's rotary
+#: inertia is itself an artefact of the strips; a plate's bending ignores it). Measured: without
+#: it a 60-strip sheet never came to rest at h = 1e-4 s (a 50 um ruck: 3 cm/s of chatter after
+#: 1 s); with it 120 strips settle every buckle from 1 um to 1 mm.
+HINGE_ARMATURE_FACTOR = 3.0
+#: The strip sheet is refused past this many radians of its fastest mode per physics step
+#: (`zigzag_rate_rad_s` h): at 3.8 it settled, at 6 it did not (measured, buckles 5 um-1 mm).
+ZIGZAG_STEP_LIMIT = 3.0
+
+
 class SheetConfig(Table, frozen=True):
     """The paper sheet (optional `[sheet]`). Default: A4 fed long edge first."""
 
@@ -127,9 +140,24 @@ class SheetConfig(Table, frozen=True):
     #: sheet's centre line this far behind its leading edge, rigid with the flat part left of
     #: nip 1; x = 0 puts it midway between the nips.
     reference_from_leading_edge_m: NonNegative = 0.05
-    #: Hinge damping as a fraction of hinge stiffness (s): paper's internal and air damping,
-    #: about 0.6 of critical for the chain's fastest strip mode (~1.2 krad/s).
+    #: Hinge damping as a fraction of hinge stiffness (s): paper's internal and air damping.
     hinge_damping_s: NonNegative = 1e-3
+
+    @property
+    def bending_rigidity_n_m(self) -> float:
+        """D = E t^3 / (12 (1 - nu^2)), N m."""
+        return self.youngs_modulus_pa * self.thickness_m**3 / (12.0 * (1.0 - self.poisson_ratio**2))
+
+    def zigzag_rate_rad_s(self) -> float:
+        """The strip chain's fastest mode, neighbours turning against each other about their
+        centres: a strip's turn theta bends its two hinges by 2 theta, so I_eff theta'' =
+        -4 k theta with k = D L / w and I_eff = (1 + HINGE_ARMATURE_FACTOR) m w^2 / 12:
+        omega = sqrt(48 D / (rho (1 + c))) / w^2 (rho the grammage, w the strip width)."""
+        w = self.width_m / self.n_strips
+        rho = self.grammage_g_m2 * 1e-3
+        return math.sqrt(
+            48.0 * self.bending_rigidity_n_m / (rho * (1.0 + HINGE_ARMATURE_FACTOR))
+        ) / (w * w)
 
 
 class ContactConfig(Table, frozen=True):
@@ -221,6 +249,14 @@ class ActuationConfig(Table, frozen=True):
     steer_kv: Positive = 0.02  # N m s/rad: steering rate servo (damping ratio ~0.85)
 
 
+class SummaryConfig(Table, frozen=True):
+    """How a run is judged (optional `[summary]`)."""
+
+    #: The summary's `late` block covers this last fraction of the run: the window whose
+    #: peak-to-peak and largest errors say whether the outputs have settled or oscillate.
+    late_fraction: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.25
+
+
 #: The bounds a requirement can state.
 REQUIREMENT_BOUNDS = ("max", "min", "abs_max", "equals")
 
@@ -261,6 +297,7 @@ class Scenario(Table, frozen=True):
     contact: ContactConfig = msgspec.field(default_factory=ContactConfig)
     simulation: SimulationConfig = msgspec.field(default_factory=SimulationConfig)
     actuation: ActuationConfig = msgspec.field(default_factory=ActuationConfig)
+    summary: SummaryConfig = msgspec.field(default_factory=SummaryConfig)
     requirements: tuple[Requirement, ...] = ()
     #: The TOML text it was read from (recorded with every run); not a key of the file.
     source_text: str = ""
@@ -346,6 +383,16 @@ def _cross_checks(s: Scenario) -> None:
             raise ConfigError(
                 f"simulation.cone = {sim.cone!r} cannot run contact.creep = 'physical': the "
                 f"creep law is realised in elliptic friction rows"
+            )
+    if sheet.kind is SheetKind.STRIPS:
+        rate = sheet.zigzag_rate_rad_s()
+        if rate * sim.timestep_s > ZIGZAG_STEP_LIMIT:
+            most = int(sheet.n_strips * math.sqrt(ZIGZAG_STEP_LIMIT / (rate * sim.timestep_s)))
+            raise ConfigError(
+                f"sheet.n_strips = {sheet.n_strips} is too fine for simulation.timestep_s = "
+                f"{sim.timestep_s!r}: the strip chain's fastest mode ({rate:.3g} rad/s) would "
+                f"turn {rate * sim.timestep_s:.2f} rad a step, past the {ZIGZAG_STEP_LIMIT:g} it "
+                f"settles at; use at most {most} strips at this timestep, or a smaller timestep"
             )
     if contact.contact_timeconst_s < 2.0 * sim.timestep_s:
         raise ConfigError(

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.config import Scenario
+from twin.config import HINGE_ARMATURE_FACTOR, Scenario
 from twin.errors import ConfigError, SimulationError
 
 FloatArray = NDArray[np.float64]
@@ -22,16 +22,19 @@ BOX_BITS = 4
 SUPPORT_BITS = 2
 
 
-def bending_rigidity(scenario: Scenario) -> float:
-    """D = E t^3 / (12 (1 - nu^2)), N m."""
-    s = scenario.sheet
-    return s.youngs_modulus_pa * s.thickness_m**3 / (12.0 * (1.0 - s.poisson_ratio**2))
-
-
 def hinge_stiffness(scenario: Scenario) -> float:
     """k = D L / w, N m/rad, for strips w = W / N wide and L long."""
     s = scenario.sheet
-    return bending_rigidity(scenario) * s.length_m / (s.width_m / s.n_strips)
+    return s.bending_rigidity_n_m * s.length_m / (s.width_m / s.n_strips)
+
+
+def hinge_armature(scenario: Scenario) -> float:
+    """The hinges' armature, kg m^2: `HINGE_ARMATURE_FACTOR` times a strip's own rotary
+    inertia m w^2 / 12 (`twin.config.SheetConfig`, which says why)."""
+    s = scenario.sheet
+    w = s.width_m / s.n_strips
+    mass = s.grammage_g_m2 * 1e-3 * w * s.length_m
+    return HINGE_ARMATURE_FACTOR * mass * w * w / 12.0
 
 
 def sheet_layout(scenario: Scenario) -> tuple[np.ndarray, float, np.ndarray]:

@@ -16,6 +16,7 @@ from twin.sheets.layout import (
     SUPPORT_BITS,
     arch_angles,
     cross,
+    hinge_armature,
     hinge_stiffness,
     missing,
     reference_point_local,
@@ -203,6 +204,7 @@ class StripSheet:
                 body.add_joint(
                     name=strip_hinge(i), type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 1.0, 0.0],
                     pos=[-w / 2.0, 0.0, 0.0], stiffness=k, damping=k * sh.hinge_damping_s,
+                    armature=hinge_armature(scenario),
                     # Built arched (qpos0 = the arch), unstressed flat (springref 0): paper is flat.
                     ref=a, springref=0.0,
                 )  # fmt: skip
