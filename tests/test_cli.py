@@ -147,7 +147,7 @@ def test_model_export(tmp_path: Path) -> None:
     # ... and 100 steps from the same state with the same controls land in the same place, to
     # the precision of the text: MJCF prints numbers to 6 significant digits, which moves
     # the generated strips by up to 0.44 um at the start (measured; qpos0 differs by as much)
-    # and, through the arched strips' poses and armatures, 1.0 um and 0.016 rad/s (a strip
+    # and, through the arched strips' poses and armatures, up to 2.4 um and 0.016 rad/s (a strip
     # hinge's rate) after the 100 steps of random torques.
     np.testing.assert_allclose(exported.qpos0, built.qpos0, rtol=0, atol=5e-7)
     datas = [mujoco.MjData(m) for m in (exported, built)]
@@ -157,7 +157,7 @@ def test_model_export(tmp_path: Path) -> None:
         d.ctrl[:] = ctrl
         for _ in range(100):
             mujoco.mj_step(m, d)
-    np.testing.assert_allclose(datas[0].qpos, datas[1].qpos, rtol=0, atol=2e-6)
+    np.testing.assert_allclose(datas[0].qpos, datas[1].qpos, rtol=0, atol=5e-6)
     np.testing.assert_allclose(datas[0].qvel, datas[1].qvel, rtol=0, atol=0.05)
     # Reset to its keyframe "start", the exported model feeds the sheet at about V = 0.5 m/s.
     d = mujoco.MjData(exported)

@@ -77,8 +77,10 @@ def test_every_name_resolves_and_a_missing_one_is_named(paper: Scenario) -> None
     assert ids.nips[0].wheel_geom != ids.nips[1].wheel_geom
     sheet = StripSheet(model, mujoco.MjData(model), paper)
     assert len(sheet.bodies) == paper.sheet.n_strips
-    more = msgspec.structs.replace(paper, sheet=msgspec.structs.replace(paper.sheet, n_strips=31))
-    with pytest.raises(ModelError, match="body 'sheet_30'"):
+    n = paper.sheet.n_strips
+    finer = msgspec.structs.replace(paper.sheet, n_strips=n + 1)
+    more = msgspec.structs.replace(paper, sheet=finer)
+    with pytest.raises(ModelError, match=f"body 'sheet_{n}'"):
         StripSheet(model, mujoco.MjData(model), more)
 
 

@@ -283,7 +283,8 @@ def after_solve(efc_force, count, rows_k, rows_a, rows_rot, qvel, roll_dof, prm,
             continue
         cone = prm[L_MU] * state[k, N_RELAXED]
         if state[k, SLIDING] > 0.0:  # it held its sliding force; the cone may have moved
-            size = math.sqrt(state[k, F_ALONG] ** 2 + state[k, F_ACROSS] ** 2)
+            fa, fc = state[k, F_ALONG], state[k, F_ACROSS]
+            size = math.sqrt(fa * fa + fc * fc)  # not ** 2: numba's and CPython's pow differ
             scale = cone / size if size > 0.0 else 0.0
             state[k, F_ALONG] *= scale
             state[k, F_ACROSS] *= scale

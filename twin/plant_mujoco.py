@@ -52,15 +52,17 @@ FloatArray = NDArray[np.float64]
 #: The nips are loaded at rest before t = 0 until the sheet is static (the contacts settle in
 #: ~10 time constants, gravity settles the initial arch into a ruck whose slowest mode, ~15 Hz,
 #: is damped in ~0.1 s), checked every `SETTLE_BLOCK_S`: between two checks the nips' push
-#: changes by less than `SETTLE_PUSH_TOL` of it and no part of the sheet moves faster than
-#: `SETTLE_SPEED_M_S` (a ruck on a floor is neutral to where it sits, so a large one keeps
-#: drifting along the platen at ~1 mm/s; the nips hold it by MuJoCo's static friction, whose
-#: creep drains a 5 um buckle by 0.2 um/s: the settle is kept short). A 5 um ruck settles in
-#: 0.1 s at 30 strips (the shortest settle: a shell takes 0.12 s), a 50 um one in 0.25 s.
+#: changes by less than `SETTLE_PUSH_TOL` of it (plus `SETTLE_PUSH_FLOOR_N`) and no part of the
+#: sheet moves faster than `SETTLE_SPEED_M_S` (a ruck on a floor is neutral to where it sits,
+#: so a large one keeps drifting along the platen at ~1 mm/s; the nips hold it by MuJoCo's
+#: static friction, whose creep drains a 5 um buckle by 0.2 um/s: the settle is kept short).
+#: A 5 um ruck settles in 0.1 s (the shortest settle: a shell takes 0.12 s), a 50 um one in
+#: 0.25 s.
 SETTLE_MIN_S = 0.1
 SETTLE_MAX_S = 1.0
 SETTLE_BLOCK_S = 0.01
-SETTLE_PUSH_TOL = 2e-3
+SETTLE_PUSH_TOL = 5e-3  # a shell under MuJoCo's friction creeps by 0.3 % a block
+SETTLE_PUSH_FLOOR_N = 1e-4  # a flat sheet's push (0.1 mN) drifts by a few uN a block
 SETTLE_SPEED_M_S = 5e-3
 #: A settled buckle further than this from `sheet.initial_buckle_m` is built again, corrected.
 BUCKLE_START_TOL = 0.03
@@ -289,7 +291,7 @@ class MujocoPlant:
             if (
                 last is not None
                 and d.time >= SETTLE_MIN_S - 1e-12
-                and np.all(np.abs(push - last) <= SETTLE_PUSH_TOL * np.maximum(push, 1e-3))
+                and np.all(np.abs(push - last) <= SETTLE_PUSH_TOL * push + SETTLE_PUSH_FLOOR_N)
                 and speed < SETTLE_SPEED_M_S
             ):
                 return held

@@ -35,13 +35,26 @@ FloatArray = NDArray[np.float64]
 DIRECTIONS = ("along", "across")
 #: Load per nip as a fraction of mu N: the linear range, the cone, and past it.
 LOAD_FRACTIONS = (0.1, 0.2, 0.3, 0.45, 0.6, 0.75, 0.9, 1.05, 1.2)
-#: Each load step lasts this long; its second half is averaged (the creep's build-up time is
-#: V / (K R) <= 3 ms here, the sheet's response faster still).
-STEP_S = 0.02
-#: After a wheel has crossed a strip hinge its creep takes ~3 build-up times to settle again.
-HINGE_RELAX_S = 0.02
-#: A step interrupted by hinge crossings runs at most this many times its length.
-MAX_STEP_FACTOR = 4
+#: Each load step settles before it is read: from `SETTLE_MIN_TIMES` response times tau =
+#: sigma / V after it starts (a load step on the free sheet rings at the patch's stiffness
+#: against the sheet's mass and decays as exp(-t / (2 tau))), its point is the mean of the
+#: last window of `SETTLE_WINDOW_TIMES` tau (at least `SETTLE_WINDOW_MIN_S`) once that mean's
+#: force and creepage agree with the window's before to `SETTLE_TOL`, within
+#: `SETTLE_MAX_TIMES` tau of the start.
+SETTLE_MIN_TIMES = 5.0
+SETTLE_WINDOW_TIMES = 2.0
+SETTLE_WINDOW_MIN_S = 4e-3
+SETTLE_TOL = 1e-3
+SETTLE_MAX_TIMES = 60.0
+
+
+def _settled(samples: list[Any], window: int) -> bool:
+    """The mean of the last `window` samples within `SETTLE_TOL` of the window's before."""
+    if len(samples) < 2 * window:
+        return False
+    last = np.mean(samples[-window:], axis=0)
+    before = np.mean(samples[-2 * window : -window], axis=0)
+    return bool(np.all(np.abs(last - before) <= SETTLE_TOL * np.maximum(np.abs(last), 1e-12)))
 
 
 @dataclass(frozen=True)
@@ -78,7 +91,8 @@ def traction_curve(
     w = rig.initial.speed_m_s / r
     plant.hold(np.array([w, w]), np.zeros(2))
     period = rig.simulation.control_period_s
-    steps = round(STEP_S / period)
+    tau = max(rig.contact.relaxation_lengths_m()) / rig.initial.speed_m_s
+    window = max(1, round(max(SETTLE_WINDOW_TIMES * tau, SETTLE_WINDOW_MIN_S) / period))
     points = []
     for fraction in fractions:
         load = fraction * mu_n
@@ -86,26 +100,28 @@ def traction_curve(
         force = (0.0, -2.0 * load) if direction == "along" else (-2.0 * load, 0.0)
         forces, creep, sliding, normal = [], [], [], []
         skipped = 0
-        hinge_at = -np.inf  # when a wheel last touched two strips
-        for i in range(MAX_STEP_FACTOR * steps):
+        settled_from = plant.time_s + SETTLE_MIN_TIMES * tau  # the earliest steady sample
+        last_step = plant.time_s + SETTLE_MAX_TIMES * tau
+        while plant.time_s < last_step:
             plant.sheet.apply_load(np.array(force))
             try:
                 m = plant.step(np.zeros(4), period)
             except SimulationError:  # sliding past the cone, the sheet has left the nips
                 sliding.append(np.array([True, True]))
                 break
-            # A wheel crossing a strip hinge touches two strips: its creep is the hinge's, not
-            # the contact's, until it has relaxed again; those samples are left out (counted)
-            # and the step runs on until it has its samples.
+            # A wheel crossing a strip hinge touches two strips: the step's settling starts
+            # again from there (those samples left out and counted).
             counts = plant.nips.contact_counts()
             if (counts > 1).any():
-                hinge_at = m.time_s
-            if i < steps // 2 or m.time_s - hinge_at < HINGE_RELAX_S:
-                skipped += i >= steps // 2
+                skipped += len(forces)
+                forces, creep, sliding, normal = [], [], [], []
+                settled_from = m.time_s + SETTLE_MIN_TIMES * tau
+                continue
+            if m.time_s < settled_from:
                 continue
             if (counts == 0).any():  # a sliding nip hops off the sheet: it holds nothing
                 sliding.append(np.array([True, True]))
-                if len(sliding) >= steps - steps // 2:
+                if len(sliding) >= window:
                     break
                 continue
             speed = r * np.abs(m.pdot[4:6])
@@ -117,8 +133,11 @@ def traction_curve(
                 creep.append(-m.nips.slip_across_m_s / speed)
             sliding.append(m.nips.sliding)
             normal.append(m.nips.normal_force_n)
-            if len(sliding) >= steps - steps // 2:
+            if _settled(forces, window) and _settled(creep, window):
                 break
+        # The point is the last window's mean (all of it when the step ran out first).
+        forces, creep, normal = forces[-window:], creep[-window:], normal[-window:]
+        sliding = sliding[-window:]
         if not forces:  # the nips let go (or the sheet left them) before any steady sample
             forces, creep, normal = [np.full(2, np.nan)], [np.full(2, np.inf)], [np.zeros(2)]
         k = rig.contact.creep_coefficients_n()[DIRECTIONS.index(direction)]

@@ -133,7 +133,9 @@ class SheetConfig(Table, frozen=True):
     #: sliding: a small ruck pushes the nips apart hardest (2.1 N at 1.1 um, 1.39 N at 5 um;
     #: models/README.md, "The initial buckle"). The analytic plant starts from initial.delta_m.
     initial_buckle_m: NonNegative = 5e-6
-    n_strips: Annotated[int, Meta(ge=4, le=400)] = 30
+    #: 45: the settled ruck pushes within 1 % of the heavy elastica from 1 to 500 um (30: -2.3 %
+    #: at 5 um), and 90 still runs at the default timestep (models/README.md, "Discretisation").
+    n_strips: Annotated[int, Meta(ge=4, le=400)] = 45
     #: Shell only: vertex rows along travel (the columns across are n_strips + 1).
     shell_rows: Annotated[int, Meta(ge=2, le=400)] = 11
     #: The sheet's reference point C (x, y, phi of the paper) is the material point on the
@@ -222,9 +224,12 @@ class SimulationConfig(Table, frozen=True):
 
     timestep_s: Positive = 1e-4
     control_period_s: Positive = 2e-4
-    #: implicitfast: MuJoCo 4's "discrete" integrator recomputes the constraint impedance inside
-    #: mj_step2, which would overwrite the physical creep law's friction-row damping.
-    integrator: Literal["discrete", "implicitfast", "implicit", "Euler", "RK4"] = "implicitfast"
+    #: Euler: the constraint solve and the velocity update see the same dynamics, so the nips'
+    #: law holds on the step MuJoCo takes (implicitfast integrates the wheels' servo damping
+    #: implicitly after the solve: the along-heading slip then ran 10-15 % off the law while
+    #: the traction changed, measured on a steering ramp; Euler 3-5 %). MuJoCo 4's "discrete"
+    #: recomputes the rows inside mj_step2, which would overwrite the law.
+    integrator: Literal["discrete", "implicitfast", "implicit", "Euler", "RK4"] = "Euler"
     cone: Literal["elliptic", "pyramidal"] = "elliptic"
     #: None: 100 for solver creep (keeps its creep small), 1 for physical creep. Physical creep
     #: does not depend on it: the nip law sets its friction rows' regularisation itself
