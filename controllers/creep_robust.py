@@ -1,41 +1,55 @@
 """The creep-robust controller: the paper's feedback linearisation + DSC, holding the buckle and
-the sheet's pose on nips that creep.
+the sheet's pose on nips that creep through a compliant contact patch (`twin.nip_law`).
 
-Why the paper's law loses the buckle on a creeping nip. The law linearises the no-slip model:
-it makes d/dt (G(p) eta) = v. On a real nip the sheet moves at G(p) eta + w, w the output
-velocity the nips' creep adds (the ruck's push P makes each nip creep outwards, draining the
-buckle at w_delta = -2 V P(delta) / K). So each output obeys yddot = v + w_dot. For the buckle
-w_dot is a feedback: P falls as the buckle grows (P ~ delta^(-2/7) for a ruck, Vella et al.
-2009), so w_dot_delta = gamma delta_dot with gamma = (2 V / K) |dP/ddelta|, a *negative
-damping*: 1590 1/s at K = 50 N, 790 at 100, 79 at 1000, against the paper's k4 = 600 1/s.
+**What the paper's law assumes, and what a rubber nip does.** The law linearises the no-slip
+model: steering makes d/dt (G(p) eta) = v, so for the buckle delta'' = v4 with the toe angle
+(the wheels' steering difference) the integral of v4. On a real nip the buckle answers the toe
+only through the contact patches: a toe-in step turns into traction as the patch deflects and
+creeps (the relaxation length sigma), and the ruck between the nips resists being filled as a
+heavy mass (its height grows 47 times faster than delta at 5 um) while its push P(delta) falls
+as delta^(-2/7) (Vella et al. 2009): beyond the patches' stiffness, 2 |dP/ddelta| = 1.6e5 N/m
+against k_t = 1.5e4 N/m at the default roller, the settled buckle is an unstable equilibrium.
+Identified on the twin (a 0.2 mrad toe step from the rolling equilibrium), the toe-to-buckle
+path is k_p / (s (s - lambda)): k_p = 1.8 m/s^2 per rad and lambda = +160 1/s at the default
+roller (K 47 / 36 N), k_p 4.6, 14, 61 and lambda 158, 136, 23 at K = 100, 300, 1000 N; above
+100 rad/s it is 30-450 times below what the no-slip model assumes. With the toe angle the
+integral of v4, the paper's structure is a PI on delta in toe terms, and against k_p / (s (s -
+lambda)) its characteristic polynomial has a negative coefficient (-lambda on s^2): no gains
+stabilise it. A PD on delta in toe terms does: delta'' fed back into v4.
 
-What this controller changes, keeping the paper's structure (FL + DSC), reference, DSC
-filters and the x, y, phi gains:
+**What this controller does** (the paper's structure, reference, DSC and gains kept):
 
-1. **The creep's damping loss given back, measured**: with w_delta ~ P ~ delta^n,
-   gamma = n w_delta / delta. w = pdot[0:4] - G(p) eta is measured every sample from the
-   observation itself (the sheet's rates against the wheels' no-slip kinematics), low-passed
-   (`observer_s`), and gamma delta_dot is added to the buckle channel's damping (clamped to
-   [0, `max_damping_per_s`]). Only the ruck's exponent n = -2/7 is assumed (`ruck_exponent`):
-   no K, no mu, no sheet stiffness, which an engineer does not know and which change with
-   wear, humidity and paper grade. On the no-slip plant w = 0 and nothing is added.
-2. **A buckle loop above the ruck's own dynamics**: k4 = 3000 1/s, q4 = k4^2 / 4 (critically
-   damped at 1500 rad/s) instead of 600 and 9e4. The ruck is not a spring: its slowest mode is
-   about 15 Hz, and with the paper's 300 rad/s buckle loop its lag grows a 33 Hz oscillation of
-   delta on the twin (measured at K = 100 N with (1) alone: delta swings 0 to 9 um and the nips
-   slide 48 % of the time), which the quasi-static analytic creep plant does not show.
-3. **Integral action**, available (`ki`, 4 gains on the output errors, 1/s^3) but off by
-   default: on the paper's step reference it winds up (ki = 5000 on x, y, phi leaves x 839 um
-   off at 0.4 s on the twin).
+1. **The creep's damping, measured**: w = pdot[0:4] - G(p) eta (the sheet's rates against the
+   wheels' no-slip kinematics) is read from the observation itself and low-passed
+   (`observer_s`); with the ruck's push P ~ delta^n, the drain w_delta = -2 V P / K gives the
+   creep's damping gamma = n w_delta / delta = 2 V |dP/ddelta| / K (n = -2/7, `ruck_exponent`;
+   clamped to [0, `max_damping_per_s`]): no K, sigma, mu or paper stiffness is told to it.
+2. **The buckle's acceleration fed back in proportion**: v4 gets -k_a delta'' (delta'' the
+   backward difference of the measured delta_dot over the period) with
+   k_a = `acceleration_per_damping_s` x gamma, and the buckle gains raised with it,
+   k4 + k_a `k4_per_acceleration`, q4 + k_a `q4_per_acceleration`. Where k_a |plant| >> 1 the
+   buckle loop is then delta'' = (v4's PD terms) / k_a whatever the nip: a PD at
+   (k4, q4)_per_acceleration = (150 1/s, 7500 1/s^2), 87 rad/s at 0.87 of critical, its
+   toe angle k_a / (2 V) delta_dot + ... (a PD on delta). The rule k_a ~ gamma follows from the
+   identification: stabilising lambda needs k_a > 2 V lambda / k_p (87 at the roller, 34 at
+   100 N, 10 at 300 N, 0.4 at 1000 N), which falls as 1/K like gamma; on a stiff nip k_a must
+   stay near or below 1 (the sampled inner loop, delta'' read a period late, diverges for
+   k_a > 1 where the plant is the no-slip one), and gamma vanishes there. On the no-slip
+   plant w = 0 and this is the paper's law to the bit.
+3. **Integral action** (`ki`, 4 gains on the output errors, 1/s^3), available but off: on the
+   paper's step reference it winds up.
 
-A disturbance observer differentiating w was tried first and rejected: the twin's measured w
-jumps when a wheel crosses a strip hinge (450 um/s in one sample on delta), and the
-differentiated jump kicked the buckle loop unstable even at K = 1000 N.
+Measured on the twin (the paper scenario from the rolling equilibrium, 45 strips, h = 1e-4 s):
+the default roller, K = 10, 300, 1000 and 3000 N and MuJoCo's own friction all hold, late
+delta peak to peak <= 0.004 um, no sliding; the study family `controllers` runs the whole
+matrix (K, anisotropy, sigma, mu N, two discretisations).
 
-Parameters: the paper's (`controllers.paper`: k, q, tau_s, c; defaults as above), `ki`
-(4, >= 0, default zeros), `observer_s` (> 0, default 2e-3 s), `ruck_exponent` (default -2/7),
-`max_damping_per_s` (>= 0, default 5000). Signals: the paper's, plus `slip_velocity` (w, 4),
-`slip_velocity_filtered` (4), `damping_added` (gamma, 1/s) and `error_integral` (4).
+Parameters: the paper's (`controllers.paper`: k, q, tau_s, c; the paper's defaults), `ki`
+(4, >= 0, default zeros), `observer_s` (> 0, default 0.01 s), `ruck_exponent` (default -2/7),
+`max_damping_per_s` (>= 0, default 2e4), `acceleration_per_damping_s` (>= 0, default 0.09 s),
+`k4_per_acceleration` (default 150 1/s), `q4_per_acceleration` (default 7500 1/s^2). Signals:
+the paper's, plus `slip_velocity` (w, 4), `slip_velocity_filtered` (4), `creep_damping`
+(gamma, 1/s), `acceleration_gain` (k_a) and `error_integral` (4).
 """
 
 from __future__ import annotations
@@ -49,7 +63,7 @@ from msgspec import Meta
 from numpy.typing import NDArray
 
 from controllers.interface import Observation
-from controllers.paper import Gains4, PaperController, PaperGains
+from controllers.paper import PaperController, PaperGains
 from twin.kernel import kernel
 from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, X, Y, g_entries
 from twin.schema import Finite, NonNegative, Positive
@@ -69,44 +83,68 @@ def slip_velocity(params: Sequence[float], p: Any, pdot: Any) -> tuple[float, ..
             pdot[PHI] - (g[4] * w1 + g[5] * w2), pdot[DELTA] - (g[6] * w1 + g[7] * w2))  # fmt: skip
 
 
+#: The state `robust_update` advances: the slip velocity's low-pass (4), then the buckle rate
+#: delta_dot of the last sample (the backward difference's other end).
+N_OBSERVER = 5
+#: `robust_update`'s parameter tuple: ki1..ki4, observer_s, ruck exponent, max damping,
+#: acceleration per damping, k4 and q4 per acceleration.
+N_ROBUST = 10
+
+
 @kernel
-def robust_update(params, robust, t, p, pdot, filtered, integral, period):
-    """One sample of what the creep-robust law adds to v: returns (a1..a4, damping added,
-    w1..w4) and updates `filtered` (the slip velocity's low-pass, 4) and `integral` (the
-    error integral, 4) in place. robust = (ki1..ki4, observer_s, ruck exponent, max damping).
-    The same arithmetic in Python and compiled (`twin.closed_loop`)."""
+def robust_start(params, p, pdot, observer, integral):
+    """The observer at reset: on w(0) and delta_dot(0) (so delta'' reads 0 at t = 0)."""
+    w = slip_velocity(params, p, pdot)
+    for i in range(4):
+        observer[i] = w[i]
+        integral[i] = 0.0
+    observer[4] = pdot[DELTA]
+
+
+@kernel
+def robust_update(params, robust, t, p, pdot, observer, integral, period):
+    """One sample of what the creep-robust law adds to v: returns (a1..a4, creep damping gamma,
+    acceleration gain k_a, w1..w4) and advances `observer` (`N_OBSERVER`) and `integral` (4)
+    in place; `robust` as `N_ROBUST` says. The same arithmetic in Python and compiled
+    (`twin.closed_loop`)."""
     w = slip_velocity(params, p, pdot)
     lag = math.exp(-period / robust[4])
     for i in range(4):
-        filtered[i] = w[i] + (filtered[i] - w[i]) * lag
+        observer[i] = w[i] + (observer[i] - w[i]) * lag
     d = p[DELTA]
     # d w_delta / d delta = n w_delta / delta for w_delta ~ P(delta) ~ delta^n: the creep's
-    # damping loss, measured through w_delta (a drain is negative, so gamma > 0).
-    gamma = robust[5] * filtered[3] / d if d > 0.0 else 0.0
-    damping = min(max(gamma, 0.0), robust[6])
-    ref = (params[15], params[16] + params[17] * t, params[18], params[19])
+    # damping, measured through w_delta (a drain is negative, so gamma > 0).
+    gamma = robust[5] * observer[3] / d if d > 0.0 else 0.0
+    gamma = min(max(gamma, 0.0), robust[6])
+    ka = robust[7] * gamma
+    rate = pdot[DELTA]
+    accel = (rate - observer[4]) / period
+    observer[4] = rate
+    delta_d = params[19]
+    ref = (params[15], params[16] + params[17] * t, params[18], delta_d)
     a = [-robust[i] * integral[i] for i in range(4)]
-    a[3] -= damping * pdot[DELTA]
+    a[3] += ka * (robust[8] * (0.0 - rate) + robust[9] * (delta_d - d) - accel)
     for i in range(4):
         integral[i] += (p[i] - ref[i]) * period
-    return a[0], a[1], a[2], a[3], damping, w[0], w[1], w[2], w[3]
+    return a[0], a[1], a[2], a[3], gamma, ka, w[0], w[1], w[2], w[3]
 
 
 class CreepRobustParameters(PaperGains, frozen=True):
-    """`[controller]` of the creep-robust law: the paper's gains with the buckle loop above the
-    ruck's dynamics, and the creep-damping observer's own parameters."""
+    """`[controller]` of the creep-robust law: the paper's gains, and the creep-damping
+    observer and the acceleration feedback scheduled on it (module docstring)."""
 
-    k: Gains4 = (60.0, 60.0, 60.0, 3000.0)
-    q: Gains4 = (900.0, 900.0, 900.0, 2.25e6)
     ki: Annotated[tuple[NonNegative, ...], Meta(min_length=4, max_length=4)] = (0.0,) * 4
-    observer_s: Positive = 2e-3
+    observer_s: Positive = 0.01
     ruck_exponent: Finite = -2.0 / 7.0
-    max_damping_per_s: NonNegative = 5000.0
+    max_damping_per_s: NonNegative = 2e4
+    acceleration_per_damping_s: NonNegative = 0.09
+    k4_per_acceleration: NonNegative = 150.0
+    q4_per_acceleration: NonNegative = 7500.0
 
 
 class CreepRobustController(PaperController):
-    """The paper's law with a buckle loop above the ruck's dynamics, the creep's damping loss
-    given back, and (optional) integral action."""
+    """The paper's law with the buckle's acceleration fed back in proportion to the creep's
+    damping it measures (module docstring), and (optional) integral action."""
 
     kind = "creep-robust"
     Parameters: ClassVar[type[PaperGains]] = CreepRobustParameters
@@ -114,30 +152,31 @@ class CreepRobustController(PaperController):
     def _start(self) -> None:
         g = self.gains
         assert isinstance(g, CreepRobustParameters)
-        #: (ki1..ki4, observer_s, ruck exponent, max damping): `robust_update`'s parameters.
-        self.robust = (*g.ki, g.observer_s, g.ruck_exponent, g.max_damping_per_s)
-        self._filtered = np.zeros(4)
+        #: `robust_update`'s parameters (`N_ROBUST`).
+        self.robust = (*g.ki, g.observer_s, g.ruck_exponent, g.max_damping_per_s,
+                       g.acceleration_per_damping_s, g.k4_per_acceleration,
+                       g.q4_per_acceleration)  # fmt: skip
+        self._observer = np.zeros(N_OBSERVER)
         self._integral = np.zeros(4)
-        self._extra = (0.0,) * 9
+        self._extra = (0.0,) * 10
 
     def reset(self, observation: Observation) -> None:
         super().reset(observation)
-        self._filtered = np.array(
-            slip_velocity(self.params, observation.p, observation.pdot), dtype=float
-        )
-        self._integral = np.zeros(4)
+        robust_start(self.params, observation.p.tolist(), observation.pdot.tolist(),
+                     self._observer, self._integral)  # fmt: skip
 
     def _extra_v(self, observation: Observation, period_s: float) -> tuple[float, ...]:
         self._extra = robust_update(
             self.params, self.robust, float(observation.time_s), observation.p.tolist(),
-            observation.pdot.tolist(), self._filtered, self._integral, float(period_s),
+            observation.pdot.tolist(), self._observer, self._integral, float(period_s),
         )  # fmt: skip
         return self._extra[:4]
 
     def _extra_signals(self) -> dict[str, FloatArray]:
         return {
-            "slip_velocity": np.array(self._extra[5:9]),
-            "slip_velocity_filtered": self._filtered.copy(),
-            "damping_added": np.array(self._extra[4]),
+            "slip_velocity": np.array(self._extra[6:10]),
+            "slip_velocity_filtered": self._observer[:4].copy(),
+            "creep_damping": np.array(self._extra[4]),
+            "acceleration_gain": np.array(self._extra[5]),
             "error_integral": self._integral.copy(),
         }

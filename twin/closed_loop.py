@@ -21,7 +21,7 @@ import numpy as np
 from numba.extending import register_jitable
 from numpy.typing import NDArray
 
-from controllers.creep_robust import robust_update, slip_velocity
+from controllers.creep_robust import N_OBSERVER, N_ROBUST, robust_start, robust_update
 from controllers.paper import (
     MIN_ROLLING_SPEED_M_S,
     PaperController,
@@ -188,20 +188,20 @@ class ClosedLoop:
 # ------------------------------------------------------------------- the sampled fast path
 #: Built-in laws the compiled sampled loop runs.
 LAW_PAPER, LAW_CREEP_ROBUST = 0, 1
-#: Signals the compiled loop records per sample: the paper's 12, then the creep-robust 13.
-N_PAPER_SIGNALS, N_ROBUST_SIGNALS = 12, 13
+#: Signals the compiled loop records per sample: the paper's 12, then the creep-robust 14.
+N_PAPER_SIGNALS, N_ROBUST_SIGNALS = 12, 14
 
 
 @register_jitable
 def law_sample(
-    law, params, robust, period, i, t, p, pdot, last_rates, z, filtered, integral, u, sig
+    law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral, u, sig
 ):
     """One sample of a built-in law, compiled: exactly the arithmetic of its Python
     controller's `step` (`controllers.paper.sampled_law`, `controllers.creep_robust.
     robust_update`), with its checks. Sample i at time t of the measured (p, pdot): writes the
     command into u (4) and the signals into sig (the `law_signal_names` layout); z (2, the DSC
-    filter), filtered, integral (4 each, the creep-robust observer) and last_rates (2, the
-    rolling rates of the last sample) are the law's state, advanced in place. Returns OK,
+    filter), observer and integral (`N_OBSERVER` and 4: the creep-robust law's) and last_rates
+    (2, the rolling rates of the last sample) are the law's state, advanced in place. Returns OK,
     WHEEL1_SINGULAR or WHEEL2_SINGULAR (the caller checks that u is finite)."""
     r = params[1]
     if not r * abs(pdot[TH1]) >= MIN_ROLLING_SPEED_M_S:
@@ -219,21 +219,17 @@ def law_sample(
         c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
         start = paper_law(params, t, p, pdot, 0.0, 0.0, c1, s1, c2, s2, 0.0, 0.0, 0.0, 0.0)
         z[0], z[1] = start[8], start[9]
-        w0 = slip_velocity(params, p, pdot)
-        for j in range(4):
-            filtered[j] = w0[j]
-            integral[j] = 0.0
+        robust_start(params, p, pdot, observer, integral)
     a = (0.0, 0.0, 0.0, 0.0)
     if law == LAW_CREEP_ROBUST:
-        extra = robust_update(params, robust, t, p, pdot, filtered, integral, period)
+        extra = robust_update(params, robust, t, p, pdot, observer, integral, period)
         a = (extra[0], extra[1], extra[2], extra[3])
-        sig[12] = extra[5]
-        sig[13] = extra[6]
-        sig[14] = extra[7]
-        sig[15] = extra[8]
-        sig[16:20] = filtered
-        sig[20] = extra[4]
-        sig[21:25] = integral
+        for j in range(4):
+            sig[12 + j] = extra[6 + j]  # w
+            sig[16 + j] = observer[j]  # w, low-passed
+        sig[20] = extra[4]  # gamma
+        sig[21] = extra[5]  # k_a
+        sig[22:26] = integral
     out = sampled_law(params, t, p, pdot, z[0], z[1], period, a[0], a[1], a[2], a[3])
     for j in range(4):
         u[j] = out[j]
@@ -266,7 +262,7 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
     slip = np.empty(4)
     z = np.zeros(2)
     last_rates = np.zeros(2)
-    filtered = np.zeros(4)
+    observer = np.zeros(N_OBSERVER)
     integral = np.zeros(4)
     for i in range(n_steps + 1):
         t = i * period
@@ -278,7 +274,7 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
         pdot[0:4] = rates[0:4]
         pdot[4:8] = s[8:12]
         status = law_sample(
-            law, params, robust, period, i, t, p, pdot, last_rates, z, filtered, integral, u, sig[i]
+            law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral, u, sig[i]
         )
         if status != OK:
             return ps, pdots, us, sig, status, i, t
@@ -322,7 +318,7 @@ def compiled_law(controller: Any) -> tuple[int, FloatArray, FloatArray] | None:
     if type(controller) not in (PaperController, CreepRobustController):
         return None
     robust = isinstance(controller, CreepRobustController)
-    rob = controller.robust if robust else (0.0,) * 7
+    rob = controller.robust if robust else (0.0,) * N_ROBUST
     return (LAW_CREEP_ROBUST if robust else LAW_PAPER), np.array(controller.params), np.array(rob)
 
 
@@ -332,8 +328,10 @@ def law_signals(sig: FloatArray, robust: bool) -> dict[str, FloatArray]:
              ("filter_rate", 8, 10), ("surface", 10, 12)]  # fmt: skip
     if robust:
         names += [("slip_velocity", 12, 16), ("slip_velocity_filtered", 16, 20),
-                  ("damping_added", 20, 21), ("error_integral", 21, 25)]  # fmt: skip
+                  ("creep_damping", 20, 21), ("acceleration_gain", 21, 22),
+                  ("error_integral", 22, 26)]  # fmt: skip
     signals = {k: sig[:, a:b].copy() for k, a, b in names}
     if robust:
-        signals["damping_added"] = signals["damping_added"][:, 0]
+        for k in ("creep_damping", "acceleration_gain"):
+            signals[k] = signals[k][:, 0]
     return signals

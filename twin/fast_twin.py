@@ -32,6 +32,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from controllers.creep_robust import N_OBSERVER
 from controllers.interface import Controller, Observation
 from twin import nip_law
 from twin.closed_loop import (
@@ -426,11 +427,11 @@ def _section(xpos, xmat, bodies, width, out):
 
 
 @_jit
-def law_row(law, params, robust, period, i, t, p, pdot, last_rates, z, filtered, integral,
+def law_row(law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral,
             u, sig, ff, inertia):  # fmt: skip
     """A built-in law's sample (`law_sample`) and the feedforward torques of its command
     (`MujocoPlant.step`); returns the law's status, or -1 when u is not finite."""
-    status = law_sample(law, params, robust, period, i, t, p, pdot, last_rates, z, filtered,
+    status = law_sample(law, params, robust, period, i, t, p, pdot, last_rates, z, observer,
                         integral, u, sig)  # fmt: skip
     if status != LAW_OK:
         return status
@@ -549,7 +550,7 @@ class FastTwin:
         scratch.measure(0, table, advance=False)
         if compiled is not None:
             law, params, robust = compiled
-            state = np.zeros(2), np.zeros(2), np.zeros(4), np.zeros(4)
+            state = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
             sig = np.zeros(N_PAPER_SIGNALS + N_ROBUST_SIGNALS)
             law_row(law, params, robust, scratch.prm[P_PERIOD], 0, 0.0, table.twin[0, 31:39],
                     table.twin[0, 39:47], *state, table.u[0], sig, scratch.ff,
@@ -634,7 +635,7 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
     fast = FastTwin(plant)
     robust = compiled is not None and compiled[0] == LAW_CREEP_ROBUST
     sig = np.zeros((n_steps + 1, N_PAPER_SIGNALS + (N_ROBUST_SIGNALS if robust else 0)))
-    z, last_rates, filtered, integral = np.zeros(2), np.zeros(2), np.zeros(4), np.zeros(4)
+    z, last_rates, observer, integral = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
     signal_rows: list[dict[str, Any]] = []
 
     def signals(start: int, stop: int) -> dict[str, FloatArray]:
@@ -666,7 +667,7 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
             check_stop(t)
             if compiled is not None:
                 status = law_row(compiled[0], compiled[1], compiled[2], period, i, t,
-                                 row[31:39], row[39:47], last_rates, z, filtered, integral,
+                                 row[31:39], row[39:47], last_rates, z, observer, integral,
                                  table.u[i], sig[i], fast.ff, fast.inertia)  # fmt: skip
                 if status != LAW_OK:
                     raise _law_error(status, controller, guarded, table.u[i], row[39:47], t)
