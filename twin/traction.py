@@ -98,7 +98,10 @@ def traction_curve(
         load = fraction * mu_n
         # Both nips resist: the sheet carries 2 x load, against the heading or across it.
         force = (0.0, -2.0 * load) if direction == "along" else (-2.0 * load, 0.0)
-        forces, creep, sliding, normal = [], [], [], []
+        forces: list[FloatArray] = []
+        creep: list[FloatArray] = []
+        sliding: list[Any] = []
+        normal: list[FloatArray] = []
         skipped = 0
         settled_from = plant.time_s + SETTLE_MIN_TIMES * tau  # the earliest steady sample
         last_step = plant.time_s + SETTLE_MAX_TIMES * tau
