@@ -47,6 +47,7 @@ from twin.closed_loop import (
 from twin.closed_loop import OK as LAW_OK
 from twin.config import Scenario
 from twin.errors import ModelError, SimulationError
+from twin.kernel import use_source_keyed_cache
 from twin.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
 from twin.nips import LOST_CONTACT_FRACTION, MAX_ROWS, SLIDING_FRACTION
 from twin.plant_mujoco import MujocoPlant, advance_targets
@@ -55,6 +56,8 @@ from twin.sheets import StripSheet
 from twin.sheets.layout import missing
 from twin.stop import check_stop
 from twin.trajectory import RunResult, Trajectory
+
+use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
 
 FloatArray = NDArray[np.float64]
 

@@ -10,6 +10,7 @@ import no numba (0.4 s of a command's start-up) until a run takes a compiled pat
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable
 from typing import TypeVar
@@ -40,3 +41,32 @@ def jit_kernels() -> None:
     """Register every kernel defined so far with numba (idempotent)."""
     for fn in _KERNELS:
         _register(fn)
+
+
+@functools.cache
+def use_source_keyed_cache() -> None:
+    """Point numba's on-disk cache at a folder named by a hash of this package's and the
+    controllers' sources, unless NUMBA_CACHE_DIR says otherwise.
+
+    numba invalidates a cached function only when its own file changes, not when a kernel it
+    inlines from another file does (`twin.plant_analytic.sampled_rates` compiled into
+    `twin.closed_loop`): after such an edit a stale machine code ran silently, reading the
+    plant's parameters at the old offsets. Keyed by every source, an edit anywhere compiles
+    afresh (once, ~10 s); an unchanged checkout or installed wheel reuses its cache."""
+    import hashlib
+    import os
+    from pathlib import Path
+
+    import numba
+
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for folder in (root, root.parent / "controllers"):
+        for path in sorted(folder.rglob("*.py")):
+            digest.update(path.relative_to(folder).as_posix().encode())
+            digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    cache = base / "nipstwin" / "numba" / digest.hexdigest()[:16]
+    numba.config.CACHE_DIR = str(cache)  # type: ignore[attr-defined]
