@@ -92,6 +92,23 @@ def law_parameters(timestep_s: float, wheel_radius_m: float, friction: float,
     return prm
 
 
+def rolling_equilibrium_sin(push_n: float, k_along_n: float, k_across_n: float) -> float:
+    """sin(phi) of the toe-in at which a nip rolling on a sheet it pushes sideways with
+    `push_n` (world x, signed) carries the material inwards as fast as its creep moves it out:
+    toed in by phi the push has P sin(phi) along the heading and P cos(phi) across it, which
+    creep at V P sin / K_along and V P cos / K_across, so the lateral balance is
+    s = P (s^2 / K_along + (1 - s^2) / K_across) (s = sin phi): the small root of
+    P (1/K_along - 1/K_across) s^2 - s + P / K_across = 0 (asin(P / K_across) when the K
+    agree). NaN where there is none (the push too large for the creep to be balanced)."""
+    a = push_n * (1.0 / k_along_n - 1.0 / k_across_n)
+    c = push_n / k_across_n
+    disc = 1.0 - 4.0 * a * c
+    if disc < 0.0:
+        return math.nan
+    root = 2.0 * c / (1.0 + math.sqrt(disc))
+    return root if abs(root) < 1.0 else math.nan
+
+
 def solver_lag_s(relaxation_m: float, speed_m_s: float, timestep_s: float) -> float:
     """How much longer than sigma / V the realised law takes to reach 1 - 1/e of a step: the
     backward-Euler step's own lag, h / ln(1 + h / tau) - tau (about h / 2)."""

@@ -43,6 +43,7 @@ from twin.kernel import kernel
 from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual
 from twin.names import ModelIds
+from twin.nip_law import rolling_equilibrium_sin
 from twin.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION, NipForces, NipRows
 from twin.sheets import ShellSheet, StripSheet, sheet_model
 from twin.side_by_side import SideBySide
@@ -244,6 +245,7 @@ class MujocoPlant:
         self._write_targets()
         d.time = 0.0
         # The patches start loaded with the traction that holds the settled sheet.
+        held = self._turned(held, toe)
         self.nips.start(held)
         mujoco.mj_forward(m, d)
         self.nips.update(d)
@@ -259,19 +261,30 @@ class MujocoPlant:
     def _equilibrium_toe_in(self, held: NipForces) -> FloatArray:
         """(2,) steering angles at t = 0: unsteered (the paper's start), or with `[contact]
         start = "rolling-equilibrium"` toed in so that each wheel's lateral rolling speed
-        V sin(phi_k) carries the sheet inwards exactly as fast as the ruck's push F_k makes it
-        creep outwards (F_k V / K_across): sin(phi_k) = F_k / K_across. MuJoCo's own friction
-        (no stated K) starts unsteered."""
+        V sin(phi_k) carries the sheet inwards exactly as fast as the ruck's push makes it
+        creep outwards (`twin.nip_law.rolling_equilibrium_sin`: asin(F_k / K_across) when the
+        K agree). MuJoCo's own friction (no stated K) starts unsteered."""
         if self.scenario.contact.start != "rolling-equilibrium" or not self.nips.physical:
             return np.zeros(2)
-        ratio = held.across_n / self.nips.k_across  # nip 1 is pushed to -x: its traction is +x
-        if (np.abs(ratio) >= 1.0).any():
+        nips = self.nips
+        # Settled unsteered, the across rows are world x: nip 1 is pushed to -x, its traction +x.
+        sines = np.array([rolling_equilibrium_sin(float(f), nips.k_along, nips.k_across)
+                          for f in held.across_n])  # fmt: skip
+        if not np.isfinite(sines).all():
             raise ConfigError(
                 f"contact.start = 'rolling-equilibrium': the initial buckle pushes the nips "
-                f"with {np.abs(held.across_n).max():.3g} N, more than creep_coefficient_across_n "
-                f"= {self.nips.k_across:.4g} N can balance by steering"
+                f"with {np.abs(held.across_n).max():.3g} N, more than creep coefficients of "
+                f"{nips.k_along:.4g} / {nips.k_across:.4g} N can balance by steering"
             )
-        return np.arcsin(ratio)
+        return np.arcsin(sines)
+
+    @staticmethod
+    def _turned(held: NipForces, steer: FloatArray) -> NipForces:
+        """The settled tractions (taken unsteered: along = world y, across = world x) in the
+        frames of wheels steered by `steer`."""
+        s, c = np.sin(steer), np.cos(steer)
+        fx, fy = held.across_n, held.along_n
+        return NipForces(held.normal_n.copy(), fx * s + fy * c, fx * c - fy * s)
 
     def _settle(self) -> NipForces:
         """Step at rest until the sheet is static (`SETTLE_*`); the forces the nips then carry
