@@ -12,6 +12,7 @@ import pytest
 
 from twin.contact_theory import (
     DEFAULT_NIP_FORCE_N,
+    RUCK_DAMPING_COEFF,
     RUCK_EXCESS_COEFF,
     RUCK_HEIGHT_COEFF,
     RUCK_KL,
@@ -25,10 +26,13 @@ from twin.contact_theory import (
     hertz_point_radius_m,
     kalker_circular_coefficients,
     line_contact_creep_n,
+    operating_point,
     point_contact_creep_n,
     ruck,
+    ruck_damping_n_s_m,
     ruck_excess_length_m,
     ruck_length_m,
+    ruck_mass_kg,
     ruck_shape,
 )
 from twin.errors import ConfigError
@@ -302,3 +306,72 @@ def test_rigidity_needs_poisson_and_bad_types_raise() -> None:
         ruck_shape(r, np.array([0.0, math.nan]))
     with pytest.raises(ConfigError, match=r"height_m.*0\.0"):
         Ruck(length_m=0.1, height_m=0.0, push_n=1.0, excess_length_m=1e-6)
+
+
+# ------------------------------------------------ the ruck's dynamics and an operating point
+def _through_shapes(delta: float, fold: float) -> tuple[Any, Any, Any]:
+    """The ruck's shape at fixed s for delta -/+ 0.1 %: w and its derivatives by delta, on a
+    grid over the larger ruck (independent of the closed forms under test)."""
+    lo, hi = (
+        ruck(delta * 0.999, PAPER_D, PAPER_Q, fold),
+        ruck(delta * 1.001, PAPER_D, PAPER_Q, fold),
+    )
+    s = np.linspace(-hi.length_m / 2.0, hi.length_m / 2.0, 400_001)
+    dd = delta * 0.002
+    w_dot = (ruck_shape(hi, s) - ruck_shape(lo, s)) / dd
+    ds = s[1] - s[0]
+    kappa = [np.gradient(np.gradient(ruck_shape(r, s), ds), ds) for r in (lo, hi)]
+    return s, w_dot, (kappa[1] - kappa[0]) / dd
+
+
+def test_ruck_mass_is_the_kinetic_energy_through_its_shapes() -> None:
+    """M delta_dot^2 / 2 = (rho L / 2) int (dw/ddelta)^2 ds delta_dot^2: the closed form against
+    the shapes themselves differenced in delta (2.94 kg at 5 um over 0.42 m), ~ delta^(-5/7)."""
+    s, w_dot, _ = _through_shapes(5e-6, 0.42)
+    numeric = 0.08 * 0.42 * float(np.sum(w_dot**2) * (s[1] - s[0]))
+    closed = ruck_mass_kg(ruck(5e-6, PAPER_D, PAPER_Q, 0.42), 0.08, 0.42)
+    assert closed == pytest.approx(2.94, abs=0.01)
+    assert numeric == pytest.approx(closed, rel=2e-3)
+    at_50 = ruck_mass_kg(ruck(5e-5, PAPER_D, PAPER_Q, 0.42), 0.08, 0.42)
+    assert at_50 / closed == pytest.approx(10.0 ** (-5.0 / 7.0), rel=1e-9)
+
+
+def test_ruck_damping_is_the_bending_dissipation_through_its_shapes() -> None:
+    """c delta_dot^2 = tau D L int (dkappa/ddelta)^2 ds delta_dot^2 (Kelvin-Voigt bending):
+    the closed form (85 N s/m at 5 um, tau = 1 ms) against curvatures differenced numerically,
+    ~ delta^(-9/7) and ~ tau."""
+    s, _, kappa_dot = _through_shapes(5e-6, 0.42)
+    inside = np.abs(s) < ruck(5e-6 * 0.999, PAPER_D, PAPER_Q, 0.42).length_m / 2.0 - 1e-4
+    numeric = 1e-3 * PAPER_D * 0.42 * float(np.sum(kappa_dot[inside] ** 2) * (s[1] - s[0]))
+    r5 = ruck(5e-6, PAPER_D, PAPER_Q, 0.42)
+    closed = ruck_damping_n_s_m(r5, PAPER_D, 0.42, 1e-3)
+    assert abs(RUCK_DAMPING_COEFF - 68.507) < 1e-3
+    assert closed == pytest.approx(85.3, abs=0.2)
+    assert numeric == pytest.approx(closed, rel=0.01)
+    r50 = ruck(5e-5, PAPER_D, PAPER_Q, 0.42)
+    assert ruck_damping_n_s_m(r50, PAPER_D, 0.42, 1e-3) / closed == pytest.approx(
+        10.0 ** (-9.0 / 7.0), rel=1e-9
+    )
+    assert ruck_damping_n_s_m(r5, PAPER_D, 0.42, 3e-3) == pytest.approx(3.0 * closed, rel=1e-12)
+    with pytest.raises(ConfigError, match="bending_damping_s"):
+        ruck_damping_n_s_m(r5, PAPER_D, 0.42, -1.0)
+
+
+def test_operating_point_keeps_both_rules_and_binds_one() -> None:
+    """A4 80 g/m^2 short edge first (fold 0.297 m) on the typical roller at 2 N: the ruck at
+    most 40 % of mu N and its negative stiffness at most half the patch's; the larger of the
+    two rules' buckles is taken, so one binds exactly (here the stiffness: 41.7 um, 27 % of
+    the cone); heavier media push harder and are push-limited; more nip force, less buckle."""
+    point = operating_point(TYPICAL_ROLLER, PAPER_D, PAPER_Q, 0.297, 1.0, 2.0)
+    assert point.buckle_m == pytest.approx(41.7e-6, rel=0.01)
+    assert point.limited_by == "stiffness" and point.stiffness_margin == pytest.approx(2.0)
+    assert point.push_fraction == pytest.approx(0.27, abs=0.01) and point.push_fraction <= 0.4
+    assert point.push_n == pytest.approx(ruck(point.buckle_m, PAPER_D, PAPER_Q, 0.297).push_n)
+    heavy_d = bending_rigidity_n_m(4.0e9, 2.5e-4, 0.3)  # 200 g/m^2 board, thickness ~ grammage
+    heavy = operating_point(TYPICAL_ROLLER, heavy_d, 0.2 * 9.81, 0.297, 1.0, 2.0)
+    assert heavy.limited_by == "push" and heavy.push_fraction == pytest.approx(0.4)
+    assert heavy.stiffness_margin >= 2.0 and heavy.buckle_m > 1e-3
+    harder = operating_point(TYPICAL_ROLLER, heavy_d, 0.2 * 9.81, 0.297, 1.0, 5.0)
+    assert harder.buckle_m < heavy.buckle_m
+    with pytest.raises(ConfigError, match="nip_force_n"):
+        operating_point(TYPICAL_ROLLER, PAPER_D, PAPER_Q, 0.297, 1.0, 0.0)

@@ -31,12 +31,15 @@ __all__ = [
     "KALKER_CIRCULAR_C11",
     "KALKER_CIRCULAR_C22",
     "KALKER_CIRCULAR_POISSON",
+    "RUCK_DAMPING_COEFF",
     "RUCK_EXCESS_COEFF",
     "RUCK_HEIGHT_COEFF",
     "RUCK_KL",
+    "RUCK_MASS_COEFF",
     "RUCK_PUSH_COEFF",
     "TAN_ROOT",
     "TYPICAL_ROLLER",
+    "OperatingPoint",
     "Roller",
     "Ruck",
     "bending_rigidity_n_m",
@@ -46,10 +49,13 @@ __all__ = [
     "kalker_circular_coefficients",
     "line_contact_creep_n",
     "mindlin_tangential_stiffness_n_m",
+    "operating_point",
     "point_contact_creep_n",
     "ruck",
+    "ruck_damping_n_s_m",
     "ruck_excess_length_m",
     "ruck_length_m",
+    "ruck_mass_kg",
     "ruck_shape",
 ]
 
@@ -421,6 +427,75 @@ def ruck(
     )
 
 
+def _ruck_mass_coefficient() -> float:
+    """The integral over the ruck, xi = s / l from -1/2 to 1/2, of ((4/7) F - (1/7) xi F')^2,
+    F the ruck's normalised shape (`ruck_shape`): 0.13459 (trapezoidal rule, 2e5 intervals)."""
+    xi = np.linspace(-0.5, 0.5, 200_001)
+    x1, root = TAN_ROOT, math.sqrt(1.0 + TAN_ROOT**2)
+    norm = x1 * x1 / 2.0 + 1.0 + root
+    f = ((x1 * x1 - (2.0 * x1 * xi) ** 2) / 2.0 + 1.0 + root * np.cos(2.0 * x1 * xi)) / norm
+    df = (-4.0 * x1 * x1 * xi - 2.0 * x1 * root * np.sin(2.0 * x1 * xi)) / norm
+    g = 4.0 / 7.0 * f - 1.0 / 7.0 * xi * df
+    return float(np.sum((g[1:] ** 2 + g[:-1] ** 2) / 2.0 * np.diff(xi)))
+
+
+#: (`ruck_mass_kg`) The ruck's shape integral of its kinetic energy per delta_dot^2.
+RUCK_MASS_COEFF = _ruck_mass_coefficient()
+
+
+def ruck_mass_kg(r: Ruck, mass_per_area_kg_m2: float, fold_length_m: float) -> float:
+    """The ruck's effective mass against its excess length delta: its kinetic energy is
+    (1/2) M delta_dot^2 while it grows or shrinks through its equilibrium shapes.
+
+    With w = h F(s / l), h ~ delta^(4/7) and l ~ delta^(1/7) (`ruck`), dw/ddelta =
+    (h / delta) ((4/7) F - (1/7) xi F'(xi)), xi = s / l, so by Rayleigh's method
+    M = rho L l (h / delta)^2 RUCK_MASS_COEFF (rho the sheet's mass per area, L the fold's
+    length): 2.9 kg at 5 um for 80 g/m^2 paper over a 0.42 m fold, a 10 g sheet. Filling a
+    ruck means lifting it: at 5 um its height grows 83 times faster than delta. Scales as
+    delta^(-5/7). This is the inertia that makes a small buckle slow to answer the nips (the
+    twin's open loop diverges at 150 1/s at 5 um on the typical roller: `twin.plant_analytic`'s
+    buckle mode with this M gives 150-170 1/s)."""
+    rho = _positive("mass_per_area_kg_m2", mass_per_area_kg_m2)
+    fold = _positive("fold_length_m", fold_length_m)
+    return rho * fold * r.length_m * (r.height_m / r.excess_length_m) ** 2 * RUCK_MASS_COEFF
+
+
+def _ruck_damping_coefficient() -> float:
+    """The integral over the ruck, xi = s / l from -1/2 to 1/2, of ((2/7) F2 - (1/7) xi F3)^2,
+    F the ruck's normalised shape (`ruck_shape`), F2 and F3 its second and third derivatives:
+    68.507 (trapezoidal rule, 2e5 intervals)."""
+    xi = np.linspace(-0.5, 0.5, 200_001)
+    x1, root = TAN_ROOT, math.sqrt(1.0 + TAN_ROOT**2)
+    norm = x1 * x1 / 2.0 + 1.0 + root
+    f2 = (-4.0 * x1 * x1 - 4.0 * x1 * x1 * root * np.cos(2.0 * x1 * xi)) / norm
+    f3 = 8.0 * x1**3 * root * np.sin(2.0 * x1 * xi) / norm
+    g = 2.0 / 7.0 * f2 - 1.0 / 7.0 * xi * f3
+    return float(np.sum((g[1:] ** 2 + g[:-1] ** 2) / 2.0 * np.diff(xi)))
+
+
+#: (`ruck_damping_n_s_m`) The ruck's shape integral of its bending dissipation per delta_dot^2.
+RUCK_DAMPING_COEFF = _ruck_damping_coefficient()
+
+
+def ruck_damping_n_s_m(
+    r: Ruck, bending_rigidity_n_m: float, fold_length_m: float, bending_damping_s: float
+) -> float:
+    """The ruck's viscous damping against its excess length delta, for a sheet whose bending
+    moment has a viscous part tau D kappa_dot (Kelvin-Voigt, tau = `bending_damping_s`: the
+    twin's strip hinges are damped at stiffness x `sheet.hinge_damping_s`).
+
+    The dissipation tau D L int kappa_dot^2 ds through the ruck's equilibrium shapes, with
+    kappa = (h / l^2) F''(xi), h / l^2 ~ delta^(2/7) and l ~ delta^(1/7) (`ruck`), is
+    c delta_dot^2 with c = tau D L l (h / (l^2 delta))^2 RUCK_DAMPING_COEFF: 85 N s/m at 5 um
+    for 80 g/m^2 paper over a 0.42 m fold at tau = 1 ms. Scales as delta^(-9/7)."""
+    d = _positive("bending_rigidity_n_m", bending_rigidity_n_m)
+    fold = _positive("fold_length_m", fold_length_m)
+    if not (math.isfinite(bending_damping_s) and bending_damping_s >= 0.0):
+        raise ConfigError(f"bending_damping_s must be >= 0, got {bending_damping_s!r}")
+    curvature_rate = r.height_m / (r.length_m**2 * r.excess_length_m)
+    return bending_damping_s * d * fold * r.length_m * curvature_rate**2 * RUCK_DAMPING_COEFF
+
+
 def ruck_shape(r: Ruck, s: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """The ruck's height w(s) at `s` (m, from the ruck's centre); 0 where |s| > l/2.
 
@@ -443,3 +518,76 @@ def ruck_shape(r: Ruck, s: npt.ArrayLike) -> npt.NDArray[np.float64]:
         / (x1 * x1 / 2.0 + 1.0 + root)
     )
     return np.where(inside, w, 0.0)
+
+
+# ---------------------------------------------------------------- part 3: an operating point
+
+#: The operating point's rule (`operating_point`): the ruck pushes at most this fraction of the
+#: cone mu N ...
+PUSH_FRACTION = 0.4
+#: ... and its negative stiffness across the span, 2 |dP/ddelta|, is at most the nip patch's
+#: tangential stiffness k_t over this margin (then the settled buckle is a stable equilibrium
+#: of the nips, whatever the controller does; below it the ruck snaps through the patches'
+#: compliance: the twin's open loop diverges at 150 1/s at 5 um on the typical roller).
+STIFFNESS_MARGIN = 2.0
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """A buckle and nip force for a sheet on a roller (`operating_point`)."""
+
+    nip_force_n: float
+    buckle_m: float
+    push_n: float  # the settled ruck's push on each nip
+    push_fraction: float  # of the cone mu N
+    ruck_stiffness_n_m: float  # 2 |dP/ddelta|: the ruck's negative stiffness across the span
+    patch_stiffness_n_m: float  # k_t of one nip (Mindlin)
+    limited_by: str  # "push" or "stiffness": which rule set the buckle
+
+    @property
+    def stiffness_margin(self) -> float:
+        """k_t / (2 |dP/ddelta|): above 1 the buckle is statically stable on the nips."""
+        return self.patch_stiffness_n_m / self.ruck_stiffness_n_m
+
+
+def operating_point(
+    roller: Roller,
+    bending_rigidity_n_m: float,
+    weight_per_area_n_m2: float,
+    fold_length_m: float,
+    friction: float,
+    nip_force_n: float,
+    push_fraction: float = PUSH_FRACTION,
+    stiffness_margin: float = STIFFNESS_MARGIN,
+) -> OperatingPoint:
+    """The smallest buckle a transport can hold with margin: its ruck (`ruck`) pushes each nip
+    with at most `push_fraction` of mu N, and its negative stiffness across the span
+    2 |dP/ddelta| = (4/7) P / delta (P ~ delta^(-2/7)) is at most the patch's tangential
+    stiffness k_t (`mindlin_tangential_stiffness_n_m` of the roller at the nip force) over
+    `stiffness_margin`. Both fall as the buckle grows, so the buckle is the larger of the two
+    rules' smallest: delta_push = delta_0 (P_0 / (f mu N))^(7/2), delta_stiff =
+    ((4/7) P_0 delta_0^(2/7) m / k_t)^(7/9). Example: A4 80 g/m^2 fed short edge first
+    (fold 0.297 m) on the typical roller at 2 N: 42 um, stiffness-limited, 27 % of the cone.
+    Point contact only (`Roller.width_m` None): Mindlin's k_t."""
+    _positive("friction", friction)
+    n = _positive("nip_force_n", nip_force_n)
+    _positive("push_fraction", push_fraction)
+    _positive("stiffness_margin", stiffness_margin)
+    if roller.width_m is not None:
+        raise ConfigError("operating_point needs a crowned roller (a point contact's k_t)")
+    k_t = mindlin_tangential_stiffness_n_m(n, roller.radius_m, roller.modulus_pa, roller.poisson)
+    at = 1e-6
+    p0 = ruck(at, bending_rigidity_n_m, weight_per_area_n_m2, fold_length_m).push_n
+    by_push = at * (p0 / (push_fraction * friction * n)) ** 3.5
+    by_stiffness = (4.0 / 7.0 * p0 * at ** (2.0 / 7.0) * stiffness_margin / k_t) ** (7.0 / 9.0)
+    buckle = max(by_push, by_stiffness)
+    push = ruck(buckle, bending_rigidity_n_m, weight_per_area_n_m2, fold_length_m).push_n
+    return OperatingPoint(
+        nip_force_n=n,
+        buckle_m=buckle,
+        push_n=push,
+        push_fraction=push / (friction * n),
+        ruck_stiffness_n_m=4.0 / 7.0 * push / buckle,
+        patch_stiffness_n_m=k_t,
+        limited_by="push" if by_push >= by_stiffness else "stiffness",
+    )
