@@ -84,7 +84,8 @@ def test_creep_slip_is_traction_over_k_for_a_held_ruck(paper: Scenario) -> None:
     buckle drains at 2 V P / K_across (the material balance)."""
     from twin.plant_analytic import SampledPlant
 
-    sc = variant(paper, **CREEP, **{"initial.x_m": 0.0, "initial.phi_deg": 0.0})
+    sc = variant(paper, **CREEP, **{"initial.x_m": 0.0, "initial.phi_deg": 0.0,
+                                    "contact.start": "unsteered"})  # fmt: skip
     plant = SampledPlant(sc)
     meas = plant.reset()
     creep = plant.creep
@@ -114,15 +115,18 @@ def test_rolling_equilibrium_start_holds_the_buckle(paper: Scenario) -> None:
 
 
 def test_stiff_creep_is_the_no_slip_plant(paper: Scenario) -> None:
-    """K -> infinity: the creep plant converges on the no-slip plant (slip ~ 1 / K)."""
+    """K -> infinity on an ideal drive (the no-slip model's): the creep plant converges on the
+    no-slip plant, its gap ~ 1 / K (measured, largest of x, y, phi, delta: 2.2e-6, 1.9e-7 at
+    K = 1e4, 1e5 N; then 6e-8 at 1e6, where the sheet's own inertia on the patches is left)."""
     base = {"analytic.buckle_convention": "material", "initial.delta_m": 5e-6}
     no_slip = run_analytic(variant(paper, **base)).trajectory
     gaps = []
-    for k in (1e8, 1e10):
-        stiff = {"contact.creep_coefficient_along_n": k, "contact.creep_coefficient_across_n": k}
+    for k in (1e4, 1e5, 1e6):
+        stiff = {"contact.creep_coefficient_along_n": k, "contact.creep_coefficient_across_n": k,
+                 "actuation.drive_kv": 1e9}  # fmt: skip
         creeping = run_analytic(variant(paper, **{**base, **CREEP, **stiff})).trajectory
-        gaps.append(np.abs(creeping.p - no_slip.p).max())
-    assert gaps[1] < 1e-9 and 50.0 < gaps[0] / gaps[1] < 200.0, gaps
+        gaps.append(np.abs(creeping.p[:, :4] - no_slip.p[:, :4]).max())
+    assert gaps[2] < 1e-7 and 7.0 < gaps[0] / gaps[1] < 15.0, gaps
 
 
 def test_the_creep_plant_refuses_what_it_cannot_model(paper: Scenario) -> None:
@@ -132,6 +136,63 @@ def test_the_creep_plant_refuses_what_it_cannot_model(paper: Scenario) -> None:
         SampledPlant(variant(paper, **{"analytic.creep": "linear"}))
     with pytest.raises(ConfigError, match=r"needs analytic\.loop = 'sampled'"):
         variant(paper, **CREEP, **{"analytic.loop": "continuous"})
-    # Past the cone a nip slides, which the model does not resolve: it cannot start there.
-    with pytest.raises(ConfigError, match=r"at t = 0 nip 1 must already hold more than its cone"):
+    # A ruck that pushes past the cone: the sheet would start sliding.
+    with pytest.raises(ConfigError, match=r"pushes each nip with 1\.39 N, at or past the cone"):
         run_analytic(variant(paper, **CREEP, **{"contact.nip_force_n": 0.5}))
+
+
+def test_a_nip_past_its_cone_slides_on_it(paper: Scenario) -> None:
+    """mu N = 1.5 N against the ruck's 1.39 N: during the manoeuvre the nips need more than the
+    cone. Each patch's force then stays on the cone (the return mapping, as the twin's law), the
+    plant says it slides, the run goes on, and the summary's sliding fraction is the larger
+    nip's share of sliding samples; the compiled loop and the Python loop agree on all of it."""
+    from twin.loop import run_loop
+    from twin.plant_analytic import SampledPlant
+    from twin.report import run_summary
+
+    sc = variant(load_paper_robust(), **CREEP, **{"contact.nip_force_n": 1.5})
+    plant = SampledPlant(sc)
+    sizes = []
+    step = plant.step
+
+    def recorded(u: np.ndarray, period: float) -> object:
+        meas = step(u, period)
+        e, cr = plant.state[16:20], plant.creep
+        assert cr is not None
+        fa = e[0::2] * cr.k_along_n / cr.sigma_along_m
+        fc = e[1::2] * cr.k_across_n / cr.sigma_across_m
+        sizes.append(np.hypot(fa, fc))
+        return meas
+
+    plant.step = recorded  # type: ignore[method-assign]
+    slow = run_loop(sc, plant, build_controller(sc))
+    fast = run_analytic(sc)
+    assert slow.completed and fast.completed
+    assert max(np.max(x) for x in sizes) <= sc.contact.cone_n * (1.0 + 1e-9)
+    assert slow.sliding is not None and fast.sliding is not None
+    np.testing.assert_array_equal(slow.sliding, fast.sliding)
+    share = slow.sliding.mean(axis=0).max()
+    assert 0.01 < share < 0.2
+    assert run_summary(fast).sliding_fraction == pytest.approx(share)
+    # Where the cone is never reached nothing slides.
+    held = run_analytic(variant(sc, **{"contact.nip_force_n": 5.0}))
+    assert held.sliding is not None and not held.sliding.any()
+
+
+def load_paper_robust() -> Scenario:
+    from twin.config import load_scenario
+
+    return load_scenario("paper-creep-robust")
+
+
+def test_the_ruck_factors_are_the_twins_identified_impedance(paper: Scenario) -> None:
+    """`[analytic] ruck_mass_factor` and `ruck_damping_factor` are what `twin.identify` measures
+    on the twin's default sheet over the closed loops' band (0.149 and 7.29, fit 0.985)."""
+    from twin.identify import ruck_impedance
+
+    found = ruck_impedance(paper)
+    shipped = paper.analytic
+    assert found.fit > 0.97
+    assert found.mass_factor == pytest.approx(shipped.ruck_mass_factor, rel=0.05)
+    assert found.damping_factor == pytest.approx(shipped.ruck_damping_factor, rel=0.05)
+    assert found.delta_m == pytest.approx(paper.sheet.initial_buckle_m, rel=0.03)

@@ -30,10 +30,13 @@ from controllers.paper import (
     singular_error,
 )
 from twin.errors import SimulationError
+from twin.kernel import use_source_keyed_cache
 from twin.model import DELTA, PHI1, PHI2, TH1, TH2, NipModel, eq17_top
 
 # Importing the analytic plant tells numba of every kernel defined so far (`twin.kernel`).
-from twin.plant_analytic import sampled_advance, sampled_rates
+from twin.plant_analytic import N_SLIP, sampled_advance, sampled_rates
+
+use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
 
 FloatArray = NDArray[np.float64]
 N_CLOSED_LOOP = 18
@@ -249,17 +252,18 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
     `twin.loop.run_loop` with the Python controller (`law_sample`,
     `twin.plant_analytic.sampled_advance`).
 
-    Returns (p (n+1, 8), pdot (n+1, 8), u (n+1, 4), signals (n+1, k), status, samples done,
-    time of the failure)."""
+    Returns (p (n+1, 8), pdot (n+1, 8), u (n+1, 4), signals (n+1, k), sliding (n+1, 2),
+    status, samples done, time of the failure)."""
     n_sig = N_PAPER_SIGNALS + (N_ROBUST_SIGNALS if law == LAW_CREEP_ROBUST else 0)
     ps = np.empty((n_steps + 1, 8))
     pdots = np.empty((n_steps + 1, 8))
     us = np.empty((n_steps + 1, 4))
     sig = np.empty((n_steps + 1, n_sig))
+    slides = np.zeros((n_steps + 1, 2), dtype=np.bool_)
     s = s0.copy()
     u = np.zeros(4)
     rates = np.empty(s.shape[0])
-    slip = np.empty(4)
+    slip = np.empty(N_SLIP)
     z = np.zeros(2)
     last_rates = np.zeros(2)
     observer = np.zeros(N_OBSERVER)
@@ -268,25 +272,35 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
         t = i * period
         status = sampled_rates(plant, s, u, rates, slip)
         if status != OK:
-            return ps, pdots, us, sig, PLANT_STATUS + status, i, t
+            return ps, pdots, us, sig, slides, PLANT_STATUS + status, i, t
         p = s[0:8]
         pdot = np.empty(8)
         pdot[0:4] = rates[0:4]
-        pdot[4:8] = s[8:12]
+        pdot[4:8] = rates[4:8]  # the wheels as they turn (`sampled_rates`)
         status = law_sample(
             law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral, u, sig[i]
         )
         if status != OK:
-            return ps, pdots, us, sig, status, i, t
+            return ps, pdots, us, sig, slides, status, i, t
         ps[i] = p
+        slides[i, 0], slides[i, 1] = slip[4] > 0.0, slip[5] > 0.0
         pdots[i] = pdot
         us[i] = u
         if i == n_steps:
             break
         status, sub = sampled_advance(plant, s, u, period, n_sub)
         if status != OK:
-            return ps, pdots, us, sig, PLANT_STATUS + status, i + 1, t + period * sub / n_sub
-    return ps, pdots, us, sig, OK, n_steps + 1, n_steps * period
+            return (
+                ps,
+                pdots,
+                us,
+                sig,
+                slides,
+                PLANT_STATUS + status,
+                i + 1,
+                t + period * sub / n_sub,
+            )
+    return ps, pdots, us, sig, slides, OK, n_steps + 1, n_steps * period
 
 
 #: Plant statuses are reported offset by this, apart from the controller's.
@@ -296,19 +310,20 @@ PLANT_STATUS = 10
 def sampled_fast(controller: PaperController, plant_params: FloatArray, s0: FloatArray,
                  n_steps: int, period_s: float, n_sub: int) -> tuple[Any, ...]:  # fmt: skip
     """Run `_sampled_loop` for a built-in controller; returns (p, pdot, u, signals dict,
-    status, samples done, failure time)."""
+    sliding (n, 2), status, failure time)."""
     compiled = compiled_law(controller)
     assert compiled is not None, "sampled_fast runs the built-in controllers"
     law, params, rob = compiled
     robust = law == LAW_CREEP_ROBUST
-    ps, pdots, us, sig, status, done, t_fail = _sampled_loop(
+    ps, pdots, us, sig, slides, status, done, t_fail = _sampled_loop(
         law, params, rob, plant_params, np.ascontiguousarray(s0, dtype=float), int(n_steps),
         float(period_s), int(n_sub),
     )  # fmt: skip
     signals = law_signals(sig[:done], robust)
     if done < len(ps):  # a failed run: its rows so far, not views of the whole tables
         ps, pdots, us = ps[:done].copy(), pdots[:done].copy(), us[:done].copy()
-    return ps, pdots, us, signals, int(status), t_fail
+        slides = slides[:done].copy()
+    return ps, pdots, us, signals, slides, int(status), t_fail
 
 
 def compiled_law(controller: Any) -> tuple[int, FloatArray, FloatArray] | None:

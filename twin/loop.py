@@ -187,7 +187,7 @@ def _run_sampled_fast(
     n_steps = n_steps_for(scenario.duration_s, period)
     plant.reset()
     start = time.perf_counter()
-    p, pdot, u, signals, status, t_fail = sampled_fast(
+    p, pdot, u, signals, sliding, status, t_fail = sampled_fast(
         controller, plant.params, plant.state, n_steps, period, plant.substeps(period)
     )
     wall = time.perf_counter() - start
@@ -201,7 +201,9 @@ def _run_sampled_fast(
         reference_rate=np.broadcast_to(reference.rates(), (len(time_s), 4)).copy(),
         signals=signals,
     )  # fmt: skip
-    return RunResult(scenario, "analytic", trajectory, wall, error)
+    creeps = plant.creep is not None
+    return RunResult(scenario, "analytic", trajectory, wall, error,
+                     plant_sliding=sliding if creeps else None)  # fmt: skip
 
 
 def fast_error(status: int, time_s: float, plant: SampledPlant) -> SimulationError:
@@ -325,7 +327,11 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
         signals={k: np.array([r[k] for r in signal_rows]) for k in guarded.layout or {}},
     )
     own = {k: v for k, v in rows.items() if k not in _LOOP_FIELDS}
-    return RunResult(scenario, plant.name, trajectory, wall, error, plant.finish(own, wall))
+    record = plant.finish(own, wall)
+    sliding = None
+    if record is None and "sliding" in own:
+        sliding = np.array(own["sliding"], dtype=bool).reshape(-1, 2)
+    return RunResult(scenario, plant.name, trajectory, wall, error, record, sliding)
 
 
 def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = (), fast: bool = True) -> RunResult:

@@ -6,21 +6,30 @@ Two forms, one model:
   (J eta_dot = u, eq 14). The continuous-time closed loop (the controller inside the ODE, as
   the paper simulates it) is composed on it in `twin.closed_loop`.
 - `SampledPlant`: the plant a sampled controller drives (`reset`, then `step(u, period)`
-  returning a `Measurement`), state ``[p (8), eta (4)]``; the sheet's rates are computed from
-  the wheels, not integrated, so the state stays on the constraint manifold exactly. Without
-  creep its rates are eq 13 (pdot = G(p) eta), whose derivative is eq 17. With
-  ``[analytic] creep = "linear"`` each nip follows the twin's creep law (`CreepLaw`): the sheet
-  material under nip k moves at the wheel's surface velocity plus the slip
-  ``-V_k (F_a / K_along j_k + F_c / K_across i_k)``, F the traction the nip must supply, for
-  as long as F stays inside the cone mu N (beyond it the nip slides and this model has no
-  answer: the run stops, naming the nip).
+  returning a `Measurement`). Without creep its state is ``[p (8), eta (4)]`` and the sheet's
+  rates are computed from the wheels, not integrated, so the state stays on the constraint
+  manifold exactly: eq 13 (pdot = G(p) eta), whose derivative is eq 17.
 
-The traction the nips must supply is what holds the sheet: the ruck's push P(delta) across the
-nips (the heavy-elastica ruck, `twin.contact_theory.ruck`: P ~ delta^(-2/7); a stretched sheet
-pulls back elastically), the platen drag, and the sheet's inertia at the no-slip model's
-accelerations (slip is a small correction to them). The sheet is one rigid body for its
-inertia; the push splits equally and oppositely between the nips, the rest so that the forces
-and the moment balance.
+With ``[analytic] creep = "linear"`` each nip follows the twin's law (`twin.nip_law`): the
+first-order law of rolling contact, its contact patch a spring k_t = K / sigma in series with
+the creep K / V in each direction of the heading (a Maxwell element), up to the cone mu N
+(beyond it this model has no answer: the run stops, naming the nip). The sheet is then a
+mechanism of its own, ``[p (8), eta (4), (x, y, phi, delta)_dot (4), e (4)]``, e the patches'
+deflections (along and across, nip 1 then 2), the traction of nip k F_k = k_t e_k:
+
+- the sheet's material at the nips moves at the sheet's rates (the kinematics of eqs 9-12
+  inverted: `sheet_rates`), the wheels' at r th_dot along their heading; their difference is
+  the slip, and each patch deflects at e_dot = -s - (V / sigma) e;
+- the sheet is one rigid body (mass, inertia about its centroid) under the nips' tractions
+  and the platen drag; the buckle is a mode of its own: its excess length delta has the
+  ruck's effective mass M(delta) (`twin.contact_theory.ruck_mass_kg`: the ruck lifts as it
+  fills, 2.9 kg against delta at 5 um) and the ruck's push P(delta) (~ delta^(-2/7), Vella's
+  heavy-elastica ruck; a stretched sheet pulls back elastically), driven by the nips'
+  lateral tractions against each other: M delta_dd = (F_1x - F_2x) / 2 - P(delta).
+
+This is the twin's physics reduced to 8 dofs: its buckle mode is the open-loop instability the
+twin shows at small buckles (the ruck's negative stiffness beyond the patches': 150-170 1/s at
+5 um on the typical roller, the twin 150), and its lag the patches'.
 
 The command is a value handed in by the loop; this module imports no controller.
 """
@@ -37,10 +46,10 @@ from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 from twin.config import InitialState, Scenario
-from twin.contact_theory import bending_rigidity_n_m, ruck
+from twin.contact_theory import bending_rigidity_n_m, ruck, ruck_damping_n_s_m, ruck_mass_kg
 from twin.errors import ConfigError, SimulationError
 from twin.integrate import rk4_step
-from twin.kernel import jit_kernels
+from twin.kernel import jit_kernels, use_source_keyed_cache
 from twin.model import (
     DELTA,
     PHI,
@@ -50,20 +59,27 @@ from twin.model import (
     NipModel,
     X,
     Y,
-    eq17_top,
     sheet_rates,
 )
+from twin.nip_law import rolling_equilibrium_sin
 
+use_source_keyed_cache()
 jit_kernels()  # the kernels these compiled functions call, told to numba
 
 FloatArray = NDArray[np.float64]
 N_STATE = 16
-#: The sampled plant's state: p (8) and eta (4).
+#: The sampled plant's state: p (8) and eta (4); with creep also the sheet's rates (4) and the
+#: patches' deflections (4).
 N_SAMPLED = 12
+N_SAMPLED_CREEP = 20
 GRAVITY_M_S2 = 9.81
 
 #: Status codes of the compiled plant kernel.
-OK, NIP1_SLIDES, NIP2_SLIDES, COLLAPSED, NON_FINITE = 0, 1, 2, 3, 4
+OK, COLLAPSED, NON_FINITE = 0, 3, 4
+#: `sampled_rates`' slip output: each nip's slip (world x, y; 4), then whether it slides (2).
+N_SLIP = 6
+#: A patch is on the cone within this fraction of (mu N)^2 (the return mapping's round-off).
+ON_CONE = 1.0 - 1e-9
 
 
 class AnalyticPlant:
@@ -109,6 +125,12 @@ class CreepLaw:
     inertia_kg_m2: float  # about the sheet's centroid
     centroid_behind_m: float  # the centroid this far behind C along the sheet's axis
     drag_n: float
+    sigma_along_m: float  # the relaxation lengths (`twin.nip_law`)
+    sigma_across_m: float
+    ruck_mass_coefficient: float  # the ruck's effective mass M(delta) = this * delta^(-5/7), kg
+    ruck_damping_coefficient: float  # its damping c(delta) = this * delta^(-9/7), N s/m
+    drive_compliance: float  # the drives' rate servo: rolling rate lost per torque, 1/(N m s)
+    wheel_radius_m: float
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> CreepLaw:
@@ -119,6 +141,11 @@ class CreepLaw:
         push = ruck(at, rigidity, weight, sh.length_m).push_n * at ** (2.0 / 7.0)
         mass = sh.grammage_g_m2 * 1e-3 * sh.width_m * sh.length_m
         along, across = ct.creep_coefficients_n()
+        sigma_along, sigma_across = ct.relaxation_lengths_m()
+        at_ruck = ruck(at, rigidity, weight, sh.length_m)
+        ruck_mass = ruck_mass_kg(at_ruck, sh.grammage_g_m2 * 1e-3, sh.length_m) * at ** (5 / 7)
+        damping = ruck_damping_n_s_m(at_ruck, rigidity, sh.length_m, sh.hinge_damping_s)
+        damping *= at ** (9.0 / 7.0) * scenario.analytic.ruck_damping_factor
         return cls(
             k_along_n=along,
             k_across_n=across,
@@ -132,18 +159,46 @@ class CreepLaw:
             inertia_kg_m2=mass * (sh.width_m**2 + sh.length_m**2) / 12.0,
             centroid_behind_m=sh.length_m / 2.0 - sh.reference_from_leading_edge_m,
             drag_n=ct.platen_drag_n,
+            sigma_along_m=sigma_along,
+            sigma_across_m=sigma_across,
+            ruck_mass_coefficient=ruck_mass * scenario.analytic.ruck_mass_factor,
+            ruck_damping_coefficient=damping,
+            drive_compliance=1.0 / scenario.actuation.drive_kv,
+            wheel_radius_m=scenario.mechanism.wheel_radius_m,
         )
 
     def push_n(self, delta_m: float) -> float:
         return float(_push(self.push_coefficient, self.stretch_n_m, delta_m))
 
     def fastest_rate(self, speed_m_s: float) -> float:
-        """An upper bound (1/s) on the creep's own time constant inside the cone: the buckle
-        drains at 2 V P(delta) / K, so its rate constant is 2 V |dP/ddelta| / K, largest where
-        P reaches the cone (or for the stretched sheet)."""
+        """An upper bound (1/s) on the mechanism's fastest rate inside the cone: the sheet on
+        the patches' springs, sqrt(2 k_t / m), the patches' relaxation, V / sigma, and the
+        buckle mode against the ruck's negative stiffness, sqrt(2 |dP/ddelta| / M), and its
+        damping, c / M, largest where P reaches the cone, and the patch along the heading
+        relaxing through the drive's give, r^2 k_t / k_v."""
+        k_t = max(self.k_along_n / self.sigma_along_m, self.k_across_n / self.sigma_across_m)
         delta_cone = (self.push_coefficient / self.cone_n) ** 3.5
         slope = max(self.stretch_n_m, 2.0 / 7.0 * self.cone_n / delta_cone)
-        return 2.0 * speed_m_s * slope / min(self.k_along_n, self.k_across_n)
+        ruck_mass = self.ruck_mass_coefficient * delta_cone ** (-5.0 / 7.0)
+        return max(
+            math.sqrt(2.0 * k_t / self.mass_kg),
+            speed_m_s / min(self.sigma_along_m, self.sigma_across_m),
+            math.sqrt(2.0 * slope / ruck_mass),
+            self.ruck_damping_coefficient * delta_cone ** (-9.0 / 7.0) / ruck_mass,
+            self.wheel_radius_m**2 * self.k_along_n / self.sigma_along_m * self.drive_compliance,
+        )
+
+    def patch_deflections(
+        self, forces: tuple[float, float, float, float], steer: tuple[float, float]
+    ) -> list[float]:
+        """e (along, across per nip) that carry world tractions (F1x, F1y, F2x, F2y)."""
+        out = []
+        for k in range(2):
+            sk, ck = math.sin(steer[k]), math.cos(steer[k])
+            fx, fy = forces[2 * k], forces[2 * k + 1]
+            out += [(fx * sk + fy * ck) * self.sigma_along_m / self.k_along_n,
+                    (fx * ck - fy * sk) * self.sigma_across_m / self.k_across_n]  # fmt: skip
+        return out
 
 
 @register_jitable
@@ -156,11 +211,14 @@ def _push(coefficient, stretch, d):
 
 @register_jitable
 def sampled_rates(params, s, u, out, slip):
-    """d/dt of the sampled plant's state s = [p (8), eta (4)] under u; writes the slip of each
-    nip (world x, y per nip) into slip (4,); returns a status (OK, a sliding nip, ...).
+    """d/dt of the sampled plant's state s under u; writes the slip of each nip (world x, y per
+    nip) and whether it slides (1.0) into slip (`N_SLIP`); returns a status (OK, COLLAPSED).
 
-    params (`SampledPlant.params`): b, r, sigma, creep (0/1), K_along, K_across, mu N,
-    push coefficient, stretch, mass, inertia, centroid offset, drag.
+    params (`SampledPlant.params`): b, r, sigma, creep (0/1), K_along, K_across, mu N, push
+    coefficient, stretch, mass, inertia, centroid offset, drag, sigma_along, sigma_across, ruck
+    mass and damping coefficients, the drives' compliance. Without creep s = [p (8), eta (4)]
+    and the sheet's rates are G(p) eta; with it s = [p, eta, the sheet's rates (4), the
+    patches' deflections (4)] (module docstring).
     """
     b, r, sg = params[0], params[1], params[2]
     x, y, phi, d = s[X], s[Y], s[PHI], s[DELTA]
@@ -172,50 +230,91 @@ def sampled_rates(params, s, u, out, slip):
     v1x, v1y, v2x, v2y = r * w1 * s1, r * w1 * c1, r * w2 * s2, r * w2 * c2
     for i in range(4):
         slip[i] = 0.0
-    status = OK
-    if params[3] > 0.0:
-        k_al, k_ac, cone = params[4], params[5], params[6]
-        mass, inertia, e, drag = params[9], params[10], params[11], params[12]
-        # The no-slip rates and accelerations (eqs 13, 17) for the sheet's inertia.
-        g = sheet_rates(sg, x, y, d, -b, 0.0, b, v1x, v1y, v2x, v2y)
-        p = (x, y, phi, d, s[4], s[5], s[6], s[7])
-        pdot = (g[0], g[1], g[2], g[3], w1, w2, s[10], s[11])
-        acc = eq17_top(b, r, sg, p, pdot, u[0], u[1], c1, s1, c2, s2)
-        sp, cp = math.sin(phi), math.cos(phi)
-        gx, gy = e * sp, -e * cp  # centroid minus C
-        ax = acc[0] - acc[2] * gy - g[2] * g[2] * gx
-        ay = acc[1] + acc[2] * gx - g[2] * g[2] * gy
-        speed = math.hypot(g[0], g[1])
-        tx, ty = mass * ax, mass * ay  # the traction the nips supply in all
-        if drag > 0.0 and speed > 0.0:
-            tx += drag * g[0] / speed
-            ty += drag * g[1] / speed
-        torque = inertia * acc[2] + (x + gx) * ty - (y + gy) * tx
-        push = _push(params[7], params[8], d)
-        forces = (
-            0.5 * tx + push,
-            0.5 * (ty - torque / b),
-            0.5 * tx - push,
-            0.5 * (ty + torque / b),
-        )
-        for k in range(2):
-            ck, sk, wk = (c1, s1, w1) if k == 0 else (c2, s2, w2)
-            fx, fy = forces[2 * k], forces[2 * k + 1]
-            f_al = fx * sk + fy * ck  # along j_k = (sin, cos)
-            f_ac = fx * ck - fy * sk  # across i_k = (cos, -sin)
-            if f_al * f_al + f_ac * f_ac > cone * cone and status == OK:
-                status = NIP1_SLIDES + k
-            v = r * abs(wk)
-            ca, cc = -v * f_al / k_al, -v * f_ac / k_ac
-            slip[2 * k] = ca * sk + cc * ck
-            slip[2 * k + 1] = ca * ck - cc * sk
-    rates = sheet_rates(sg, x, y, d, -b, 0.0, b, v1x + slip[0], v1y + slip[1],
-                        v2x + slip[2], v2y + slip[3])  # fmt: skip
-    for i in range(4):
-        out[i] = rates[i]
         out[4 + i] = s[8 + i]
         out[8 + i] = u[i]
-    return status
+    if params[3] == 0.0:
+        rates = sheet_rates(sg, x, y, d, -b, 0.0, b, v1x, v1y, v2x, v2y)
+        for i in range(4):
+            out[i] = rates[i]
+        return OK
+    k_al, k_ac, cone = params[4], params[5], params[6]
+    mass, inertia, e, drag = params[9], params[10], params[11], params[12]
+    sig_al, sig_ac = params[13], params[14]
+    xd, yd, phid, dd = s[12], s[13], s[14], s[15]
+    # The material at the nips (`sheet_rates` inverted: C rigid with the material at nip 1).
+    m1x = xd + y * phid
+    m1y = yd - (x + b) * phid
+    m2x = m1x + dd / sg
+    m2y = m1y + phid * (2.0 * b + d)
+    force = np.zeros(4)  # world (F1x, F1y, F2x, F2y) on the sheet
+    for k in range(2):
+        ck, sk = (c1, s1) if k == 0 else (c2, s2)
+        ea, ec = s[16 + 2 * k], s[17 + 2 * k]
+        kt_a, kt_c = k_al / sig_al, k_ac / sig_ac
+        fa, fc = kt_a * ea, kt_c * ec
+        # The drive's rate servo gives way under the traction's torque r F_along.
+        wk = s[8 + k] - r * fa * params[17]
+        out[4 + k] = wk
+        sx = (m1x if k == 0 else m2x) - r * wk * sk
+        sy = (m1y if k == 0 else m2y) - r * wk * ck
+        slip[2 * k], slip[2 * k + 1] = sx, sy
+        speed = r * abs(wk)
+        rate_a = -speed / sig_al * ea - (sx * sk + sy * ck)
+        rate_c = -speed / sig_ac * ec - (sx * ck - sy * sk)
+        # On the cone the patch slides: its force turns but does not grow (`twin.nip_law`).
+        size2 = fa * fa + fc * fc
+        slip[4 + k] = 0.0
+        if size2 >= cone * cone * ON_CONE:
+            outward = fa * kt_a * rate_a + fc * kt_c * rate_c
+            if outward > 0.0:
+                slip[4 + k] = 1.0
+                rate_a -= outward / size2 * fa / kt_a
+                rate_c -= outward / size2 * fc / kt_c
+        out[16 + 2 * k] = rate_a
+        out[17 + 2 * k] = rate_c
+        force[2 * k] = fa * sk + fc * ck
+        force[2 * k + 1] = fa * ck - fc * sk
+    # The sheet as one rigid body, its centroid at C + g.
+    sp, cp = math.sin(phi), math.cos(phi)
+    gx, gy = e * sp, -e * cp
+    fx, fy = force[0] + force[2], force[1] + force[3]
+    speed = math.sqrt(xd * xd + yd * yd)
+    if drag > 0.0 and speed > 0.0:
+        fx -= drag * xd / speed
+        fy -= drag * yd / speed
+    cx, cy = x + gx, y + gy
+    torque = (
+        (-b - cx) * force[1] - (0.0 - cy) * force[0] + (b - cx) * force[3] - (0.0 - cy) * force[2]
+    )
+    phidd = torque / inertia
+    # The buckle, a mode of its own: the ruck's mass and push against the nips' pull.
+    push = _push(params[7], params[8], d)
+    taut = max(d, 1e-9)  # a taut sheet: a ruck of 1 nm's
+    ruck_mass = params[15] * taut ** (-5.0 / 7.0)
+    ruck_damping = params[16] * taut ** (-9.0 / 7.0)
+    ddd = (0.5 * (force[0] - force[2]) - push - ruck_damping * dd) / ruck_mass
+    out[0], out[1], out[2], out[3] = xd, yd, phid, dd
+    out[12] = fx / mass + phidd * gy + phid * phid * gx - 0.5 * sg * ddd
+    out[13] = fy / mass - phidd * gx + phid * phid * gy
+    out[14] = phidd
+    out[15] = ddd
+    return OK
+
+
+@register_jitable
+def return_to_cone(params, s):
+    """A patch whose force the step carried past the cone mu N is put back on it (the return
+    mapping, as `twin.nip_law.after_solve` does); without creep nothing."""
+    if params[3] == 0.0:
+        return
+    cone = params[6]
+    for k in range(2):
+        fa = params[4] / params[13] * s[16 + 2 * k]
+        fc = params[5] / params[14] * s[17 + 2 * k]
+        size = math.sqrt(fa * fa + fc * fc)
+        if size > cone:
+            s[16 + 2 * k] *= cone / size
+            s[17 + 2 * k] *= cone / size
 
 
 @register_jitable
@@ -226,7 +325,7 @@ def sampled_advance(params, s, u, period, n_sub):
     h = period / n_sub
     k = np.empty((4, n))
     stage = np.empty(n)
-    scratch = np.empty(4)
+    scratch = np.empty(N_SLIP)
     for i in range(n_sub):
         for j in range(4):
             if j == 0:
@@ -242,6 +341,7 @@ def sampled_advance(params, s, u, period, n_sub):
             s[m] += h / 6.0 * (k[0, m] + 2.0 * (k[1, m] + k[2, m]) + k[3, m])
             if not math.isfinite(s[m]):
                 return NON_FINITE, i
+        return_to_cone(params, s)
     return OK, n_sub  # the end state is checked when it is measured
 
 
@@ -259,13 +359,14 @@ def _rates(params, s, u, slip):
 
 @dataclass(frozen=True)
 class Measurement:
-    """What the sampled analytic plant reports: time, p, pdot and each nip's slip (2, 2)
-    (world x, y; zero without creep)."""
+    """What the sampled analytic plant reports: time, p, pdot, each nip's slip (2, 2) (world
+    x, y; zero without creep) and whether it slides on its cone (2,)."""
 
     time_s: float
     p: FloatArray
     pdot: FloatArray
     slip_m_s: FloatArray
+    sliding: NDArray[np.bool_]
 
 
 class SampledPlant:
@@ -290,14 +391,16 @@ class SampledPlant:
         self.params = np.array([
             self.model.nip_half_span_m, self.model.wheel_radius_m, self.model.sigma,
             0.0 if cr is None else 1.0,
-            *((1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) if cr is None else (
+            *((1.0, 1.0, 1.0) + (0.0,) * 6 + (1.0, 1.0) + (0.0,) * 3 if cr is None else (
                 cr.k_along_n, cr.k_across_n, cr.cone_n, cr.push_coefficient, cr.stretch_n_m,
-                cr.mass_kg, cr.inertia_kg_m2, cr.centroid_behind_m, cr.drag_n)),
+                cr.mass_kg, cr.inertia_kg_m2, cr.centroid_behind_m, cr.drag_n,
+                cr.sigma_along_m, cr.sigma_across_m, cr.ruck_mass_coefficient,
+                cr.ruck_damping_coefficient, cr.drive_compliance)),
         ])  # fmt: skip
-        self.state = np.zeros(N_SAMPLED)
+        self.state = np.zeros(N_SAMPLED if cr is None else N_SAMPLED_CREEP)
         self.time_s = 0.0
         self._u = np.zeros(4)
-        self._slip = np.zeros(4)
+        self._slip = np.zeros(N_SLIP)
         self._steps = 0
 
     def substeps(self, period_s: float) -> int:
@@ -312,37 +415,52 @@ class SampledPlant:
 
     def reset(self) -> Measurement:
         """t = 0: the sheet as `[initial]`, the wheels rolling at V/r. With creep the sheet
-        starts buckled by `sheet.initial_buckle_m`, like the twin's, and with
+        starts buckled by `sheet.initial_buckle_m`, like the twin's, the patches loaded with
+        the ruck's push and creeping steadily (e = F / k_t, slip -V e / sigma), and with
         `contact.start = "rolling-equilibrium"` the wheels toed in by asin(P / K_across)."""
-        ini, s = self.scenario.initial, np.zeros(N_SAMPLED)
+        ini, s = self.scenario.initial, np.zeros(len(self.state))
         s[X], s[Y], s[PHI], s[DELTA] = ini.x_m, ini.y_m, ini.phi_rad, ini.delta_m
-        s[8] = s[9] = ini.speed_m_s / self.model.wheel_radius_m
-        if self.creep is not None:
+        r = self.model.wheel_radius_m
+        s[8] = s[9] = ini.speed_m_s / r
+        cr = self.creep
+        if cr is not None:
             s[DELTA] = self.scenario.sheet.initial_buckle_m
+            push = cr.push_n(s[DELTA])
             if self.scenario.contact.start == "rolling-equilibrium":
-                ratio = self.creep.push_n(s[DELTA]) / self.creep.k_across_n
-                if abs(ratio) >= 1.0:
+                sine = rolling_equilibrium_sin(push, cr.k_along_n, cr.k_across_n)
+                if not math.isfinite(sine):
                     raise ConfigError(
                         f"contact.start = 'rolling-equilibrium': the initial buckle pushes the "
-                        f"nips with {ratio * self.creep.k_across_n:.3g} N, more than "
-                        f"creep_coefficient_across_n = {self.creep.k_across_n:.4g} N can "
-                        f"balance by steering"
+                        f"nips with {push:.3g} N, more than creep coefficients of "
+                        f"{cr.k_along_n:.4g} / {cr.k_across_n:.4g} N can balance by steering"
                     )
-                s[PHI1], s[PHI2] = math.asin(ratio), -math.asin(ratio)
+                s[PHI1], s[PHI2] = math.asin(sine), -math.asin(sine)
+            steer = (float(s[PHI1]), float(s[PHI2]))
+            e = cr.patch_deflections((push, 0.0, -push, 0.0), steer)
+            s[16:20] = e
+            # Rolling steadily: each patch creeps at V e / sigma, the material moves with it.
+            v = np.zeros(4)
+            for k in range(2):
+                sk, ck = math.sin(steer[k]), math.cos(steer[k])
+                speed = ini.speed_m_s
+                ca = -speed / cr.sigma_along_m * e[2 * k]
+                cc = -speed / cr.sigma_across_m * e[2 * k + 1]
+                v[2 * k] = speed * sk + ca * sk + cc * ck
+                v[2 * k + 1] = speed * ck + ca * ck - cc * sk
+            b, sg = self.model.nip_half_span_m, self.model.sigma
+            s[12:16] = sheet_rates(sg, s[X], s[Y], s[DELTA], -b, 0.0, b, *v)
+            if push >= cr.cone_n:
+                raise ConfigError(
+                    f"analytic.creep = 'linear': the initial buckle pushes each nip with "
+                    f"{push:.3g} N, at or past the cone mu N = {cr.cone_n:.3g} N: the sheet "
+                    f"would start sliding (a larger sheet.initial_buckle_m or nip force holds it)"
+                )
         self.state, self.time_s, self._u, self._steps = s, 0.0, np.zeros(4), 0
-        _, status = _rates(self.params, self.state, self._u, self._slip)
-        if status in (NIP1_SLIDES, NIP2_SLIDES):
-            raise ConfigError(
-                f"analytic.creep = 'linear': at t = 0 nip {status} must already hold more than "
-                f"its cone mu N = {self.creep.cone_n if self.creep else math.nan:.3g} N (the "
-                f"initial buckle's push is {self.creep.push_n(s[DELTA]) if self.creep else 0:.3g} "
-                f"N): the creep law cannot start from a sliding nip"
-            )
         return self._measure(0.0)
 
     def step(self, u: FloatArray, period_s: float) -> Measurement:
-        """Advance one control period with u held; a sliding nip or a collapsed sheet raises
-        `SimulationError` (the state stays at the last good substep)."""
+        """Advance one control period with u held; a collapsed sheet raises `SimulationError`
+        (the state stays at the last good substep)."""
         self._u = np.asarray(u, dtype=float).copy()
         n_sub = self.substeps(period_s)
         status, done = _advance(self.params, self.state, self._u, period_s, n_sub)
@@ -356,13 +474,16 @@ class SampledPlant:
         return self.reset()
 
     def sample(self, measurement: Measurement, scene: bool) -> dict[str, Any]:
-        """A rigid, flat sheet: its section at the nip line, for a scene."""
-        if not scene:
-            return {}
-        return {"section": flat_section(measurement.p, self.scenario.sheet.width_m)}
+        """Whether each nip slides (with creep), and for a scene the rigid, flat sheet's section
+        at the nip line."""
+        out: dict[str, Any] = {} if self.creep is None else {"sliding": measurement.sliding}
+        if scene:
+            out["section"] = flat_section(measurement.p, self.scenario.sheet.width_m)
+        return out
 
     def finish(self, rows: dict[str, list[Any]], wall_s: float) -> None:
-        """The analytic plant keeps no record of its own."""
+        """The analytic plant keeps no record of its own (its sliding, sampled, goes to the
+        run's result: `twin.loop.run_loop`)."""
         return None
 
     def _measure(self, time_s: float) -> Measurement:
@@ -371,22 +492,15 @@ class SampledPlant:
             self._raise(int(status), time_s)
         s = self.state
         p = s[:8].copy()
-        pdot = np.concatenate([rates[:4], s[8:12]])
-        return Measurement(time_s, p, pdot, self._slip.reshape(2, 2).copy())
+        pdot = rates[:8].copy()  # the wheels' rates as they turn (with creep, under load)
+        slip = self._slip[:4].reshape(2, 2).copy()
+        return Measurement(time_s, p, pdot, slip, self._slip[4:] > 0.0)
 
     def _raise(self, status: int, time_s: float) -> None:
         raise self.error(status, time_s)
 
     def error(self, status: int, time_s: float) -> SimulationError:
-        """The error of a plant status (`sampled_rates`: a sliding nip, a collapse, ...)."""
-        if status in (NIP1_SLIDES, NIP2_SLIDES):
-            cone = self.creep.cone_n if self.creep else math.nan
-            return SimulationError(
-                f"nip {status} slides: the traction it must supply exceeds the cone mu N = "
-                f"{cone:.3g} N (the analytic creep law holds only inside the cone; the twin "
-                f"resolves sliding)",
-                time_s=time_s,
-            )
+        """The error of a plant status (`sampled_rates`: a collapse, a non-finite state)."""
         if status == COLLAPSED:
             return SimulationError(
                 "delta reached -2b: the sheet between the nips has no length left", time_s=time_s

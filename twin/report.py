@@ -39,7 +39,8 @@ def run_summary(result: RunResult) -> Summary:
         if result.twin is not None
         else None
     )
-    sliding = 0.0 if twin is None else max(nip.sliding_fraction for nip in twin.slip.values())
+    flags = result.sliding
+    sliding = 0.0 if flags is None or len(flags) == 0 else float(flags.mean(axis=0).max())
     warnings = [*figures.warnings, *(twin.twin_warnings if twin is not None else ())]
     if result.error is not None:
         warnings.insert(0, f"run failed: {result.error}")

@@ -110,6 +110,14 @@ class RunResult:
     wall_time_s: float
     error: SimulationError | None = None
     twin: TwinRecord | None = None
+    #: (n, 2) whether each nip slid, from a plant that models its cone but keeps no
+    #: `TwinRecord` (the analytic creep plant); the twin's is `twin.sliding`.
+    plant_sliding: NDArray[np.bool_] | None = None
+
+    @property
+    def sliding(self) -> NDArray[np.bool_] | None:
+        """(n, 2) whether each nip slid, where the plant says (None on a no-slip plant)."""
+        return self.twin.sliding if self.twin is not None else self.plant_sliding
 
     @property
     def completed(self) -> bool:

@@ -89,9 +89,17 @@ class AnalyticSettings(Table, frozen=True):
     #: as on the twin (any controller); "continuous": the paper's own simulation, the paper's
     #: law inside the ODE with its DSC filter (only `controller.kind = "paper"`).
     loop: Literal["sampled", "continuous"] = "sampled"
-    #: "none": the paper's no-slip model; "linear": each nip creeps by the twin's law (slip =
-    #: traction / K inside the cone mu N, `twin.plant_analytic.CreepLaw`), sampled loop only.
+    #: "none": the paper's no-slip model; "linear": each nip creeps by the twin's law (the
+    #: first-order law of rolling contact inside the cone mu N, `twin.plant_analytic`), the
+    #: sheet a rigid body and its buckle a mode of its own; sampled loop only.
     creep: Literal["none", "linear"] = "none"
+    #: The buckle mode's mass and damping against the ruck theory's (`ruck_mass_kg`, the ruck
+    #: moving through its equilibrium shapes, and `ruck_damping_n_s_m`, its bending
+    #: dissipation): the twin's ruck, identified at 20-280 Hz from the 45-strip A4 sheet
+    #: (`twin.identify.ruck_impedance`, docs/model.md), is 0.15 times as heavy and 7.3 times as
+    #: damped: at those rates the excess is taken up near the nips, not by the whole ruck.
+    ruck_mass_factor: Positive = 0.15
+    ruck_damping_factor: NonNegative = 7.3
 
 
 class CreepMode(enum.Enum):
