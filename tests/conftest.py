@@ -9,6 +9,7 @@ from controllers.paper import PaperController
 from twin.config import Scenario, load_scenario, parse_scenario
 from twin.loop import build_controller
 from twin.model import BuckleConvention, NipModel
+from twin.trajectory import RunResult
 
 
 @pytest.fixture(scope="session")
@@ -80,3 +81,12 @@ def solver_creep(scenario: Scenario, **overrides: object) -> Scenario:
         {"contact.creep": "solver", "simulation.integrator": "discrete", **overrides},
     )
     return parse_scenario(text)
+
+
+def failed_requirements(result: RunResult) -> list[str]:
+    """The names of the scenario's `[[requirements]]` a run fails, as `twin run` judges them."""
+    from twin.report import run_summary
+    from twin.requirements import judge
+
+    verdicts = judge(result.scenario.requirements, run_summary(result))
+    return [v.name for v in verdicts if not v.passed]

@@ -19,17 +19,19 @@ def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert main(["run", "paper", "--plant", "analytic", *out]) == 0
     printed = capsys.readouterr().out
     summary = json.loads((tmp_path / "summary.json").read_text())
-    # The shipped scenario states the paper's targets; the paper's controller meets all four
-    # on the analytic plant: a JUnit suite of four passing cases (README, "The twin in CI").
+    # The shipped scenario states the paper's targets and the twin's two (a settled buckle,
+    # no sliding); the paper's controller meets all six on the analytic plant: a JUnit suite
+    # of six passing cases (README, "The twin in CI").
     assert [(r["name"], r["passed"]) for r in summary["requirements"]] == [
         ("registers laterally", True), ("registers in skew", True),
         ("holds the buckle", True), ("never stretched", True),
+        ("the buckle has settled", True), ("the nips do not slide", True),
     ]  # fmt: skip
-    assert printed.count("    pass  ") == 4 and "FAIL" not in printed
+    assert printed.count("    pass  ") == 6 and "FAIL" not in printed
     import xml.etree.ElementTree as ET
 
     (suite,) = ET.parse(junit).getroot()
-    assert suite.get("tests") == "4" and suite.get("failures") == "0"
+    assert suite.get("tests") == "6" and suite.get("failures") == "0"
     # The terminal shows the summary's own peak, in um to the printed precision.
     peak_line = next(line for line in printed.splitlines() if "peak buckle" in line)
     assert f"{summary['buckle']['peak_m'] * 1e6:.4g} um" in peak_line
@@ -91,12 +93,14 @@ def test_console_script_runs(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
-    # Exit 3: on the typical roller the paper's targets are missed (README, "The twin in CI").
+    # Exit 3: on the typical roller the paper's law loses the buckle and the nips slide
+    # (README, "The twin in CI"; creep-robust holds it: test_twin).
     assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path)]) == 3
     summary = json.loads((tmp_path / "summary.json").read_text())
     verdicts = {r["name"]: r["passed"] for r in summary["requirements"]}
     assert verdicts == {"registers laterally": False, "registers in skew": True,
-                        "holds the buckle": False, "never stretched": False}  # fmt: skip
+                        "holds the buckle": False, "never stretched": True,
+                        "the buckle has settled": True, "the nips do not slide": False}  # fmt: skip
     assert summary["plant"] == "mujoco" and summary["buckle_convention"] == "material"
     assert set(summary["slip"]) == {"nip1", "nip2"}
     for nip in summary["slip"].values():

@@ -160,7 +160,8 @@ def test_the_blocks_are_whole_but_short_at_the_end_of_a_run() -> None:
     is short (the run ends by waiting for it); every sample sent once, in order."""
     scenario = _scenario(duration_s=0.1)
     blocks = _Blocks()
-    fast = run_fast(scenario, MujocoPlant(scenario), build_controller(scenario), [blocks])
+    controller = build_controller(scenario, scenario.simulation.controller_convention)
+    fast = run_fast(scenario, MujocoPlant(scenario), controller, [blocks])
     sizes = [len(b["time_s"]) for b in blocks.blocks]
     assert sum(sizes) == len(fast.trajectory) == 501
     assert sizes == [BLOCK_SAMPLES, 151, 75, 38, 19, 18]

@@ -11,6 +11,7 @@ from tests.conftest import random_states, variant
 from twin.config import Scenario
 from twin.contact_theory import bending_rigidity_n_m, ruck
 from twin.model import DELTA, NipModel, sheet_rates
+from twin.nip_law import rolling_equilibrium_sin
 from twin.plant_mujoco import MujocoPlant
 
 
@@ -109,7 +110,8 @@ def test_any_coefficient_is_reached(straight: Scenario) -> None:
 def test_a_rolling_equilibrium_start_holds_the_ruck_against_creep(paper: Scenario) -> None:
     """Unsteered, the ruck's push makes both nips creep outwards at F V / K (18 mm/s each at
     the default roller): the 5 um buckle is gone in 20 ms. Toed in by asin(F / K_across)
-    (35.5 mrad here) the wheels carry the sheet inwards as fast: delta holds to 0.1 um."""
+    (`rolling_equilibrium_sin`: 37.8 mrad at K 47 / 36 N) the wheels carry the sheet inwards as
+    fast: delta holds to 0.1 um."""
     square = {"initial.x_m": 0.0, "initial.phi_deg": 0.0}
     delta = {}
     for start in ("unsteered", "rolling-equilibrium"):
@@ -120,8 +122,12 @@ def test_a_rolling_equilibrium_start_holds_the_ruck_against_creep(paper: Scenari
             plant.step(np.zeros(4), 2e-4)
         delta[start] = (m0.p[DELTA], plant.measure().p[DELTA], m0)
     start, end, m0 = delta["rolling-equilibrium"]
-    k_across = paper.contact.creep_coefficients_n()[1]
-    assert np.sin(m0.p[6]) == pytest.approx(m0.nips.traction_across_n[0] / k_across, rel=1e-9)
+    k_along, k_across = paper.contact.creep_coefficients_n()
+    push = m0.nips.traction_across_n[0] * np.cos(m0.p[6]) + m0.nips.traction_along_n[0] * np.sin(
+        m0.p[6]
+    )  # world x
+    sine = rolling_equilibrium_sin(push, k_along, k_across)
+    assert np.sin(m0.p[6]) == pytest.approx(sine, rel=1e-6)
     assert m0.p[6] > 0.0 > m0.p[7]  # toe-in
     assert abs(end - start) < 0.1e-6
     start, end, _ = delta["unsteered"]

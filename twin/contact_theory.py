@@ -526,9 +526,12 @@ def ruck_shape(r: Ruck, s: npt.ArrayLike) -> npt.NDArray[np.float64]:
 #: cone mu N ...
 PUSH_FRACTION = 0.4
 #: ... and its negative stiffness across the span, 2 |dP/ddelta|, is at most the nip patch's
-#: tangential stiffness k_t over this margin (then the settled buckle is a stable equilibrium
-#: of the nips, whatever the controller does; below it the ruck snaps through the patches'
-#: compliance: the twin's open loop diverges at 150 1/s at 5 um on the typical roller).
+#: tangential stiffness k_t over this margin: then the settled ruck cannot snap through the
+#: patches' compliance (below it, it does: at the paper's 5 um on the typical roller
+#: 2 |dP/ddelta| is 11 times k_t). Rolling, creep adds the drain instability
+#: gamma = 2 V |dP/ddelta| / K whatever the buckle (the twin's open loop at the printer's
+#: 42 um drains 1.7 um in 25 ms): what a larger buckle buys is time, gamma 100 1/s there
+#: against 2200 1/s at 5 um, for the buckle loop to hold it.
 STIFFNESS_MARGIN = 2.0
 
 
