@@ -171,6 +171,7 @@ def test_model_export(tmp_path: Path) -> None:
 
     sheet = exported.body(SHEET_ROOT).id
     y0 = float(d.xpos[sheet, 1])
-    for _ in range(200):  # 20 ms
+    steps = round(0.02 / exported.opt.timestep)  # 20 ms
+    for _ in range(steps):
         mujoco.mj_step(exported, d)
     assert float(d.xpos[sheet, 1]) - y0 == pytest.approx(0.5 * 0.02, rel=0.05)

@@ -186,7 +186,7 @@ def test_overrides_on_the_parsed_base_equal_the_toml_round_trip(paper_text: str)
         bare = scenario_with_overrides(paper_text, overrides, origin="test", with_text=False)
         assert bare.source_text == "" and replace(bare, source_text=slow.source_text) == slow
     again = scenario_with_overrides(paper_text, {}, origin="test")
-    assert again.controller["k"][3] == 600.0 and again.sheet.n_strips == 45
+    assert again.controller["k"][3] == 600.0 and again.sheet.n_strips == 40
 
 
 def test_an_override_can_add_a_section(paper_text: str) -> None:

@@ -275,15 +275,14 @@ def test_the_paper_controller_loses_the_buckle_where_creep_robust_holds_it(paper
 def test_the_analytic_creep_plant_follows_the_twin(creep_robust: Scenario) -> None:
     """Issue 23's agreement case, K = 50 N with creep-robust: over the whole run the analytic
     creep plant (creep and ruck dynamics, the drives' give) stays within 20 um in x and 0.5 um
-    in delta of the twin (measured 9.1 um, 0.20 um; the twin starts its buckle settled 2.5 %
-    above the 5 um asked, the analytic exactly at it). phi is within 0.25 mrad, not the 0.1
-    asked: 0.19 mrad during the first 30 ms of the 10 deg entry skew (docs/model.md)."""
+    in delta of the twin (measured 10.3 um, 0.11 um). phi is within 0.2 mrad, not the 0.1
+    asked: 0.13 mrad during the first 30 ms of the 10 deg entry skew (docs/model.md)."""
     scenario = _isotropic(creep_robust, 50.0)
     twin = run_mujoco(scenario).trajectory
     analytic = run_analytic(variant(scenario, **CREEP)).trajectory
     assert len(twin) == len(analytic)
     gap = np.abs(twin.p[:, :4] - analytic.p[:, :4]).max(axis=0)
-    assert gap[0] <= 20e-6 and gap[3] <= 0.5e-6 and gap[2] <= 0.25e-3, gap
+    assert gap[0] <= 20e-6 and gap[3] <= 0.5e-6 and gap[2] <= 0.2e-3, gap
 
 
 def _manoeuvre_scenario(paper_text: str, table: str) -> Scenario:

@@ -87,7 +87,8 @@ def test_every_name_resolves_and_a_missing_one_is_named(paper: Scenario) -> None
 def test_exported_model_loads_alone(paper: Scenario, tmp_path: Path) -> None:
     path = export_xml(paper, tmp_path / "paper.xml")
     model = mujoco.MjModel.from_xml_path(str(path))
-    assert model.nq == compile_model(paper).nq and model.opt.timestep == 1e-4
+    assert model.nq == compile_model(paper).nq
+    assert model.opt.timestep == paper.simulation.timestep_s
 
 
 def test_mjcf_servo_gains_are_the_documented_ones() -> None:
@@ -268,12 +269,12 @@ def test_paper_controller_as_printed_on_the_twin(paper: Scenario) -> None:
 
 
 def test_bad_twin_settings_are_named(paper: Scenario) -> None:
-    with pytest.raises(ConfigError, match=r"control_period_s = 0.00025 must be an integer"):
-        with_changes(paper.source_text, c="control_period_s = 2e-4 => control_period_s = 2.5e-4")
+    with pytest.raises(ConfigError, match=r"control_period_s = 0.000225 must be an integer"):
+        with_changes(paper.source_text, c="control_period_s = 2e-4 => control_period_s = 2.25e-4")
     with pytest.raises(ConfigError, match="contact_timeconst_s"):
         with_changes(
             paper.source_text,
-            c="nip_force_n = 2.0 => nip_force_n = 2.0\ncontact_timeconst_s = 1e-4",
+            c="nip_force_n = 2.0 => nip_force_n = 2.0\ncontact_timeconst_s = 5e-5",
         )
     off = with_changes(paper.source_text, y="y_m = 0.010 => y_m = 0.500")
     with pytest.raises(ConfigError, match=r"nip 1 .* is not on the sheet"):

@@ -94,12 +94,14 @@ class AnalyticSettings(Table, frozen=True):
     #: sheet a rigid body and its buckle a mode of its own; sampled loop only.
     creep: Literal["none", "linear"] = "none"
     #: The buckle mode's mass and damping against the ruck theory's (`ruck_mass_kg`, the ruck
-    #: moving through its equilibrium shapes, and `ruck_damping_n_s_m`, its bending
-    #: dissipation): the twin's ruck, identified at 20-280 Hz from the 45-strip A4 sheet
-    #: (`twin.identify.ruck_impedance`, docs/model.md), is 0.15 times as heavy and 7.3 times as
-    #: damped: at those rates the excess is taken up near the nips, not by the whole ruck.
-    ruck_mass_factor: Positive = 0.15
-    ruck_damping_factor: NonNegative = 7.3
+    #: moving through its equilibrium shapes; `ruck_damping_n_s_m`, its bending dissipation).
+    #: Identified on the twin's closed loops (docs/model.md, "The analytic creep plant"): the
+    #: agreement does not depend on the mass (0.1-1 times Rayleigh's agree alike), and needs
+    #: the damping at 5 or more times the bending dissipation (below it the analytic buckle
+    #: loop rings where the twin's does not; 5-10 agree alike): the twin's ruck dissipates more
+    #: than its equilibrium shapes do, as its excess is taken up near the nips first.
+    ruck_mass_factor: Positive = 1.0
+    ruck_damping_factor: NonNegative = 7.0
 
 
 class CreepMode(enum.Enum):
@@ -121,8 +123,14 @@ class SheetKind(enum.Enum):
 #: 1 s); with it 120 strips settle every buckle from 1 um to 1 mm.
 HINGE_ARMATURE_FACTOR = 3.0
 #: The strip sheet is refused past this many radians of its fastest mode per physics step
-#: (`zigzag_rate_rad_s` h): at 3.8 it settled, at 6 it did not (measured, buckles 5 um-1 mm).
-ZIGZAG_STEP_LIMIT = 3.0
+#: (`zigzag_rate_rad_s` h). Settling alone tolerates 3.8 (6 did not settle), but a closed loop
+#: does not: creep-robust on the paper scenario met every requirement with its figures
+#: unchanged (min delta 4.94 um, steering peak 0.42-0.46 rad) up to 0.85 rad a step (80 strips
+#: at 5e-5 s) and degraded past 0.96 (60 strips at 1e-4 s: min delta 3.70 um; 90 at 5e-5 s:
+#: 3.68 um; 80 at 1e-4 s, 1.70 rad a step: 2.3 % sliding, failed; 100 at 1e-4 s lost the
+#: sheet): the mode rings when a wheel crosses a hinge (a nip's normal force dropped to 0 for a
+#: sample at 27 ms at 90 strips) and the buckle loop answers the ringing.
+ZIGZAG_STEP_LIMIT = 0.9
 
 
 class SheetConfig(Table, frozen=True):
@@ -143,7 +151,7 @@ class SheetConfig(Table, frozen=True):
     initial_buckle_m: NonNegative = 5e-6
     #: 45: the settled ruck pushes within 1 % of the heavy elastica from 1 to 500 um (30: -2.3 %
     #: at 5 um), and 90 still runs at the default timestep (models/README.md, "Discretisation").
-    n_strips: Annotated[int, Meta(ge=4, le=400)] = 45
+    n_strips: Annotated[int, Meta(ge=4, le=400)] = 40
     #: Shell only: vertex rows along travel (the columns across are n_strips + 1).
     shell_rows: Annotated[int, Meta(ge=2, le=400)] = 11
     #: The sheet's reference point C (x, y, phi of the paper) is the material point on the
@@ -230,7 +238,7 @@ class ContactConfig(Table, frozen=True):
 class SimulationConfig(Table, frozen=True):
     """MuJoCo settings (optional `[simulation]`); chosen by measurement, models/README.md."""
 
-    timestep_s: Positive = 1e-4
+    timestep_s: Positive = 5e-5
     control_period_s: Positive = 2e-4
     #: Euler: the constraint solve and the velocity update see the same dynamics, so the nips'
     #: law holds on the step MuJoCo takes (implicitfast integrates the wheels' servo damping
