@@ -93,13 +93,14 @@ def test_console_script_runs(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
-    # Exit 3: on the typical roller the paper's law loses the buckle and the nips slide
+    # Exit 3: on the typical roller the paper's law loses the buckle (the sheet pulled taut,
+    # past the strips' -10 nm floor) and a nip slides
     # (README, "The twin in CI"; creep-robust holds it: test_twin).
     assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path)]) == 3
     summary = json.loads((tmp_path / "summary.json").read_text())
     verdicts = {r["name"]: r["passed"] for r in summary["requirements"]}
     assert verdicts == {"registers laterally": False, "registers in skew": True,
-                        "holds the buckle": False, "never stretched": True,
+                        "holds the buckle": False, "never stretched": False,
                         "the buckle has settled": True, "the nips do not slide": False}  # fmt: skip
     assert summary["plant"] == "mujoco" and summary["buckle_convention"] == "material"
     assert set(summary["slip"]) == {"nip1", "nip2"}
@@ -120,7 +121,7 @@ def test_shell_sheet_runs_from_the_cli(tmp_path: Path, paper_text_free: str) -> 
     path = tmp_path / "short.toml"
     text = paper_text_free.replace("duration_s = 0.4", "duration_s = 0.004")
     text = text.replace("nip_force_n = 2.0", 'nip_force_n = 2.0\ncreep = "solver"')
-    text = text.replace("timestep_s = 1e-4 ", 'integrator = "discrete"\ntimestep_s = 1e-4 ')
+    text = text.replace("[simulation]\n", '[simulation]\nintegrator = "discrete"\n')
     path.write_text(text)
     out = tmp_path / "out"
     args = ["run", str(path), "--plant", "mujoco", "--sheet", "shell", "--out", str(out)]

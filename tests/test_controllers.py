@@ -258,12 +258,13 @@ def test_creep_robust_holds_every_roller(creep_robust: Scenario, roller: str) ->
 @pytest.mark.slow
 def test_the_paper_controller_loses_the_buckle_where_creep_robust_holds_it(paper: Scenario) -> None:
     """The shipped paper scenario (rolling equilibrium, default roller) with the paper's law:
-    the buckle drains (delta ends ~5 um short), nip 1 slides half the run, x ends 0.5 mm off;
-    the analytic creep plant predicts the same three failures."""
+    the buckle drains (delta ends ~5 um short, the sheet pulled taut), nip 1 slides half the
+    run, x ends 0.5 mm off; the analytic creep plant predicts the buckle lost and the sliding."""
     twin = run_mujoco(paper)
     assert failed_requirements(twin) == [
         "registers laterally",
         "holds the buckle",
+        "never stretched",
         "the nips do not slide",
     ]
     assert twin.trajectory.p[-1, 3] < 1e-6

@@ -44,16 +44,31 @@ def jit_kernels() -> None:
 
 
 @functools.cache
+def source_digest() -> str:
+    """A hash of this package's and the controllers' sources (16 hex digits): what a cached
+    result computed by this code depends on, beyond its inputs."""
+    import hashlib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for folder in (root, root.parent / "controllers"):
+        for path in sorted(folder.rglob("*.py")):
+            digest.update(path.relative_to(folder).as_posix().encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@functools.cache
 def use_source_keyed_cache() -> None:
-    """Point numba's on-disk cache at a folder named by a hash of this package's and the
-    controllers' sources, unless NUMBA_CACHE_DIR says otherwise.
+    """Point numba's on-disk cache at a folder named by `source_digest`, unless
+    NUMBA_CACHE_DIR says otherwise.
 
     numba invalidates a cached function only when its own file changes, not when a kernel it
     inlines from another file does (`twin.plant_analytic.sampled_rates` compiled into
     `twin.closed_loop`): after such an edit a stale machine code ran silently, reading the
     plant's parameters at the old offsets. Keyed by every source, an edit anywhere compiles
     afresh (once, ~10 s); an unchanged checkout or installed wheel reuses its cache."""
-    import hashlib
     import os
     from pathlib import Path
 
@@ -61,12 +76,6 @@ def use_source_keyed_cache() -> None:
 
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
-    root = Path(__file__).resolve().parent
-    digest = hashlib.sha256()
-    for folder in (root, root.parent / "controllers"):
-        for path in sorted(folder.rglob("*.py")):
-            digest.update(path.relative_to(folder).as_posix().encode())
-            digest.update(path.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    cache = base / "nipstwin" / "numba" / digest.hexdigest()[:16]
+    cache = base / "nipstwin" / "numba" / source_digest()
     numba.config.CACHE_DIR = str(cache)  # type: ignore[attr-defined]

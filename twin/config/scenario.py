@@ -94,13 +94,15 @@ class AnalyticSettings(Table, frozen=True):
     #: sheet a rigid body and its buckle a mode of its own; sampled loop only.
     creep: Literal["none", "linear"] = "none"
     #: The buckle mode's mass and damping against the ruck theory's (`ruck_mass_kg`, the ruck
-    #: moving through its equilibrium shapes; `ruck_damping_n_s_m`, its bending dissipation).
-    #: Identified on the twin's closed loops (docs/model.md, "The analytic creep plant"): the
-    #: agreement does not depend on the mass (0.1-1 times Rayleigh's agree alike), and needs
-    #: the damping at 5 or more times the bending dissipation (below it the analytic buckle
-    #: loop rings where the twin's does not; 5-10 agree alike): the twin's ruck dissipates more
-    #: than its equilibrium shapes do, as its excess is taken up near the nips first.
-    ruck_mass_factor: Positive = 1.0
+    #: moving through its equilibrium shapes; `ruck_damping_n_s_m`, its bending dissipation),
+    #: identified on the twin (docs/model.md, "The analytic creep plant"): the twin's ruck
+    #: answers the nips' 10-300 Hz forces lighter and more damped than its equilibrium shapes
+    #: would (open loop, 0.13-0.43 times the mass, 3-7 times the damping, the fit moving with
+    #: band and record), its excess taken up near the nips before the whole ruck moves. Closed
+    #: loop, the analytic plant gives the twin's verdicts with 0.15 and 7: at the full mass its
+    #: buckle rings under the paper's law at K = 3000 N and under creep-robust on the printer,
+    #: below 5 times the damping under creep-robust at K 10-300 N, where the twin's does not.
+    ruck_mass_factor: Positive = 0.15
     ruck_damping_factor: NonNegative = 7.0
 
 

@@ -1,31 +1,32 @@
 """The no-slip study (`twin study noslip`): where the paper's no-slip assumption holds for a
-real rubber roller, measured on the twin's physical creep law (`twin.nips`), and how far
-MuJoCo's own soft friction is from one. Its cases are in `twin.studies.noslip_cases`, its
-report in `twin.studies.noslip_report`; this module runs one case and the whole study.
+real rubber roller, and which controller holds the sheet there, measured on the twin's physical
+creep law (`twin.nip_law`: the first-order law of rolling contact up to the cone), with the
+analytic creep plant's prediction beside every closed-loop verdict. Its cases are in
+`twin.studies.noslip_cases`, its report in `twin.studies.noslip_report`; this module runs one
+case and the whole study.
 
-Families of cases, each a variation of the shipped `paper` scenario:
+Families of cases:
 
 - **traction**: the traction-curve rig (`twin.traction`) of the typical roller along and
-  across the heading, of a stiff roller, and of MuJoCo's own friction;
-- **closed loop**: the paper's controller on the paper scenario, over the nips' creep
-  coefficient K (20-10000 N, a rubber roller is 20-200 N) and the cone mu N;
-- **open loop** (the `manoeuvre` controller, 80 ms, sheet square and centred): straight feed against
-  a platen drag at three speeds, constant steer and a steering ramp at the paper's peak rate,
-  over K;
-- **comparison**: the same on MuJoCo's own friction (`contact.creep = "solver"`);
-- **controllers**: the paper's controller and the creep-robust one (`controllers.creep_robust`,
-  scenario `paper-creep-robust`) on the paper scenario from the rolling equilibrium, over
-  K = 50-1000 N (and the typical roller in the full study).
+  across the heading, of a stiff roller and of MuJoCo's own friction, and the step response
+  of the law (its response time against sigma / V, over K and V in the full study);
+- **controllers**: the paper's controller and creep-robust on the paper scenario from the
+  rolling equilibrium, over the acceptance matrix (K 10-3000 N, K_across / K_along 0.6-1,
+  sigma 0.5-3x, mu N 1.5-5 N, MuJoCo's own friction): each run at the scenario's (n, h), at
+  (2n, h) and at (n, h / 2), judged by the scenario's own requirements (registration,
+  buckle, never stretched, settled, sticking); *converged* when the three agree. The no-slip
+  assumption *holds* in a run when x, y and delta stay within 10 um and phi within 0.1 mrad
+  of the no-slip kinematics driven by the twin's own wheels over the whole run;
+- **media**: the `printer` scenario over grammage (60-200 g/m^2, thickness in proportion),
+  each medium at the buckle contact theory chooses for it (`operating_point`) at the lowest
+  nip force that makes it feasible; a medium whose ruck does not fit between the nips is
+  refused with its numbers (and the push its ruck would need at the paper's 5 um);
+- **open loop** (the `manoeuvre` controller, 80 ms, sheet square and centred, unsteered):
+  straight feed against a platen drag at three speeds, constant steer and a steering ramp at
+  the paper's peak rate, over K and on MuJoCo's own friction; at h and h / 2, its divergence
+  extrapolated to h -> 0 (2 D(h/2) - D(h): the twin's integrator is first order).
 
-Every run case runs at the scenario's timestep h and at h / 2 (control period and contact time
-constant halved with it). The twin's integrator is first order, so its divergence from the
-continuous kinematics carries an O(h) part of its own (the reconstruction residual halves with
-the step): the verdict uses the divergence extrapolated to h -> 0, 2 D(h/2) - D(h), and the
-case is *converged* when the h / 2 run already gives that verdict. The no-slip assumption
-*holds* in a case when x, y and delta stay within 10 um and phi within 0.1 mrad of the paper's
-no-slip kinematics driven by the twin's own wheels over the whole pass; for closed loop the
-paper's targets are reported too.
-Every closed-loop case leaves its MCAP recording.
+Every closed-loop case leaves the MCAP recording of its (n, h) run.
 """
 
 import hashlib
@@ -43,14 +44,14 @@ from twin.schema import json_text, to_builtins
 from twin.studies.noslip_cases import (
     DIVERGENCE_TOL_M,
     DIVERGENCE_TOL_RAD,
-    TARGET_DELTA_M,
-    TARGET_PHI_RAD,
-    TARGET_X_M,
     Case,
     cases,
     scenario_for,
 )
 from twin.studies.noslip_report import write_report
+
+#: The analytic plant with the twin's creep law, for the prediction beside each verdict.
+ANALYTIC_CREEP = {"analytic.creep": "linear", "analytic.buckle_convention": "material"}
 
 
 # ---------------------------------------------------------------------------- one case
@@ -85,6 +86,32 @@ def _open_loop(scenario: Scenario, case: Case) -> dict[str, Any]:
     }
 
 
+def _judged(result: Any) -> dict[str, Any]:
+    """A closed-loop run as the study reports it: the scenario's requirements judged on its
+    summary (`twin.requirements`), its errors and the window figures."""
+    from twin.report import run_summary
+    from twin.requirements import judge
+
+    s = run_summary(result)
+    verdicts = judge(result.scenario.requirements, s)
+    out: dict[str, Any] = {
+        "passed": all(v.passed for v in verdicts),
+        "failed": [v.name for v in verdicts if not v.passed],
+        "final_error": to_builtins(s.final_error),
+        "late_peak_to_peak_delta_m": s.late.peak_to_peak.delta_m,
+        "sliding_fraction": s.sliding_fraction,
+        "buckle_min_m": s.buckle.min_m,
+        "steer_peak_rad": max(s.steer_peak_rad),
+        "completed": result.completed,
+        "run_error": None if result.error is None else str(result.error),
+    }
+    if s.model_divergence is not None:
+        div = s.model_divergence
+        out["divergence"] = to_builtins(div)
+        out["holds"] = _holds(np.array([div.x_m, div.y_m, div.phi_rad, div.delta_m]))
+    return out
+
+
 def _closed_loop(scenario: Scenario, mcap: Path | None) -> dict[str, Any]:
     from twin.loop import run_mujoco
     from twin.recording import McapRecorder
@@ -96,28 +123,18 @@ def _closed_loop(scenario: Scenario, mcap: Path | None) -> dict[str, Any]:
         with McapRecorder.for_scenario(mcap, scenario, "mujoco") as recorder:
             result = run_mujoco(scenario, sinks=[recorder])
             recorder.close(run_summary(result))
-    s = run_summary(result)
-    if s.slip is None or s.model_divergence is None or s.traction_at_start is None:
+    if result.twin is None:
         raise TwinError(f"case {scenario.name!r}: the run has no twin record")
-    e, div = s.final_error, s.model_divergence
-    return {
-        "final_error": to_builtins(e),
-        "divergence": to_builtins(div),
-        "reconstruction_residual": to_builtins(s.slip_reconstruction_residual),
-        "sliding_fraction": float(np.mean([nip.sliding_fraction for nip in s.slip.values()])),
-        "traction_at_start": s.traction_at_start.fraction_of_cone,
-        "buckle_min_m": s.buckle.min_m,
-        "creep_law": s.creep,
-        "meets_targets": bool(
-            abs(e.x_m) <= TARGET_X_M
-            and abs(e.phi_rad) <= TARGET_PHI_RAD
-            and abs(e.delta_m) <= TARGET_DELTA_M
-            and s.buckle.min_m > -1e-6
-            and result.completed
-        ),
-        "holds": _holds(np.array([div.x_m, div.y_m, div.phi_rad, div.delta_m])),
-        "completed": result.completed,
-    }
+    return _judged(result)
+
+
+def _predicted(scenario: Scenario) -> dict[str, Any]:
+    """The analytic creep plant's verdict on the same scenario (`twin.plant_analytic`)."""
+    from twin.config import parse_scenario, with_overrides
+    from twin.loop import run_analytic
+
+    text = with_overrides(scenario.source_text, ANALYTIC_CREEP)
+    return _judged(run_analytic(parse_scenario(text, origin=f"{scenario.name} (analytic)")))
 
 
 def _traction(scenario: Scenario, case: Case) -> dict[str, Any]:
@@ -142,6 +159,24 @@ def _traction(scenario: Scenario, case: Case) -> dict[str, Any]:
     }
 
 
+def _step(scenario: Scenario, case: Case) -> dict[str, Any]:
+    from twin.traction import step_response
+
+    step = step_response(scenario, case.manoeuvre.removeprefix("step-"))
+    return {
+        "speed_m_s": step.speed_m_s,
+        "creep_coefficient_n": step.creep_coefficient_n,
+        "relaxation_length_m": step.relaxation_length_m,
+        "expected_response_time_s": step.expected_response_time_s,
+        "response_time_s": step.response_time_s,
+        "solver_lag_s": step.solver_lag_s,
+        "response_error": step.response_time_s / (step.expected_response_time_s + step.solver_lag_s)
+        - 1.0,
+        "time_s": step.time_s.tolist(),
+        "force_n": step.force_n.tolist(),
+    }
+
+
 def _xyzd(v: np.ndarray) -> dict[str, float]:
     return {"x_m": float(v[0]), "y_m": float(v[1]), "phi_rad": float(v[2]), "delta_m": float(v[3])}
 
@@ -161,51 +196,56 @@ def _extrapolated(coarse: dict[str, float], fine: dict[str, float]) -> dict[str,
     return {q: max(0.0, 2.0 * fine[q] - coarse[q]) for q in coarse}
 
 
-def _verdict(runs: list[dict[str, Any]], family: str) -> dict[str, Any]:
-    """holds: on the divergence extrapolated to h -> 0; converged: the h / 2 run gives the
-    same verdicts (and, closed loop, the targets met or missed alike)."""
-    coarse, fine = runs
+def _open_verdict(coarse: dict[str, Any], fine: dict[str, Any]) -> dict[str, Any]:
+    """holds: on the divergence extrapolated to h -> 0; converged: the h / 2 run agrees."""
     zero = _extrapolated(coarse["divergence"], fine["divergence"])
     holds = _holds(np.array([zero["x_m"], zero["y_m"], zero["phi_rad"], zero["delta_m"]]))
-    converged = fine["holds"] == holds and coarse.get("meets_targets") == fine.get("meets_targets")
-    return {"divergence_h0": zero, "holds": holds, "converged": converged}
+    return {"divergence_h0": zero, "holds": holds, "converged": fine["holds"] == holds}
 
 
 def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
-    """Run one case at h and h / 2; a case that fails becomes a row with its error."""
+    """Run one case (a closed loop at each of its discretisations, with the analytic
+    prediction); a case that fails becomes a row with its error."""
     start = time.perf_counter()
     row: dict[str, Any] = {
-        "name": case.name,
-        "family": case.family,
-        "manoeuvre": case.manoeuvre,
-        "creep": case.creep,
-        "k_n": case.k_n,
-        "mu_n": case.mu_n,
-        "steer_rad": case.steer_rad,
-        "start": case.start,
-        "controller": case.controller,
-    }
+        "name": case.name, "family": case.family, "manoeuvre": case.manoeuvre,
+        "creep": case.creep, "k_n": case.k_n, "mu_n": case.mu_n, "steer_rad": case.steer_rad,
+        "start": case.start, "controller": case.controller, "roller": case.roller,
+        "medium": case.medium or None,
+    }  # fmt: skip
     try:
         if case.family == "traction":
             scenario = scenario_for(case)
-            row["k_n"] = (
-                scenario.contact.creep_coefficients_n()[0] if case.creep == "physical" else None
-            )
-            row.update(_traction(scenario, case))
+            ks = scenario.contact.creep_coefficients_n()
+            row["k_n"] = ks[0] if case.creep == "physical" else None
+            if case.manoeuvre.startswith("step-"):
+                row.update(_step(scenario, case))
+            else:
+                row.update(_traction(scenario, case))
+        elif case.manoeuvre == "infeasible":
+            row["feasible"] = False
+        elif case.manoeuvre == "closed-loop":
+            runs = {}
+            for disc in case.discretisations:
+                scenario = scenario_for(case, disc)
+                mcap = out_dir / "cases" / f"{case.name}.mcap" if disc == "n,h" else None
+                runs[disc] = _closed_loop(scenario, mcap)
+                if disc == "n,h":
+                    row["n_strips"] = scenario.sheet.n_strips
+                    row["timestep_s"] = scenario.simulation.timestep_s
+                    row["mu_n"] = scenario.contact.cone_n
+                    row["k_along_n"], row["k_across_n"] = scenario.contact.creep_coefficients_n()
+                    row["predicted"] = _predicted(scenario)
+            row.update(runs["n,h"])
+            row["runs"] = runs
+            row["converged"] = len({r["passed"] for r in runs.values()}) == 1
+            row["recording"] = str(out_dir / "cases" / f"{case.name}.mcap")
         else:
-            runs = []
-            for h in (1e-4, 5e-5):
-                scenario = scenario_for(case, h)
-                if case.manoeuvre == "closed-loop":
-                    mcap = out_dir / "cases" / f"{case.name}.mcap" if h == 1e-4 else None
-                    runs.append(_closed_loop(scenario, mcap))
-                else:
-                    runs.append(_open_loop(scenario, case))
-            row.update(runs[0])
-            row["half_step"] = runs[1]
-            row.update(_verdict(runs, case.family))
-            if case.manoeuvre == "closed-loop":
-                row["recording"] = str(out_dir / "cases" / f"{case.name}.mcap")
+            coarse = _open_loop(scenario_for(case, "n,h"), case)
+            fine = _open_loop(scenario_for(case, "n,h/2"), case)
+            row.update(coarse)
+            row["half_step"] = fine
+            row.update(_open_verdict(coarse, fine))
         row["error"] = None
     except (TwinError, SimulationError) as exc:
         row["error"] = str(exc)
@@ -219,9 +259,12 @@ def _work(args: tuple[Case, Path]) -> dict[str, Any]:
 
 
 def case_key(case: Case) -> str:
-    """What a case's result depends on: the case and the scenario text it runs (so that a
-    changed base scenario is not resumed from an old journal)."""
-    text = repr(case) + scenario_for(case).source_text
+    """What a case's result depends on: the case, the scenario text it runs and the code that
+    runs it (so that neither a changed base scenario nor a changed default in the code is
+    resumed from an old journal)."""
+    from twin.kernel import source_digest
+
+    text = repr(case) + scenario_for(case).source_text + source_digest()
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -278,9 +321,17 @@ def _run_cases(
 
 
 def noslip_headline(rows: list[dict[str, Any]]) -> str:
+    closed = [r for r in rows if r["manoeuvre"] == "closed-loop" and not r.get("error")]
+    by = {
+        c: [r for r in closed if r["controller"] == c]
+        for c in sorted({r["controller"] for r in closed})
+    }
+    held = ", ".join(f"{c} meets every requirement in {sum(r['passed'] for r in rs)} of "
+                     f"{len(rs)}" for c, rs in by.items())  # fmt: skip
+    unconverged = sum(1 for r in closed if not r["converged"])
+    agree = sum(1 for r in closed if r["predicted"]["passed"] == r["passed"])
     failed = sum(1 for r in rows if r.get("error"))
-    holds = sum(1 for r in rows if r.get("holds"))
     return (
-        f"the no-slip assumption holds in {holds}, fails in {len(rows) - holds - failed}, "
-        f"{failed} runs failed"
+        f"{held or 'no closed loops'}; {unconverged} unconverged; the analytic creep plant "
+        f"gives the twin's verdict in {agree} of {len(closed)}; {failed} cases failed to run"
     )
