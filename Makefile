@@ -19,8 +19,9 @@ setup: $(STAMP)
 # The main job. Its directories are the Makefile's own (--force: an earlier run's files are
 # replaced whole); exit 3 (a requirement of the scenario failed: a finding, reported with the
 # run) does not fail the job, any other failure does.
-run: $(STAMP)  ## the main job: the paper's scenario in the twin (and analytic), in $(OUT)/
+run: $(STAMP)  ## the main job: the paper's scenario in the twin with both controllers (and analytic), in $(OUT)/
 	$(BIN)/twin run paper --plant mujoco --out $(OUT)/paper --force --junit $(OUT)/paper/junit.xml || [ $$? -eq 3 ]
+	$(BIN)/twin run paper-creep-robust --plant mujoco --out $(OUT)/paper-creep-robust --force --junit $(OUT)/paper-creep-robust/junit.xml || [ $$? -eq 3 ]
 	$(BIN)/twin run paper --plant analytic --out $(OUT)/paper-analytic --force --junit $(OUT)/paper-analytic/junit.xml || [ $$? -eq 3 ]
 
 test: $(STAMP)  ## the default suite (fast; what CI runs)

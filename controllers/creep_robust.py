@@ -39,10 +39,14 @@ stabilise it. A PD on delta in toe terms does: delta'' fed back into v4.
 3. **Integral action** (`ki`, 4 gains on the output errors, 1/s^3), available but off: on the
    paper's step reference it winds up.
 
-Measured on the twin (the paper scenario from the rolling equilibrium, 45 strips, h = 1e-4 s):
-the default roller, K = 10, 300, 1000 and 3000 N and MuJoCo's own friction all hold, late
-delta peak to peak <= 0.004 um, no sliding; the study family `controllers` runs the whole
-matrix (K, anisotropy, sigma, mu N, two discretisations).
+Measured on the twin (the paper scenario from the rolling equilibrium, 40 strips, h = 5e-5 s;
+the no-slip study's controllers family, docs/studies.md): every requirement met on 24 of the
+28 rollers of the acceptance matrix, at three discretisations (late delta peak to peak
+0.001-0.013 um); missed at K = 10 N with sigma 0.5x or 3x and at the two corners combining
+mu N 1.5 N, sigma 3x and K_across = 0.6 K_along. The gain trades between them: at
+`acceleration_per_damping_s` = 0.06 s K = 10 N with sigma 0.5x holds and the typical roller
+with sigma 3x does not; the law measures gamma but not sigma. From the unsteered start it holds
+from K = 1000 N (each nip's drain time delta K / (P V) 7.2 ms), not at 700 N (5.0 ms).
 
 Parameters: the paper's (`controllers.paper`: k, q, tau_s, c; the paper's defaults), `ki`
 (4, >= 0, default zeros), `observer_s` (> 0, default 0.01 s), `ruck_exponent` (default -2/7),

@@ -1,11 +1,12 @@
 """The paper's controller: feedback linearisation (eqs 20-21) plus Dynamic Surface Control
-(eqs 22-25), with the reference trajectory of ERRATA item 15 and the DSC start of item 16.
+(eqs 22-25), with the reference trajectory of docs/model.md's correction 15 and the DSC start
+of its correction 16.
 
 A pure object: it maps an observation (time, p, pdot; eta = pdot[4:8]) and the DSC filter
 state to commands. It never touches a simulator. Two ways to use it:
 
 - sampled, through the controller interface (`controllers.interface`): ``reset(obs)`` starts
-  the filter (ERRATA item 16), ``step(obs, period_s)`` returns the command to hold and
+  the filter (docs/model.md, correction 16), ``step(obs, period_s)`` returns the command to hold and
   advances the filter exactly over the period, as a controller running at a fixed rate would.
   Its signals: v (eq 21), steer_rate_unfiltered (phibar_dot, eq 20), steer_rate_filtered
   (z, eq 24), filter_rate (dz/dt over the period) and surface (S, eq 22).
@@ -139,7 +140,7 @@ def paper_law(params: Sequence[float], t: Num, p: Any, pdot: Any,
     q1, q2, q3, q4 = params[7], params[8], params[9], params[10]
     tau1, tau2, cc1, cc2 = params[11], params[12], params[13], params[14]
     x_d, y0, speed, phi_d, delta_d = params[15], params[16], params[17], params[18], params[19]
-    y_d = y0 + speed * t  # ERRATA item 15: y_d(t) = y0 + V t; x_d, phi_d, delta_d constant
+    y_d = y0 + speed * t  # docs/model.md correction 15: y_d = y0 + V t; x_d, phi_d, delta_d fixed
     # eq 21; the reference's accelerations are zero and only y_d moves (at V)
     v1 = k1 * (0.0 - pdot[X]) + q1 * (x_d - p[X]) + a1
     v2 = k2 * (speed - pdot[Y]) + q2 * (y_d - p[Y]) + a2
@@ -289,13 +290,13 @@ class PaperController:
         )
 
     def initial_filter_state(self, t: float, p: ArrayLike, pdot: ArrayLike) -> FloatArray:
-        """ERRATA item 16: z_k(0) = phibar_k_dot(0) (the filter starts on its input)."""
+        """docs/model.md correction 16: z_k(0) = phibar_k_dot(0), the filter starts on its input."""
         z_any = np.zeros((*np.shape(p)[:-1], 2))
         return self.evaluate(t, p, pdot, z_any).steer_rate_unfiltered.copy()
 
     # ------------------------------------------------------------ the controller interface
     def reset(self, observation: Observation) -> None:
-        """ERRATA item 16: the DSC filter starts on its input, z(0) = phibar_dot(0)."""
+        """docs/model.md correction 16: the DSC filter starts on its input, z(0) = phibar_dot(0)."""
         self.z = self.initial_filter_state(observation.time_s, observation.p, observation.pdot)
         self._speeds = (float(observation.pdot[TH1]), float(observation.pdot[TH2]))
 

@@ -21,7 +21,7 @@ def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixtu
     summary = json.loads((tmp_path / "summary.json").read_text())
     # The shipped scenario states the paper's targets and the twin's two (a settled buckle,
     # no sliding); the paper's controller meets all six on the analytic plant: a JUnit suite
-    # of six passing cases (README, "The twin in CI").
+    # of six passing cases (docs/ci.md).
     assert [(r["name"], r["passed"]) for r in summary["requirements"]] == [
         ("registers laterally", True), ("registers in skew", True),
         ("holds the buckle", True), ("never stretched", True),
@@ -95,7 +95,7 @@ def test_console_script_runs(tmp_path: Path) -> None:
 def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
     # Exit 3: on the typical roller the paper's law loses the buckle (the sheet pulled taut,
     # past the strips' -10 nm floor) and a nip slides
-    # (README, "The twin in CI"; creep-robust holds it: test_twin).
+    # (docs/ci.md; creep-robust holds it: test_twin).
     assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path)]) == 3
     summary = json.loads((tmp_path / "summary.json").read_text())
     verdicts = {r["name"]: r["passed"] for r in summary["requirements"]}

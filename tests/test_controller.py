@@ -55,8 +55,8 @@ def test_command_linearises_outputs(paper: Scenario) -> None:
 
 
 def test_dsc_start(paper: Scenario) -> None:
-    """ERRATA item 16: z(0) = phibar(0); wheels start unsteered so S(0) = z(0) != 0 and u3, u4
-    are C S(0)."""
+    """docs/model.md correction 16: z(0) = phibar(0); wheels start unsteered so S(0) = z(0) != 0
+    and u3, u4 are C S(0)."""
     ctl = build_controller(paper)
     plant = AnalyticPlant(paper.model())
     x0 = closed_loop_initial_state(paper, plant, ctl)
@@ -109,8 +109,8 @@ def test_sampled_step_advances_filter_exactly(paper: Scenario) -> None:
 
 
 def test_reset_starts_the_filter_on_its_input(paper: Scenario) -> None:
-    """ERRATA item 16 through the interface: after reset, the first sampled step has no
-    filter motion (z = phibar), so u3, u4 are C S(0)."""
+    """docs/model.md correction 16 through the interface: after reset, the first sampled step has
+    no filter motion (z = phibar), so u3, u4 are C S(0)."""
     ctl = build_controller(paper)
     x0 = AnalyticPlant(paper.model()).initial_state(paper.initial)
     obs = Observation(0.0, x0[:8], x0[8:])

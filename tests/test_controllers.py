@@ -54,7 +54,7 @@ def test_the_interface_is_importable_from_the_package_root() -> None:
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
 @pytest.mark.slow
 def test_the_worked_example_runs_on_both_plants(tmp_path: Path, plant: str) -> None:
-    """README, "Write your own controller", as written: a module outside the package on
+    """docs/controllers.md, "Write your own controller", as written: a module outside the package on
     PYTHONPATH, named by the scenario docs/examples/centre.toml, run and recorded through
     `twin run` from another directory."""
     out = tmp_path / "out"

@@ -36,7 +36,7 @@ def test_n_times_closed_form_inverse_is_identity(model: NipModel) -> None:
 
 
 def test_det_n(model: NipModel) -> None:
-    """det N = sigma r^4 th1dot th2dot / (2b + delta) (ERRATA, conventions)."""
+    """det N = sigma r^4 th1dot th2dot / (2b + delta) (docs/model.md, the coordinates)."""
     p, eta = random_states(100, seed=3)
     pdot = model.velocities(p, eta)
     _, n = model.linearisation(p, pdot)

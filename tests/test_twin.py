@@ -139,8 +139,8 @@ def test_wheel_speed_difference_gives_analytic_yaw_rate(centred: Scenario) -> No
 
 
 def test_toe_in_buckles_the_sheet_with_the_material_sign(centred: Scenario) -> None:
-    """The buckle-sign question (ERRATA, last section), settled by measurement: with the
-    wheels toed in (phi1 > 0 > phi2) the sheet's delta, measured from its shape, grows at
+    """The buckle-sign question (docs/model.md, "The buckle's sign"), settled by measurement:
+    with the wheels toed in (phi1 > 0 > phi2) the sheet's delta, measured from its shape, grows at
     r sin(phi1) th1dot - r sin(phi2) th2dot (material balance) within 1 %; the paper's eq 12
     predicts the same rate with the opposite sign."""
     t, p, pdot = _hold(solver_creep(centred), (W, W), (0.01, -0.01))
@@ -326,3 +326,35 @@ def test_the_midphase_flag_changes_nothing(paper: Scenario) -> None:
         runs.append(run_loop(short, plant, controller, []))
     np.testing.assert_array_equal(runs[0].trajectory.p, runs[1].trajectory.p)
     np.testing.assert_array_equal(runs[0].twin.slip_along_m_s, runs[1].twin.slip_along_m_s)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("buckle_m", [1e-6, 2e-6, 1e-5, 1e-4, 1e-3])
+def test_any_initial_buckle_starts_where_asked_or_is_refused(
+    paper: Scenario, buckle_m: float
+) -> None:
+    """1 um to 1 mm: the sheet settles into the ruck asked for, within 5 % of its excess length,
+    with the nips sticking; a buckle whose ruck would push the nips past the cone (1 um pushes
+    2.1 N against mu N = 2 N) is refused, naming the push and the cone."""
+    square = {"initial.x_m": 0.0, "initial.phi_deg": 0.0, "sheet.initial_buckle_m": buckle_m}
+    scenario = variant(paper, **square)
+    try:
+        plant = MujocoPlant(scenario)
+    except (ConfigError, ModelError) as exc:
+        assert buckle_m < 2e-6 and "cone" in str(exc), exc
+        return
+    m = plant.measure()
+    assert m.p[DELTA] == pytest.approx(buckle_m, rel=0.05)
+    assert m.nips.friction_force_n.max() < paper.contact.cone_n and not m.nips.sliding.any()
+
+
+@pytest.mark.slow
+def test_a_closed_loop_does_not_move_with_impratio(paper: Scenario) -> None:
+    """Creep-robust at K = 100 N, the relaxation lengths fixed: the same run to the bit at
+    impratio 1 and 5 (the law writes the friction rows' R and reference itself)."""
+    k = {"contact.creep_coefficient_along_n": 100.0, "contact.creep_coefficient_across_n": 100.0,
+         "controller.kind": "creep-robust", "duration_s": 0.1}  # fmt: skip
+    runs = [run_mujoco(variant(paper, **k, **{"simulation.impratio": i})) for i in (1.0, 5.0)]
+    assert all(r.completed for r in runs)
+    np.testing.assert_array_equal(runs[0].trajectory.p, runs[1].trajectory.p)
+    np.testing.assert_array_equal(runs[0].trajectory.u, runs[1].trajectory.u)

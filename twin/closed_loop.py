@@ -217,7 +217,7 @@ def law_sample(
         if pdot[TH2] * last_rates[1] <= 0.0:
             return WHEEL2_SINGULAR
     last_rates[0], last_rates[1] = pdot[TH1], pdot[TH2]
-    if i == 0:  # reset: ERRATA item 16, and the observer starts on w(0)
+    if i == 0:  # reset: docs/model.md, correction 16, and the observer starts on w(0)
         c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
         c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
         start = paper_law(params, t, p, pdot, 0.0, 0.0, c1, s1, c2, s2, 0.0, 0.0, 0.0, 0.0)

@@ -23,7 +23,7 @@ from twin.errors import ConfigError
 from twin.schema import read_text
 from twin.summary import Summary, Verdict
 
-#: Default tolerances (README, "The twin in CI").
+#: Default tolerances (docs/ci.md).
 ATOL_M, ATOL_RAD, ATOL_RATE = 1e-9, 1e-9, 1e-6
 
 FloatArray = NDArray[np.float64]

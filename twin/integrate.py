@@ -2,8 +2,8 @@
 
 Why RK4 and this step: the closed loop's fastest pole is the DSC filter's, -1/tau (tau = 1e-4 s,
 eq 24), so an explicit step must stay below RK4's stability bound 2.785 tau. The step of the
-shipped scenarios, 2.5e-4 s = 2.5 tau, is inside it, and the convergence study in the README
-shows the headline figures within 2.3e-6 (relative) of a 16x finer run there.
+shipped scenarios, 2.5e-4 s = 2.5 tau, is inside it, and the convergence study in
+docs/integration.md shows the headline figures within 2.3e-6 (relative) of a 16x finer run there.
 The closed loop's own RK4 loop is compiled (`twin.closed_loop`); `rk4_step` here advances
 the open-loop plant under a held command.
 

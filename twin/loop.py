@@ -121,7 +121,7 @@ def closed_loop_initial_state(
     scenario: Scenario, plant: AnalyticPlant, controller: PaperController
 ) -> FloatArray:
     x0 = plant.initial_state(scenario.initial)
-    z0 = controller.initial_filter_state(0.0, x0[:8], x0[8:])  # ERRATA item 16
+    z0 = controller.initial_filter_state(0.0, x0[:8], x0[8:])  # docs/model.md, correction 16
     return np.concatenate([x0, z0])
 
 

@@ -1,14 +1,16 @@
-"""The paper's analytic model of the steerable nips (Sec. II-III), errata corrected.
+"""The paper's analytic model of the steerable nips (Sec. II-III), errata corrected ("erratum N"
+is item N of docs/model.md, "Corrections to the printed equations").
 
 This module owns the equations: the Pfaffian constraints A(p) (eq 7), the kinematics G(p)
 (eqs 9-13), the dynamics C(p, pdot), B(p) (eqs 15-17) and the input-output linearisation
 M(x), N(x), N^-1(x) (eqs 19-20). It never imports mujoco: the controller and the analytic plant
 both build on it.
 
-Coordinates (ERRATA, "Conventions"): ``p = [x, y, phi, delta, th1, th2, phi1, phi2]`` with x
-lateral, y longitudinal (direction of travel), phi the sheet angle (counter-clockwise), delta
-the buckle (extra paper between the nips), th_k the wheel rolling angles and phi_k the steering
-angles (clockwise, so a positive steer pushes the sheet towards +x). Wheel k rolls along
+Coordinates (docs/model.md, "The mechanism and its coordinates"):
+``p = [x, y, phi, delta, th1, th2, phi1, phi2]`` with x lateral, y longitudinal (direction of
+travel), phi the sheet angle (counter-clockwise), delta the buckle (extra paper between the
+nips), th_k the wheel rolling angles and phi_k the steering angles (clockwise, so a positive
+steer pushes the sheet towards +x). Wheel k rolls along
 ``j_k = (sin phi_k, cos phi_k)``; nip 1 is at (-b, 0), nip 2 at (b + delta, 0) (eqs 1-2).
 ``eta = [th1dot, th2dot, phi1dot, phi2dot]`` (erratum 9).
 
@@ -23,7 +25,7 @@ components, p of shape (..., 8).
 The buckle-rate sign is an explicit option (`BuckleConvention`): the paper prints
 ``deltadot = r sin(phi2) th2dot - r sin(phi1) th1dot`` (eq 12, `PAPER`); for nips fixed in the
 machine with the paper flowing through them, the material balance between the nips suggests the
-opposite sign (`MATERIAL`, ERRATA "An open physical question"). The sign enters as
+opposite sign (`MATERIAL`, docs/model.md, "The buckle's sign"). The sign enters as
 ``sigma = +1`` or ``-1`` in a34, a44 (eq 7), g41, g42 (eq 12), c4, n43, n44 (eqs 16, 19) and
 in24, in44 (eq 20); rows 1-3 of every matrix are the same under both conventions.
 """
@@ -54,7 +56,7 @@ N_INPUTS = 4
 
 
 class BuckleConvention(enum.Enum):
-    """Sign of the buckle rate in eq 12 (ERRATA, last section)."""
+    """Sign of the buckle rate in eq 12 (docs/model.md, "The buckle's sign")."""
 
     #: As printed: deltadot = r sin(phi2) th2dot - r sin(phi1) th1dot. Reproduces the paper.
     PAPER = "paper"
@@ -355,9 +357,10 @@ class NipModel:
 # ------------------------------------------------------------------------- the reference
 @dataclass(frozen=True)
 class Reference:
-    """The task every controller is given (ERRATA item 15): x_d, phi_d, delta_d constant (a
-    step at t = 0) and y_d(t) = y0 + V t. It belongs to the scenario, not to a controller: the
-    loop records it and the summary measures errors against it whichever controller runs."""
+    """The task every controller is given (docs/model.md correction 15): x_d, phi_d, delta_d
+    constant (a step at t = 0) and y_d(t) = y0 + V t. It belongs to the scenario, not to a
+    controller: the loop records it and the summary measures errors against it whichever
+    controller runs."""
 
     x_m: float = 0.0
     y0_m: float = 0.0

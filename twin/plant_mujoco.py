@@ -11,7 +11,7 @@ scenario's `[actuation]` section; models/README.md gives their time constants.
 Measurement (in SI, per control period), `Measurement`:
 - x, y, phi: the sheet's reference point C (`twin.sheets.layout.reference_point_local`),
   rigid with the flat part left of nip 1 (the root strip; for the shell a rigid fit of that
-  part): x = 0 when C is midway between the nips (ERRATA conventions).
+  part): x = 0 when C is midway between the nips (docs/model.md, the coordinates).
 - delta: the material length of sheet between the two nip contact points minus their
   straight-line distance; its rate from the material velocities at the contacts along the
   line joining them (material in at nip 1, out at nip 2); the buckle height is the highest

@@ -44,7 +44,7 @@ def check_requirements(requirements: tuple[Requirement, ...], where: str = "requ
         if not kinds or not kinds <= {"FloatType", "IntType", "BoolType"}:
             raise ConfigError(
                 f"{label}: metric {req.metric!r} is not a number or a boolean of summary.json "
-                f"(see the README's outputs section for its fields)"
+                f'(see docs/running.md, "Outputs", for its fields)'
             )
         bounds = req.bounds()
         if not bounds:

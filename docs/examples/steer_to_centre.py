@@ -1,4 +1,4 @@
-"""A worked example of a controller of your own (README, "Write your own controller").
+"""A worked example of a controller of your own (docs/controllers.md, "Write your own controller").
 
 It rolls both wheels at the reference speed and steers them together towards x = x_d: the
 sheet is centred laterally, its skew and buckle are left alone (both wheels steer alike, so

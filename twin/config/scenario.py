@@ -82,7 +82,8 @@ class ReferenceSection(Table, frozen=True):
 class AnalyticSettings(Table, frozen=True):
     """How the analytic plant is built and integrated (optional `[analytic]` section)."""
 
-    #: RK4 step: 2.5 tau, inside RK4's stability bound; figures converged to 2.3e-6 (README).
+    #: RK4 step: 2.5 tau, inside RK4's stability bound; figures converged to 2.3e-6
+    #: (docs/integration.md).
     step_s: Positive = 2.5e-4
     buckle_convention: BuckleConvention = BuckleConvention.PAPER
     #: "sampled": the controller runs every `simulation.control_period_s` with its command held,
@@ -414,8 +415,9 @@ def _cross_checks(s: Scenario) -> None:
             raise ConfigError(
                 f"sheet.n_strips = {sheet.n_strips} is too fine for simulation.timestep_s = "
                 f"{sim.timestep_s!r}: the strip chain's fastest mode ({rate:.3g} rad/s) would "
-                f"turn {rate * sim.timestep_s:.2f} rad a step, past the {ZIGZAG_STEP_LIMIT:g} it "
-                f"settles at; use at most {most} strips at this timestep, or a smaller timestep"
+                f"turn {rate * sim.timestep_s:.2f} rad a step, past the {ZIGZAG_STEP_LIMIT:g} at "
+                f'which a closed loop stays converged (models/README.md, "Discretisation"); '
+                f"use at most {most} strips at this timestep, or a smaller timestep"
             )
     if contact.contact_timeconst_s < 2.0 * sim.timestep_s:
         raise ConfigError(

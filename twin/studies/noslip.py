@@ -235,7 +235,9 @@ def run_case(case: Case, out_dir: Path) -> dict[str, Any]:
                     row["timestep_s"] = scenario.simulation.timestep_s
                     row["mu_n"] = scenario.contact.cone_n
                     row["k_along_n"], row["k_across_n"] = scenario.contact.creep_coefficients_n()
-                    row["predicted"] = _predicted(scenario)
+                    # The analytic plant has no model of MuJoCo's own friction.
+                    physical = case.creep == "physical"
+                    row["predicted"] = _predicted(scenario) if physical else None
             row.update(runs["n,h"])
             row["runs"] = runs
             row["converged"] = len({r["passed"] for r in runs.values()}) == 1
@@ -329,9 +331,10 @@ def noslip_headline(rows: list[dict[str, Any]]) -> str:
     held = ", ".join(f"{c} meets every requirement in {sum(r['passed'] for r in rs)} of "
                      f"{len(rs)}" for c, rs in by.items())  # fmt: skip
     unconverged = sum(1 for r in closed if not r["converged"])
-    agree = sum(1 for r in closed if r["predicted"]["passed"] == r["passed"])
+    predicted = [r for r in closed if r["predicted"] is not None]
+    agree = sum(1 for r in predicted if r["predicted"]["passed"] == r["passed"])
     failed = sum(1 for r in rows if r.get("error"))
     return (
         f"{held or 'no closed loops'}; {unconverged} unconverged; the analytic creep plant "
-        f"gives the twin's verdict in {agree} of {len(closed)}; {failed} cases failed to run"
+        f"gives the twin's verdict in {agree} of {len(predicted)}; {failed} cases failed to run"
     )

@@ -64,8 +64,9 @@ def _controllers_section(rows: list[dict[str, Any]]) -> list[str]:
             if r is None or r.get("error"):
                 line += f" {'error: ' + r['error'][:40] if r else 'n/a'} | | | |"
                 continue
+            predicted = "n/a" if r["predicted"] is None else _verdict(r["predicted"])
             line += (f" {_verdict(r)} | {_fmt(r['late_peak_to_peak_delta_m'], 1e6)} | "
-                     f"{_yes(r['converged'])} | {_verdict(r['predicted'])} |")  # fmt: skip
+                     f"{_yes(r['converged'])} | {predicted} |")  # fmt: skip
         lines.append(line)
     lines += ["", "![the acceptance matrix](controllers_matrix.png)", "",
               "![convergence](convergence.png)", ""]  # fmt: skip
@@ -83,12 +84,13 @@ def _summary_lines(closed: list[dict[str, Any]]) -> list[str]:
             passed = [r["roller"] or r["name"] for r in fam if r["passed"]]
             missed = [r["roller"] or r["name"] for r in fam if not r["passed"]]
             unconverged = [r["roller"] or r["name"] for r in fam if not r["converged"]]
-            agree = sum(r["predicted"]["passed"] == r["passed"] for r in fam)
+            predicted = [r for r in fam if r["predicted"] is not None]
+            agree = sum(r["predicted"]["passed"] == r["passed"] for r in predicted)
             out.append(
                 f"- **{c}**, {family}: meets every requirement in {len(passed)} of {len(fam)} "
                 f"cases (misses: {', '.join(missed) or 'none'}); unconverged: "
                 f"{', '.join(unconverged) or 'none'}; the analytic creep plant gives the twin's "
-                f"verdict in {agree} of {len(fam)}"
+                f"verdict in {agree} of {len(predicted)}"
             )
     return out
 
@@ -282,11 +284,11 @@ def _matrix_figure(rows: list[dict[str, Any]], out_dir: Path, plt: Any) -> None:
             if r is None:
                 continue
             y = i + (j - 0.5 * (len(controllers) - 1)) * 0.3
-            for value, marker, offset in (
-                (r["late_peak_to_peak_delta_m"], "o" if r["passed"] else "X", 0.0),
-                (r["predicted"]["late_peak_to_peak_delta_m"],
-                 "s" if r["predicted"]["passed"] else "P", 0.1),
-            ):  # fmt: skip
+            marks = [(r["late_peak_to_peak_delta_m"], "o" if r["passed"] else "X", 0.0)]
+            if r["predicted"] is not None:
+                p = r["predicted"]
+                marks.append((p["late_peak_to_peak_delta_m"], "s" if p["passed"] else "P", 0.1))
+            for value, marker, offset in marks:
                 face = f"C{j}" if (marker in "sP" or r["converged"]) else "none"
                 ax.semilogx(max(value, 1e-10) * 1e6, y + offset, marker, ms=7, color=f"C{j}",
                             mfc=face, alpha=0.55 if marker in "sP" else 1.0)  # fmt: skip
