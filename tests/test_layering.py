@@ -16,12 +16,32 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+def _runtime_nodes(tree: ast.AST, facade: bool = False) -> list[ast.AST]:
+    """Every node of `tree` but those under `if TYPE_CHECKING:` (imports for the type checker
+    only: they never run), and for a `facade` (the package root `twin`, whose `twin.run`
+    imports the pipeline when called, so that `import twin` stays light) those inside
+    functions."""
+    out: list[ast.AST] = []
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        out.append(node)
+        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING":
+            todo.extend(node.orelse)
+            continue
+        if facade and isinstance(node, ast.FunctionDef):
+            continue
+        todo.extend(ast.iter_child_nodes(node))
+    return out
+
+
 def _imports() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for package in ("twin", "controllers"):
         for path in (ROOT / package).rglob("*.py"):
             names: set[str] = set()
-            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+            for node in _runtime_nodes(tree, facade=_module_name(path) == "twin"):
                 if isinstance(node, ast.Import):
                     names.update(alias.name for alias in node.names)
                 elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
@@ -138,5 +158,20 @@ def test_the_command_line_and_the_plant_do_not_load_numba() -> None:
         "assert 'numba' not in sys.modules, sorted(m for m in sys.modules if 'numba' in m)[:5]\n"
         "import twin.closed_loop\n"
         "assert 'numba' in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_importing_the_package_loads_no_simulator() -> None:
+    """`import twin` (for `twin.run`, or for `controllers` reaching `twin.model`) loads neither
+    mujoco, numba nor matplotlib: `twin.run` imports the pipeline when it is called."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, twin\n"
+        "heavy = [m for m in ('mujoco', 'numba', 'matplotlib') if m in sys.modules]\n"
+        "assert not heavy, heavy\n"
+        "assert callable(twin.run)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

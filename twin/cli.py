@@ -18,18 +18,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from twin.budget import BUDGET_GIB, MAX_RUNS, MAX_STEPS, check_run
+from twin.budget import BUDGET_GIB, MAX_RUNS, MAX_STEPS
 from twin.compare import ATOL_M, ATOL_RAD, ATOL_RATE
 from twin.config import (
     Scenario,
     load_scenario,
-    parse_scenario,
     shipped_scenarios,
-    with_overrides,
 )
-from twin.errors import ConfigError, TwinError, writing
-from twin.outdir import OutputDir
-from twin.progress import Bar, Progress, ProgressSink
+from twin.errors import ConfigError, TwinError
+from twin.progress import Bar
 from twin.report import FIGURES
 from twin.requirements import check_plant, judge, parse_requirements, print_verdicts, write_junit
 from twin.schema import read_text
@@ -200,12 +197,6 @@ def print_table(summary: Summary) -> None:
         print(f"  {key:<{width}}  {value}")
     for warning in summary.warnings:
         print(f"  warning: {warning}")
-
-
-def with_sheet_kind(scenario: Scenario, kind: str) -> Scenario:
-    """The scenario with its sheet model replaced (`--sheet`), validated like any scenario."""
-    text = with_overrides(scenario.source_text, {"sheet.kind": kind})
-    return parse_scenario(text, origin=f"scenario {scenario.name!r} with --sheet {kind}")
 
 
 def _failed(exc: TwinError, what: str) -> int:
@@ -439,16 +430,12 @@ def _main(argv: Sequence[str] | None = None) -> int:
         return _check(args)
     if args.command == "compare":
         return _compare(args)
-    try:
-        scenario = load_scenario(args.scenario)
-        if getattr(args, "sheet", None):
-            scenario = with_sheet_kind(scenario, args.sheet)
-        if args.command == "run":  # the controller checks its parameters before any output
-            from twin.loop import build_controller
+    from twin.pipeline import prepare, scenario_for
 
-            build_controller(scenario)
-            estimate = check_run(scenario, args.plant, args.budget_gib, args.max_steps)
-            check_plant(scenario.requirements, args.plant)
+    try:
+        scenario = scenario_for(args.scenario, sheet=getattr(args, "sheet", None))
+        if args.command == "run":  # the controller checks its parameters before any output
+            estimate = prepare(scenario, args.plant, args.budget_gib, args.max_steps)
             if max(estimate.memory_bytes, estimate.disk_bytes) > NOTE_BYTES:
                 print(f"twin: note: this run is large: {estimate.describe()}", file=sys.stderr)
     except ConfigError as exc:
@@ -458,53 +445,27 @@ def _main(argv: Sequence[str] | None = None) -> int:
         return _export(scenario, args.file)
     if args.command == "traction":
         return _traction(scenario, args.direction, args.out, args.step)
-    from twin.recording import McapRecorder, server
+    from twin.pipeline import run
 
-    server.start()  # the recording's writer server boots while the rest is imported
-    # Imported here so that `twin scenarios` and bad input answer without loading matplotlib.
-    from twin.loop import analytic_rows, run_analytic, run_mujoco
-    from twin.report import FigureDrawing, write_records
-    from twin.rerun_view import write_rrd
-    from twin.stop import stop_on_signals
-
-    with OutputDir(args.out, "run", force=args.force) as out, writing(args.out, "write into"):
-        _warn_leftovers(out)
-        mcap_path = out.staging / f"{scenario.name}.mcap"
-        final = args.out / mcap_path.name
-        try:
-            with (
-                stop_on_signals(),
-                McapRecorder.for_scenario(mcap_path, scenario, args.plant) as recorder,
-            ):
-                if args.plant == "analytic":
-                    result = run_analytic(scenario)
-                    for row in analytic_rows(result):
-                        recorder.write(row)
-                else:
-                    progress = Progress(estimate.samples, "twin", args.quiet)
-                    result = run_mujoco(scenario, sinks=[recorder, ProgressSink(progress)])
-                    progress.close()
-                summary = write_records(result, out.staging)
-                # Drawn by forked workers while the replay is built (before Rerun starts
-                # its threads).
-                drawing = FigureDrawing(result, out.staging, args.figures)
-                recorder.close(summary)
-            # The replay from what the recorder wrote (equal to reading the file back).
-            write_rrd(recorder.recording(), out.staging / f"{scenario.name}.rrd")
-            drawing.wait()
-        except TwinError as exc:
-            if isinstance(exc, ConfigError):
-                raise
-            print(f"twin: run failed: {exc} (recording so far, closed: {final})", file=sys.stderr)
-            return EXIT_FAILED
+    try:
+        done = run(scenario, args.plant, out=args.out, figures=args.figures, force=args.force,
+                   progress=not args.quiet, budget_gib=args.budget_gib,
+                   max_steps=args.max_steps)  # fmt: skip
+    except TwinError as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        final = args.out / f"{scenario.name}.mcap"
+        print(f"twin: run failed: {exc} (recording so far, closed: {final})", file=sys.stderr)
+        return EXIT_FAILED
+    summary = done.summary
     print_table(summary)
     print_verdicts(summary.requirements)
     print(f"  outputs in {args.out}/")
     suite = f"{scenario.name} ({args.plant} plant)"
     if args.junit is not None:
         write_junit(args.junit, [(suite, summary.requirements, summary.wall_time_s or 0.0)])
-    if not result.completed:
-        print(f"twin: run failed: {result.error}", file=sys.stderr)
+    if not done.completed:
+        print(f"twin: run failed: {done.result.error}", file=sys.stderr)
         return EXIT_FAILED
     return _requirements_exit(summary.requirements)
 
@@ -578,12 +539,6 @@ def _compare(args: argparse.Namespace) -> int:
         )
         return EXIT_REQUIREMENT
     return EXIT_OK
-
-
-def _warn_leftovers(out: OutputDir) -> None:
-    for folder in out.leftovers:
-        print(f"twin: warning: {folder} holds what a twin process that was killed had written "
-              "(a recording so far, `twin info` reads it); kept", file=sys.stderr)  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

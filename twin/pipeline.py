@@ -1,0 +1,173 @@
+"""One run from a scenario to its outputs: the library call that the command line (`twin run`),
+tests and notebooks share.
+
+    import twin
+    result = twin.run("paper", plant="mujoco", overrides={"contact.nip_force_n": 3.0})
+    result.summary.final_error.x_m, result.passed, result.trajectory.p, result.twin
+
+`run` loads the scenario (a shipped name, a TOML path, or a `Scenario`), applies overrides in
+the sweeps' key grammar (`"section.key"`, `"controller.k[3]"`), checks the controller's
+parameters, the run's budget and the requirements against the plant before anything runs,
+and runs it. Without `out` nothing is written; with `out` it writes the same directory as
+`twin run --out` (claimed, locked, staged and published whole: summary.json, scenario.toml,
+trajectory.npz, the figures, the MCAP recording and its Rerun replay), and a run that fails
+half-way still leaves them, closed, up to the failure.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from twin.budget import BUDGET_GIB, MAX_STEPS, Estimate, check_run
+from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
+from twin.errors import ConfigError
+from twin.summary import Summary
+from twin.trajectory import RunResult, Trajectory, TwinRecord
+
+PLANTS = ("analytic", "mujoco")
+
+
+@dataclass(frozen=True)
+class Run:
+    """A finished (or failed) run: its record, its summary with the requirements judged, and
+    where its outputs went (None: not written)."""
+
+    result: RunResult
+    summary: Summary
+    out: Path | None
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.result.scenario
+
+    @property
+    def trajectory(self) -> Trajectory:
+        return self.result.trajectory
+
+    @property
+    def twin(self) -> TwinRecord | None:
+        """What only the MuJoCo twin measures; None on the analytic plant."""
+        return self.result.twin
+
+    @property
+    def completed(self) -> bool:
+        return self.result.completed
+
+    @property
+    def passed(self) -> bool:
+        """The run completed and met every requirement of its scenario."""
+        return self.completed and all(v.passed for v in self.summary.requirements)
+
+
+def scenario_for(
+    scenario: str | Path | Scenario,
+    overrides: Mapping[str, Any] | None = None,
+    sheet: str | None = None,
+) -> Scenario:
+    """The scenario to run: loaded, with `overrides` applied and its sheet model replaced by
+    `sheet` ("strips" or "shell"), validated as any scenario is (a `ConfigError` names the key)."""
+    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    changes = dict(overrides or {})
+    if sheet is not None:
+        changes["sheet.kind"] = sheet
+    if not changes:
+        return base
+    origin = f"scenario {base.name!r} with {', '.join(sorted(changes))}"
+    return parse_scenario(with_overrides(base.source_text, changes), origin=origin)
+
+
+def prepare(scenario: Scenario, plant: str, budget_gib: float = BUDGET_GIB,
+            max_steps: int = MAX_STEPS) -> Estimate:  # fmt: skip
+    """Everything checked before a run: the plant's name, the controller's parameters (it is
+    built once), the run's size against its budget, the requirements against the plant.
+    Returns the estimate; bad input is a `ConfigError`."""
+    from twin.loop import build_controller
+    from twin.requirements import check_plant
+
+    if plant not in PLANTS:
+        raise ConfigError(f"plant must be one of {list(PLANTS)}, got {plant!r}")
+    build_controller(scenario)
+    estimate = check_run(scenario, plant, budget_gib, max_steps)
+    check_plant(scenario.requirements, plant)
+    return estimate
+
+
+def run(
+    scenario: str | Path | Scenario,
+    plant: str = "analytic",
+    *,
+    out: str | Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    sheet: str | None = None,
+    figures: str = "all",
+    force: bool = False,
+    progress: bool = False,
+    budget_gib: float = BUDGET_GIB,
+    max_steps: int = MAX_STEPS,
+) -> Run:
+    """Run `scenario` on `plant` (module docstring). `figures`: "none", "paper" or "all" (with
+    `out`); `force`: clear an `out` made by something else first; `progress`: a progress bar
+    on stderr for the twin. A run that fails half-way returns normally, its result carrying
+    the error (`Run.completed` False); bad input raises `ConfigError` before anything runs."""
+    sc = scenario_for(scenario, overrides, sheet)
+    estimate = prepare(sc, plant, budget_gib, max_steps)
+    if out is None:
+        return _in_memory(sc, plant, estimate, progress)
+    return _to_directory(sc, plant, Path(out), estimate, figures, force, progress)
+
+
+def _simulate(scenario: Scenario, plant: str, estimate: Estimate, progress: bool,
+              sinks: list[Any]) -> RunResult:  # fmt: skip
+    from twin.loop import analytic_rows, run_analytic, run_mujoco
+    from twin.progress import Progress, ProgressSink
+
+    if plant == "analytic":
+        result = run_analytic(scenario)
+        for sink in sinks:
+            for row in analytic_rows(result):
+                sink.write(row)
+        return result
+    bar = Progress(estimate.samples, "twin", quiet=not progress)
+    result = run_mujoco(scenario, sinks=[*sinks, ProgressSink(bar)])
+    bar.close()
+    return result
+
+
+def _in_memory(scenario: Scenario, plant: str, estimate: Estimate, progress: bool) -> Run:
+    from twin.report import run_summary
+
+    result = _simulate(scenario, plant, estimate, progress, [])
+    return Run(result, run_summary(result), None)
+
+
+def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
+                  figures: str, force: bool, progress: bool) -> Run:  # fmt: skip
+    from twin.errors import writing
+    from twin.outdir import OutputDir
+    from twin.recording import McapRecorder, server
+    from twin.report import FigureDrawing, write_records
+    from twin.rerun_view import write_rrd
+    from twin.stop import stop_on_signals
+
+    server.start()  # the recording's writer server boots while the rest is imported
+    with OutputDir(out, "run", force=force) as claimed, writing(out, "write into"):
+        for folder in claimed.leftovers:
+            print(f"twin: warning: {folder} holds what a twin process that was killed had "
+                  "written (a recording so far, `twin info` reads it); kept",
+                  file=sys.stderr)  # fmt: skip
+        mcap = claimed.staging / f"{scenario.name}.mcap"
+        with stop_on_signals(), McapRecorder.for_scenario(mcap, scenario, plant) as recorder:
+            result = _simulate(scenario, plant, estimate, progress, [recorder])
+            summary = write_records(result, claimed.staging)
+            # Drawn by forked workers while the replay is built (before Rerun starts its
+            # threads).
+            drawing = FigureDrawing(result, claimed.staging, figures)
+            recorder.close(summary)
+        # The replay from what the recorder wrote (equal to reading the file back).
+        write_rrd(recorder.recording(), claimed.staging / f"{scenario.name}.rrd")
+        drawing.wait()
+    return Run(result, summary, out)
