@@ -358,3 +358,34 @@ def test_a_closed_loop_does_not_move_with_impratio(paper: Scenario) -> None:
     assert all(r.completed for r in runs)
     np.testing.assert_array_equal(runs[0].trajectory.p, runs[1].trajectory.p)
     np.testing.assert_array_equal(runs[0].trajectory.u, runs[1].trajectory.u)
+
+
+@pytest.mark.slow
+def test_the_closed_loop_creeps_by_the_law_along_the_heading_too(paper: Scenario) -> None:
+    """Creep-robust at K = 200 N through the paper's manoeuvre (steering rates to 25 rad/s):
+    of the quasi-steady samples (the law's transient term under 5 % of its steady one, the
+    traction above 0.01 N, the nip sticking) over 90 % read the law's slip -V F / K within 5 %,
+    along the heading as across it (measured: 96.8 % of 1037 along, 96.4 % across). Before
+    the arched strips were built on their hinges and Euler replaced implicitfast, none did
+    along (18 mm/s of extra along-slip at 31 rad/s of steering)."""
+    k = 200.0
+    scenario = variant(paper, **{"contact.creep_coefficient_along_n": k,
+                                 "contact.creep_coefficient_across_n": k,
+                                 "controller.kind": "creep-robust"})  # fmt: skip
+    result = run_mujoco(scenario)
+    tr, tw = result.trajectory, result.twin
+    assert result.completed and tw is not None
+    speed = R * np.abs(tr.pdot[:, TH1 : TH2 + 1])
+    period = scenario.simulation.control_period_s
+    for force, slip, sigma in zip(
+        (tw.traction_along_n, tw.traction_across_n),
+        (tw.slip_along_m_s, tw.slip_across_m_s),
+        scenario.contact.relaxation_lengths_m(),
+        strict=True,
+    ):
+        steady = -speed * force / k
+        transient = np.gradient(force, period, axis=0) * sigma / k
+        quasi = (np.abs(transient) < 0.05 * np.abs(steady)) & (np.abs(force) > 0.01)
+        quasi &= ~tw.sliding
+        within = np.abs(slip - steady) <= 0.05 * np.abs(steady)
+        assert quasi.sum() > 500 and within[quasi].mean() >= 0.9, within[quasi].mean()
