@@ -12,24 +12,28 @@ Two forms, one model:
 
 With ``[analytic] creep = "linear"`` each nip follows the twin's law (`twin.nip_law`): the
 first-order law of rolling contact, its contact patch a spring k_t = K / sigma in series with
-the creep K / V in each direction of the heading (a Maxwell element), up to the cone mu N
-(beyond it this model has no answer: the run stops, naming the nip). The sheet is then a
-mechanism of its own, ``[p (8), eta (4), (x, y, phi, delta)_dot (4), e (4)]``, e the patches'
-deflections (along and across, nip 1 then 2), the traction of nip k F_k = k_t e_k:
+the creep K / V in each direction of the heading (a Maxwell element), up to the cone mu N, on
+which the patch slides (its force turns but does not grow: the twin's return mapping; the
+plant reports it in `Measurement.sliding`). The sheet is then a mechanism of its own,
+``[p (8), eta (4), (x, y, phi, delta)_dot (4), e (4)]``, e the patches' deflections (along
+and across, nip 1 then 2), the traction of nip k F_k = k_t e_k:
 
 - the sheet's material at the nips moves at the sheet's rates (the kinematics of eqs 9-12
-  inverted: `sheet_rates`), the wheels' at r th_dot along their heading; their difference is
-  the slip, and each patch deflects at e_dot = -s - (V / sigma) e;
+  inverted: `sheet_rates`), the wheels' at r th_dot along their heading, th_dot less what the
+  drive's rate servo gives way under the traction's torque (r F_along / k_v); their difference
+  is the slip, and each patch deflects at e_dot = -s - (V / sigma) e;
 - the sheet is one rigid body (mass, inertia about its centroid) under the nips' tractions
-  and the platen drag; the buckle is a mode of its own: its excess length delta has the
-  ruck's effective mass M(delta) (`twin.contact_theory.ruck_mass_kg`: the ruck lifts as it
-  fills, 2.9 kg against delta at 5 um) and the ruck's push P(delta) (~ delta^(-2/7), Vella's
-  heavy-elastica ruck; a stretched sheet pulls back elastically), driven by the nips'
-  lateral tractions against each other: M delta_dd = (F_1x - F_2x) / 2 - P(delta).
+  and the platen drag; the buckle is a mode of its own, driven by the nips' lateral tractions
+  against each other: M(delta) delta_dd = (F_1x - F_2x) / 2 - P(delta) - c(delta) delta_d,
+  P the ruck's push (~ delta^(-2/7), Vella's heavy-elastica ruck; a stretched sheet pulls
+  back elastically), M its effective mass and c its bending dissipation
+  (`twin.contact_theory.ruck_mass_kg`, `ruck_damping_n_s_m`), scaled by
+  `[analytic] ruck_mass_factor` and `ruck_damping_factor` (identified on the twin's closed
+  loops: docs/model.md, "The analytic creep plant").
 
 This is the twin's physics reduced to 8 dofs: its buckle mode is the open-loop instability the
-twin shows at small buckles (the ruck's negative stiffness beyond the patches': 150-170 1/s at
-5 um on the typical roller, the twin 150), and its lag the patches'.
+twin shows at small buckles (121 1/s at 5 um on the typical roller, the twin 154), and its lag
+the patches'.
 
 The command is a value handed in by the loop; this module imports no controller.
 """
