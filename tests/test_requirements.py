@@ -168,6 +168,13 @@ def test_two_runs_of_one_scenario_compare_exactly_equal(
     )
     assert code == 0 and "DIFFERS" not in out and figure.stat().st_size > 1000
     assert "final error x" in out and "baseline" in out
+    # Without --figure the figure goes beside the --junit report, and without either nowhere
+    # (never into the working directory).
+    report = tmp_path / "reports" / "compare.xml"
+    assert cli(["compare", str(baseline), str(again), "--junit", str(report)], capsys)[0] == 0
+    assert (report.parent / "compare.png").stat().st_size > 1000
+    _, out, _ = cli(["compare", str(baseline), str(again)], capsys)
+    assert "differences over time" not in out and not (Path.cwd() / "compare.png").exists()
 
 
 def test_a_changed_gain_differs_and_names_the_signal(

@@ -105,8 +105,9 @@ def _parser() -> argparse.ArgumentParser:
         default=ATOL_RATE,
         help=f"tolerance of wheel rates and slip (default {ATOL_RATE:g} /s)",
     )
-    compare.add_argument("--figure", type=Path, default=Path("compare.png"),
-                         help="the differences over time (default ./compare.png)")  # fmt: skip
+    compare.add_argument("--figure", type=Path, default=None,
+                         help="the differences over time (default: compare.png beside the "
+                              "--junit report; none without either)")  # fmt: skip
     compare.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
     replay = sub.add_parser("replay", help="rebuild the Rerun recording of an MCAP archive")
     replay.add_argument("file", type=Path)
@@ -524,8 +525,12 @@ def _compare(args: argparse.Namespace) -> int:
     print(f"\n  {'':<18}  {'baseline':>16}  {'candidate':>16}")
     for key in a:
         print(f"  {key:<18}  {a[key]:>16}  {b.get(key, 'n/a'):>16}")
-    compare.figure(base, cand, args.figure)
-    print(f"  differences over time: {args.figure}")
+    figure = args.figure
+    if figure is None and args.junit is not None:
+        figure = args.junit.parent / "compare.png"
+    if figure is not None:
+        compare.figure(base, cand, figure)
+        print(f"  differences over time: {figure}")
     verdicts = compare.verdicts(differences)
     if args.junit is not None:
         write_junit(args.junit, [(f"compare {cand.summary.scenario}", verdicts, 0.0)])
