@@ -389,3 +389,24 @@ def test_the_closed_loop_creeps_by_the_law_along_the_heading_too(paper: Scenario
         quasi &= ~tw.sliding
         within = np.abs(slip - steady) <= 0.05 * np.abs(steady)
         assert quasi.sum() > 500 and within[quasi].mean() >= 0.9, within[quasi].mean()
+
+
+def test_an_unstable_step_leaves_no_log_in_the_working_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """MuJoCo's default handler appends each warning to MUJOCO_LOG.TXT in the working
+    directory; the twin handles them itself (`twin.mjcf.WARNING_TEXTS`), and its error names
+    the warning's text."""
+    import mujoco
+
+    import twin.mjcf as mjcf
+
+    monkeypatch.chdir(tmp_path)
+    model = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><freejoint/><geom size=".1"/></body></worldbody></mujoco>'
+    )
+    data = mujoco.MjData(model)
+    data.qvel[:] = 1e30
+    mujoco.mj_step(model, data)
+    assert data.warning.number.any() and "unstable" in mjcf.WARNING_TEXTS[-1]
+    assert list(tmp_path.iterdir()) == []

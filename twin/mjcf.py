@@ -47,6 +47,21 @@ def _models_dir() -> Path:
 MODELS_DIR = _models_dir()
 SCENE_XML = MODELS_DIR / "scene.xml"
 
+#: MuJoCo's warning texts of this process, the latest last (at most `WARNING_TEXTS_KEPT`).
+#: Handled here, not by MuJoCo's default handler, which would append them to MUJOCO_LOG.TXT in
+#: the working directory: the twin reports every warning itself, naming it and the time
+#: (`twin.plant_mujoco.MujocoPlant` reads `mjData.warning` after every period).
+WARNING_TEXTS: list[str] = []
+WARNING_TEXTS_KEPT = 8
+
+
+def _keep_warning(text: str) -> None:
+    WARNING_TEXTS.append(text)
+    del WARNING_TEXTS[:-WARNING_TEXTS_KEPT]
+
+
+mujoco.set_mju_user_warning(_keep_warning)
+
 #: A soft contact at the nips that is nearly rigid: impedance 0.99 -> 0.999 over 10 um.
 NIP_SOLIMP = (0.99, 0.999, 1e-5, 0.5, 2.0)
 

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from twin.config import Scenario, check_period
 from twin.errors import ConfigError, ModelError, SimulationError
 from twin.kernel import kernel
-from twin.mjcf import compile_model
+from twin.mjcf import WARNING_TEXTS, compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual
 from twin.names import ModelIds
 from twin.nip_law import rolling_equilibrium_sin
@@ -504,7 +504,8 @@ class MujocoPlant:
         counts = d.warning.number  # (mjNWARNING,) one numpy read, not a Python loop
         if counts.any():
             bad = [f"{mujoco.mjtWarning(i).name} x{n}" for i, n in enumerate(counts) if n]
-            raise SimulationError(f"MuJoCo warnings: {', '.join(bad)}", time_s=self.time_s)
+            said = f" ({WARNING_TEXTS[-1]})" if WARNING_TEXTS else ""
+            raise SimulationError(f"MuJoCo warnings: {', '.join(bad)}{said}", time_s=self.time_s)
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             raise SimulationError("the MuJoCo state became non-finite", time_s=self.time_s)
 
