@@ -132,3 +132,32 @@ def test_a_rolling_equilibrium_start_holds_the_ruck_against_creep(paper: Scenari
     assert abs(end - start) < 0.1e-6
     start, end, _ = delta["unsteered"]
     assert end < start - 4e-6
+
+
+def test_the_buffers_the_law_writes_have_the_layout_it_assumes(paper: Scenario) -> None:
+    """The law rotates and rewrites MuJoCo's constraint rows in place (`twin.nip_law`): a dense
+    Jacobian of nefc x nv, and per wheel-sheet contact an elliptic condim-3 block (the normal
+    row, then the two friction rows) at `efc_address`, with R, D, aref, vel and force one value
+    a row. A MuJoCo that changes this layout must fail here, loudly, not run a wrong law; the
+    package pins the minor version it was tested on (pyproject.toml)."""
+    import mujoco
+
+    major, minor = (int(v) for v in mujoco.__version__.split(".")[:2])
+    assert (major, minor) == (4, 2), mujoco.__version__
+    plant = MujocoPlant(paper)
+    m, d = plant.model, plant.data
+    assert m.opt.jacobian == mujoco.mjtJacobian.mjJAC_DENSE
+    assert d.efc_J.size == d.nefc * m.nv
+    for name in ("efc_R", "efc_D", "efc_aref", "efc_vel", "efc_force", "efc_type"):
+        assert getattr(d, name).shape == (d.nefc,), name
+    wheels = {nip.wheel_geom for nip in plant.ids.nips}
+    seen = 0
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if c.geom[0] in wheels or c.geom[1] in wheels:
+            a = c.efc_address
+            assert c.dim == 3 and a >= 0
+            assert all(d.efc_type[a + j] == mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC
+                       for j in range(3))  # fmt: skip
+            seen += 1
+    assert seen >= 2
