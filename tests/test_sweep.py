@@ -151,11 +151,10 @@ def test_the_shipped_envelope_sweep_runs(tmp_path: Path) -> None:
     spec_path = Path(__file__).resolve().parents[1] / "twin" / "sweeps" / "envelope.toml"
     assert main(["sweep", str(spec_path), "--out", str(tmp_path)]) == 0
     table = pq.read_table(tmp_path / "results.parquet").to_pylist()
-    grid = [r for r in table if r.get("stage", "grid") == "grid"]
     report = (tmp_path / "report.md").read_text()
-    # The report's counts are the table's: 9 skews x 11 offsets on the grid, plus refinement.
+    # The table holds the plan, 9 skews x 11 offsets; the bisection's runs go to boundary.json.
     passed = sum(1 for r in table if r["pass"])
-    assert len(grid) >= 99
+    assert len(table) == 99
     assert f"{len(table)} runs of `paper` on the analytic plant: {passed} pass" in report
     # One boundary row per skew of the grid, each bracket within the tolerance.
     rows = [line for line in report.splitlines() if re.match(r"^\| -?\d", line)]

@@ -16,7 +16,7 @@ from twin.config import Scenario
 from twin.errors import ConfigError, ModelError
 from twin.loop import run_mujoco
 from twin.mjcf import compile_model, export_xml
-from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, X, Y
+from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, BuckleConvention, NipModel, X, Y
 from twin.names import ModelIds
 from twin.plant_mujoco import MujocoPlant
 from twin.sheets import StripSheet
@@ -150,8 +150,9 @@ def test_toe_in_buckles_the_sheet_with_the_material_sign(centred: Scenario) -> N
     material = float(np.mean(R * s1 * pdot[keep, TH1] - R * s2 * pdot[keep, TH2]))
     assert measured > 0.0
     assert abs(measured - material) / material < 0.01, (measured, material)
-    paper = -material
-    assert abs(measured - paper) > 1.9 * abs(material)
+    # The paper's eq 12, evaluated by the model on the same measured wheels: the other sign.
+    printed = NipModel(0.1, R, BuckleConvention.PAPER).velocities(p[keep], pdot[keep, 4:8])
+    assert float(np.mean(printed[:, DELTA])) == pytest.approx(-measured, rel=0.01)
 
 
 def test_toe_out_cannot_stretch_the_sheet(centred: Scenario) -> None:
