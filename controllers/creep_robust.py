@@ -35,7 +35,7 @@ stabilise it. A PD on delta in toe terms does: delta'' fed back into v4.
    100 N, 10 at 300 N, 0.4 at 1000 N), which falls as 1/K like gamma; on a stiff nip k_a must
    stay near or below 1 (the sampled inner loop, delta'' read a period late, diverges for
    k_a > 1 where the plant is the no-slip one), and gamma vanishes there. On the no-slip
-   plant w = 0 and this is the paper's law to the bit.
+   plant w = 0 and this is the paper's law (its run equal to round-off, 6e-17 m).
 3. **Integral action** (`ki`, 4 gains on the output errors, 1/s^3), available but off: on the
    paper's step reference it winds up.
 
