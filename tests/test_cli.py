@@ -21,17 +21,21 @@ def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixtu
     summary = json.loads((tmp_path / "summary.json").read_text())
     # The shipped scenario states the paper's targets and the twin's two (a settled buckle,
     # no sliding); the paper's controller meets all six on the analytic plant: a JUnit suite
-    # of six passing cases (docs/ci.md).
+    # of six passing cases and the run's validity (docs/ci.md).
     assert [(r["name"], r["passed"]) for r in summary["requirements"]] == [
         ("registers laterally", True), ("registers in skew", True),
         ("holds the buckle", True), ("never stretched", True),
         ("the buckle has settled", True), ("the nips do not slide", True),
     ]  # fmt: skip
-    assert printed.count("    pass  ") == 6 and "FAIL" not in printed
+    assert printed.count("    pass  ") == 7 and "FAIL" not in printed
     import xml.etree.ElementTree as ET
 
     (suite,) = ET.parse(junit).getroot()
-    assert suite.get("tests") == "6" and suite.get("failures") == "0"
+    assert suite.get("tests") == "7" and suite.get("failures") == "0"
+    assert suite[-1].get("name") == "the run completed and is valid"
+    # Inside --out, the report is one of the run's files: published with them.
+    marker = json.loads((tmp_path / ".nipstwin.json").read_text())
+    assert "report/junit.xml" in marker["files"]
     # The terminal shows the summary's own peak, in um to the printed precision.
     peak_line = next(line for line in printed.splitlines() if "peak buckle" in line)
     assert f"{summary['buckle']['peak_m'] * 1e6:.4g} um" in peak_line

@@ -467,11 +467,12 @@ def test_a_full_disk_is_one_line_with_exit_2(
     one line, no traceback (no second one from a cleanup either)."""
     code, err = cli(["model", "export", "paper", "/dev/full"], capsys)
     assert code == 2 and "/dev/full" in err and "No space left on device" in err
+    # A device is no report file: refused before the run, which leaves nothing.
     scenario = str(_short(tmp_path, paper_text))
     code, err = cli(["run", scenario, "--out", str(tmp_path / "o"), "--junit", "/dev/full"],
                     capsys)  # fmt: skip
-    assert code == 2 and "No space left on device" in err, err
-    assert (tmp_path / "o" / "summary.json").is_file()  # the run's outputs are kept
+    assert code == 2 and "'/dev/full' is not a regular file" in err, err
+    assert not (tmp_path / "o").exists()
 
 
 def test_figures_are_drawn_by_workers_and_a_failure_names_its_group(

@@ -26,9 +26,18 @@ from twin.config import (
     shipped_scenarios,
 )
 from twin.errors import ConfigError, TwinError
+from twin.outdir import check_output_file
 from twin.progress import Bar
 from twin.report import FIGURES
-from twin.requirements import check_plant, judge, parse_requirements, print_verdicts, write_junit
+from twin.requirements import (
+    VALIDITY,
+    check_plant,
+    judge,
+    parse_requirements,
+    print_verdicts,
+    with_validity,
+    write_junit,
+)
 from twin.schema import read_text
 from twin.studies import STUDIES
 from twin.summary import Summary, Verdict
@@ -40,6 +49,9 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_REQUIREMENT, EXIT_INTERRUPTED = 0, 1,
 NOTE_BYTES = 256 * 2**20
 JUNIT_HELP = "write a JUnit XML report (one testcase per requirement or signal)"
 FORCE_HELP = "clear --out first if it holds something else (default: refuse it)"
+WRITE_INSIDE_HELP = (
+    "write the output even inside a directory another twin command made (default: refuse)"
+)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -88,6 +100,7 @@ def _parser() -> argparse.ArgumentParser:
         help="[[requirements]] to judge (default: the run's own scenario's)",
     )
     check.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
+    check.add_argument("--force", action="store_true", help=WRITE_INSIDE_HELP)
     compare = sub.add_parser("compare", help="compare a run with a baseline run, signal by signal")
     compare.add_argument("baseline", type=Path)
     compare.add_argument("candidate", type=Path)
@@ -109,12 +122,14 @@ def _parser() -> argparse.ArgumentParser:
                          help="the differences over time (default: compare.png beside the "
                               "--junit report; none without either)")  # fmt: skip
     compare.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
+    compare.add_argument("--force", action="store_true", help=WRITE_INSIDE_HELP)
     replay = sub.add_parser("replay", help="rebuild the Rerun recording of an MCAP archive")
     replay.add_argument("file", type=Path)
     how = replay.add_mutually_exclusive_group(required=True)
     how.add_argument("--save", type=Path, metavar="OUT.rrd", help="write a .rrd file")
     how.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
     how.add_argument("--serve", action="store_true", help="serve it to the web viewer")
+    replay.add_argument("--force", action="store_true", help=WRITE_INSIDE_HELP)
     info = sub.add_parser("info", help="scenario, duration, channels and summary of an MCAP")
     info.add_argument("file", type=Path)
     sw = sub.add_parser("sweep", help="a sweep spec: grids and random draws of a scenario")
@@ -128,6 +143,12 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument(
         "--ray", metavar="ADDRESS", help="run on a Ray cluster ('auto', an address, or 'local')"
     )
+    sw.add_argument(
+        "--fail-on", choices=FAIL_ON, default="error",
+        help="the exit code's rule: 'error' (default): 1 when a run failed (raised, or stopped "
+             "before its end); 'criteria': that, or 3 when a run missed the criteria; 'never': "
+             "0 whenever the sweep itself finished",
+    )  # fmt: skip
     traction = sub.add_parser(
         "traction", help="the traction-curve rig: force against creepage at the scenario's nips"
     )
@@ -139,6 +160,7 @@ def _parser() -> argparse.ArgumentParser:
              "sigma / V (step.json, step.png)",
     )  # fmt: skip
     traction.add_argument("--out", type=Path, required=True)
+    traction.add_argument("--force", action="store_true", help=FORCE_HELP)
     creep = sub.add_parser(
         "creep-coefficient", help="K of a rubber roller from rolling-contact theory"
     )
@@ -249,6 +271,8 @@ def _replay(args: argparse.Namespace) -> int:
     from twin.recording import RecordingError, read_recording
     from twin.rerun_view import write_rrd
 
+    if args.save is not None:
+        check_output_file(args.save, "--save", inputs=[args.file], force=args.force)
     try:
         recording = read_recording(args.file)
     except RecordingError as exc:
@@ -324,6 +348,28 @@ def _sweep(args: argparse.Namespace) -> int:
         f"{len(out['boundary'])} boundary points"
     )
     print(f"  results: {args.out / 'results.parquet'}, report: {args.out / 'report.md'}")
+    return _sweep_exit(rows, args.fail_on)
+
+
+#: `twin sweep --fail-on`: which runs fail the command.
+FAIL_ON = ("error", "criteria", "never")
+
+
+def _sweep_exit(rows: list[dict[str, Any]], fail_on: str) -> int:
+    """`--fail-on`'s exit code over a sweep's runs: 1 for runs that failed (an error, or a
+    run that stopped before its end), 3 for runs that missed the criteria, 0 otherwise."""
+    if fail_on == "never":
+        return EXIT_OK
+    failed = [r["key"] for r in rows if r.get("error") or not r.get("completed", False)]
+    if failed:
+        print(f"twin: {len(failed)} of {len(rows)} runs failed (e.g. {failed[:3]}; their "
+              "errors are in results.parquet and report.md)", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
+    missed = [r["key"] for r in rows if not r["pass"]]
+    if fail_on == "criteria" and missed:
+        print(f"twin: {len(missed)} of {len(rows)} runs missed the criteria (e.g. {missed[:3]})",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_REQUIREMENT
     return EXIT_OK
 
 
@@ -355,12 +401,22 @@ def _info(path: Path) -> int:
     return EXIT_OK
 
 
-def _traction(scenario: Scenario, direction: str, out: Path, step: bool) -> int:
+def _traction(scenario: Scenario, args: argparse.Namespace) -> int:
+    """The rig into --out, claimed as `twin run` claims its directory (`twin.outdir`)."""
+    from twin.errors import writing
+    from twin.outdir import OutputDir
+
+    with OutputDir(args.out, "traction", force=args.force) as claimed, writing(args.out):
+        return _traction_rig(scenario, args.direction, claimed.staging, args.step, args.out)
+
+
+def _traction_rig(scenario: Scenario, direction: str, staging: Path, step: bool,
+                  out: Path) -> int:  # fmt: skip
     from twin.traction import write_step, write_traction
 
     if step:
         try:
-            result = write_step(scenario, direction, out)
+            result = write_step(scenario, direction, staging)
         except TwinError as exc:
             return _failed(exc, "traction step rig")
         print(f"  creepage step {direction}: V = {result['speed_m_s']:g} m/s, "
@@ -374,7 +430,7 @@ def _traction(scenario: Scenario, direction: str, out: Path, step: bool) -> int:
         print(f"  outputs in {out}/ (step.json, step.png)")
         return EXIT_OK
     try:
-        result = write_traction(scenario, direction, out)
+        result = write_traction(scenario, direction, staging)
     except TwinError as exc:
         return _failed(exc, "traction rig")
     k, mu_n = result["creep_coefficient_n"], result["mu_n"]
@@ -445,13 +501,13 @@ def _main(argv: Sequence[str] | None = None) -> int:
     if args.command == "model":
         return _export(scenario, args.file)
     if args.command == "traction":
-        return _traction(scenario, args.direction, args.out, args.step)
+        return _traction(scenario, args)
     from twin.pipeline import run
 
     try:
         done = run(scenario, args.plant, out=args.out, figures=args.figures, force=args.force,
                    progress=not args.quiet, budget_gib=args.budget_gib,
-                   max_steps=args.max_steps)  # fmt: skip
+                   max_steps=args.max_steps, junit=args.junit)  # fmt: skip
     except TwinError as exc:
         if isinstance(exc, ConfigError):
             raise
@@ -459,25 +515,27 @@ def _main(argv: Sequence[str] | None = None) -> int:
         print(f"twin: run failed: {exc} (recording so far, closed: {final})", file=sys.stderr)
         return EXIT_FAILED
     summary = done.summary
+    verdicts = with_validity(summary.requirements, summary)
     print_table(summary)
-    print_verdicts(summary.requirements)
+    print_verdicts(verdicts)
     print(f"  outputs in {args.out}/")
-    suite = f"{scenario.name} ({args.plant} plant)"
-    if args.junit is not None:
-        write_junit(args.junit, [(suite, summary.requirements, summary.wall_time_s or 0.0)])
     if not done.completed:
         print(f"twin: run failed: {done.result.error}", file=sys.stderr)
         return EXIT_FAILED
-    return _requirements_exit(summary.requirements)
+    return _requirements_exit(verdicts)
 
 
 def _requirements_exit(verdicts: tuple[Verdict, ...]) -> int:
-    failed = [v.name for v in verdicts if not v.passed]
+    """3 when a verdict failed (a requirement, or the run's validity), else 0."""
+    requirements = [v for v in verdicts if v.name != VALIDITY]
+    failed = [v.name for v in requirements if not v.passed]
     if failed:
-        print(f"twin: {len(failed)} of {len(verdicts)} requirements failed: {failed}",
+        print(f"twin: {len(failed)} of {len(requirements)} requirements failed: {failed}",
               file=sys.stderr)  # fmt: skip
-        return EXIT_REQUIREMENT
-    return EXIT_OK
+    invalid = [v.reason for v in verdicts if v.name == VALIDITY and not v.passed]
+    for reason in invalid:
+        print(f"twin: the run is not valid: {reason}", file=sys.stderr)
+    return EXIT_REQUIREMENT if failed or invalid else EXIT_OK
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -485,6 +543,9 @@ def _check(args: argparse.Namespace) -> int:
     summary_path = args.dir / "summary.json"
     if not summary_path.is_file():
         raise ConfigError(f"{str(args.dir)!r} holds no summary.json: not a finished run's --out")
+    if args.junit is not None:
+        reads = [summary_path, args.dir / "scenario.toml", *filter(None, [args.require])]
+        check_output_file(args.junit, "--junit", inputs=reads, force=args.force)
     summary = Summary.decode(read_text(summary_path, "summary"))
     if args.require is not None:
         requirements = parse_requirements(read_text(args.require, "requirements file"),
@@ -492,11 +553,9 @@ def _check(args: argparse.Namespace) -> int:
     else:
         requirements = load_scenario(args.dir / "scenario.toml").requirements
     check_plant(requirements, summary.plant)
-    verdicts = judge(requirements, summary)
+    verdicts = with_validity(judge(requirements, summary), summary)
     print(f"  {args.dir}: scenario {summary.scenario!r} on the {summary.plant} plant, "
           f"completed {summary.completed}")  # fmt: skip
-    if not verdicts:
-        print("  no requirements to judge")
     print_verdicts(verdicts)
     if args.junit is not None:
         write_junit(args.junit, [(f"{summary.scenario} ({summary.plant} plant)", verdicts, 0.0)])
@@ -509,6 +568,13 @@ def _check(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from twin import compare
 
+    figure = args.figure
+    if figure is None and args.junit is not None:
+        figure = args.junit.parent / "compare.png"
+    reads = [d / name for d in (args.baseline, args.candidate) for name in compare.READS]
+    for option, path in (("--junit", args.junit), ("--figure", figure)):
+        if path is not None:
+            check_output_file(path, option, inputs=reads, force=args.force)
     base, cand = compare.load_run(args.baseline), compare.load_run(args.candidate)
     differences, warnings = compare.compare_runs(
         base, cand, args.atol_m, args.atol_rad, args.atol_rate
@@ -525,9 +591,6 @@ def _compare(args: argparse.Namespace) -> int:
     print(f"\n  {'':<18}  {'baseline':>16}  {'candidate':>16}")
     for key in a:
         print(f"  {key:<18}  {a[key]:>16}  {b.get(key, 'n/a'):>16}")
-    figure = args.figure
-    if figure is None and args.junit is not None:
-        figure = args.junit.parent / "compare.png"
     if figure is not None:
         compare.figure(base, cand, figure)
         print(f"  differences over time: {figure}")

@@ -37,6 +37,10 @@ class RunDir:
     signals: dict[str, tuple[FloatArray, str]]  # name -> (values (n,), unit)
 
 
+#: The files of a run's directory that `load_run` reads.
+READS = ("summary.json", "trajectory.npz", "twin.npz")
+
+
 def load_run(path: Path) -> RunDir:
     """A finished run's directory: its summary and the compared signals."""
     if not (path / "summary.json").is_file() or not (path / "trajectory.npz").is_file():

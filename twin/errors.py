@@ -42,3 +42,26 @@ def writing(path: object, what: str = "write") -> Iterator[None]:
         yield
     except OSError as exc:
         raise ConfigError(f"cannot {what} {str(path)!r}: {exc.strerror or exc}") from exc
+
+
+#: What a user's controller may raise that ends the run as its failure, not the tool's:
+#: SystemExit (`sys.exit` in a step) and a KeyboardInterrupt it raises itself included (a
+#: Ctrl-C inside `stop_on_signals` arrives as `Interrupted`).
+USER_FAILURES = (Exception, SystemExit, KeyboardInterrupt)
+
+
+def describe_failure(exc: BaseException) -> str:
+    """An exception as a user reads it: its type and message, sys.exit's code named."""
+    if isinstance(exc, SystemExit):
+        return f"SystemExit (sys.exit({exc.code!r}))"
+    text = elided(str(exc))
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def elided(text: str, most: int = 400) -> str:
+    """`text`, or its start and end around a count of what was left out when it is longer
+    than `most` characters (a message quoting a million-entry list stays one line)."""
+    if len(text) <= most:
+        return text
+    keep = most // 2
+    return f"{text[:keep]} ...[{len(text) - 2 * keep} characters]... {text[-keep:]}"

@@ -54,7 +54,7 @@ from twin.plant_mujoco import MujocoPlant, advance_targets
 from twin.recording.blocks import block_rows, block_samples
 from twin.sheets import StripSheet
 from twin.sheets.layout import missing
-from twin.stop import check_stop
+from twin.stop import check_stop, step_budget
 from twin.trajectory import RunResult, Trajectory
 
 use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
@@ -664,32 +664,44 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
     try:
         plant._fresh = False  # stepped from here on: a later `start` resets
         fast.measure(0, table, advance=False)
-        for i in range(n_steps + 1):
-            row = table.twin[i]
-            t = float(row[47])
-            check_stop(t)
-            if compiled is not None:
-                status = law_row(compiled[0], compiled[1], compiled[2], period, i, t,
-                                 row[31:39], row[39:47], last_rates, z, observer, integral,
-                                 table.u[i], sig[i], fast.ff, fast.inertia)  # fmt: skip
-                if status != LAW_OK:
-                    raise _law_error(status, controller, guarded, table.u[i], row[39:47], t)
-            else:
-                p, pdot = row[31:39].copy(), row[39:47].copy()
-                if i == 0:
-                    guarded.reset(Observation(t, p, pdot))
-                u, step_signals = guarded.step(Observation(t, p, pdot), period)
-                table.u[i] = u
-                signal_rows.append(step_signals)
-                fast.ff[:] = fast.inertia * u
-            kept = i + 1
-            if sinks and (kept >= due or i == n_steps):
-                sent = send(sent, kept)
-                due = sent + block_samples(n_steps + 1 - sent)
-            if i == n_steps:
-                break
-            fast.step(table.u[i])
-            fast.measure(i + 1, table, advance=True)
+        with step_budget(scenario.controller_step_timeout_s):
+            for i in range(n_steps + 1):
+                row = table.twin[i]
+                t = float(row[47])
+                check_stop(t)
+                try:
+                    if compiled is not None:
+                        status = law_row(compiled[0], compiled[1], compiled[2], period, i, t,
+                                         row[31:39], row[39:47], last_rates, z, observer,
+                                         integral, table.u[i], sig[i], fast.ff,
+                                         fast.inertia)  # fmt: skip
+                        if status != LAW_OK:
+                            raise _law_error(status, controller, guarded, table.u[i],
+                                             row[39:47], t)  # fmt: skip
+                    else:
+                        p, pdot = row[31:39].copy(), row[39:47].copy()
+                        if i == 0:
+                            guarded.reset(Observation(t, p, pdot))
+                        u, step_signals = guarded.step(Observation(t, p, pdot), period)
+                        table.u[i] = u
+                        signal_rows.append(step_signals)
+                        fast.ff[:] = fast.inertia * u
+                except SimulationError as exc:
+                    if i > 0:
+                        raise
+                    # As `run_loop`: the measured start kept, its command NaN.
+                    error = exc
+                    table.u[0], sig[0] = np.nan, np.nan
+                    if compiled is None:
+                        signal_rows.append(guarded.no_command()[1])
+                kept = i + 1
+                if sinks and (kept >= due or i == n_steps or error is not None):
+                    sent = send(sent, kept)
+                    due = sent + block_samples(n_steps + 1 - sent)
+                if i == n_steps or error is not None:
+                    break
+                fast.step(table.u[i])
+                fast.measure(i + 1, table, advance=True)
     except SimulationError as exc:
         error = exc
     wall = time.perf_counter() - start

@@ -30,9 +30,9 @@ from controllers.interface import Command, Controller, Observation
 from controllers.paper import PaperController, singular_error
 from controllers.registry import build
 from twin.config import Scenario
-from twin.errors import ConfigError, SimulationError
+from twin.errors import USER_FAILURES, ConfigError, SimulationError, describe_failure
 from twin.model import BuckleConvention
-from twin.stop import check_stop
+from twin.stop import check_stop, in_user_code, step_budget
 from twin.trajectory import RunResult, Trajectory, TwinRecord
 
 if TYPE_CHECKING:  # the analytic plant's modules load numba: imported where they run
@@ -70,24 +70,29 @@ class GuardedController:
 
     def reset(self, observation: Observation) -> None:
         try:
-            self.controller.reset(observation)
+            with in_user_code(observation.time_s, f"reset of controller {self.kind!r}"):
+                self.controller.reset(observation)
         except SimulationError:
             raise
-        except Exception as exc:
-            raise self._fail(
-                observation.time_s, f"reset raised {type(exc).__name__}: {exc}"
-            ) from exc
+        except USER_FAILURES as exc:
+            raise self._fail(observation.time_s, f"reset raised {describe_failure(exc)}") from exc
+
+    def no_command(self) -> tuple[FloatArray, dict[str, Any]]:
+        """The sample of a step whose controller failed: u and every signal NaN."""
+        nan = {k: np.full(shape, np.nan) for k, shape in (self.layout or {}).items()}
+        return np.full(4, np.nan), nan
 
     def step(self, observation: Observation, period_s: float) -> tuple[FloatArray, dict[str, Any]]:
         """(u (4,), signals) checked: u finite of shape (4,); the same signal names and
         shapes (scalars or 1-D) every step."""
         t = observation.time_s
         try:
-            command = self.controller.step(observation, period_s)
+            with in_user_code(t, f"step of controller {self.kind!r}"):
+                command = self.controller.step(observation, period_s)
         except SimulationError:
             raise  # the controller's own account of why it cannot act (e.g. a singular N)
-        except Exception as exc:
-            raise self._fail(t, f"step raised {type(exc).__name__}: {exc}") from exc
+        except USER_FAILURES as exc:
+            raise self._fail(t, f"step raised {describe_failure(exc)}") from exc
         if not isinstance(command, Command):
             raise self._fail(t, f"step returned {type(command).__name__}, not a Command")
         try:
@@ -297,24 +302,35 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     start = time.perf_counter()
     meas = plant.start()
     try:
-        guarded.reset(Observation(meas.time_s, meas.p, meas.pdot))
-        for i in range(n_steps + 1):
-            check_stop(meas.time_s)  # SIGINT / SIGTERM: the run ends here, recorded so far
-            u, signals = guarded.step(Observation(meas.time_s, meas.p, meas.pdot), period)
-            row = {
-                "time_s": meas.time_s, "p": meas.p, "pdot": meas.pdot, "u": u,
-                "signals": signals, "reference": reference.at(meas.time_s),
-                "reference_rate": rate, **plant.sample(meas, scene=bool(sinks)),
-            }  # fmt: skip
-            for key, value in row.items():
-                if key not in ("signals", "section"):
-                    rows.setdefault(key, []).append(value)
-            signal_rows.append(signals)
-            for sink in sinks:
-                sink.write(row)
-            if i == n_steps:
-                break
-            meas = plant.step(u, period)
+        with step_budget(scenario.controller_step_timeout_s):
+            for i in range(n_steps + 1):
+                check_stop(meas.time_s)  # SIGINT / SIGTERM: the run ends here, recorded so far
+                try:
+                    observation = Observation(meas.time_s, meas.p, meas.pdot)
+                    if i == 0:
+                        guarded.reset(observation)
+                    u, signals = guarded.step(observation, period)
+                except SimulationError as exc:
+                    if i > 0:
+                        raise
+                    # Failed before its first command: the measured start is still the run's
+                    # one sample, its command NaN, so that every output has what was measured.
+                    error = exc
+                    u, signals = guarded.no_command()
+                row = {
+                    "time_s": meas.time_s, "p": meas.p, "pdot": meas.pdot, "u": u,
+                    "signals": signals, "reference": reference.at(meas.time_s),
+                    "reference_rate": rate, **plant.sample(meas, scene=bool(sinks)),
+                }  # fmt: skip
+                for key, value in row.items():
+                    if key not in ("signals", "section"):
+                        rows.setdefault(key, []).append(value)
+                signal_rows.append(signals)
+                for sink in sinks:
+                    sink.write(row)
+                if i == n_steps or error is not None:
+                    break
+                meas = plant.step(u, period)
     except SimulationError as exc:
         error = exc
     wall = time.perf_counter() - start

@@ -28,6 +28,7 @@ import gc
 import json
 import os
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -202,6 +203,47 @@ class OutputDir:
                 self.publish()  # what was written, even by a run that failed half-way
         finally:
             self._release()
+
+
+def twin_directory(path: Path) -> Path | None:
+    """The nearest directory at or above `path` that a twin command claimed (its marker), if
+    any."""
+    for folder in (path, *path.parents):
+        if (folder / MARKER).is_file():
+            return folder
+    return None
+
+
+def check_output_file(path: Path, what: str, *, inputs: Sequence[Path] = (),
+                      owned: Path | None = None, force: bool = False) -> None:  # fmt: skip
+    """An output file a command may write (`what` names its option, "--junit"): a new path
+    or a regular file; never one of the command's `inputs`; never inside a directory that
+    another twin command claimed (a run's, a sweep's) unless `force` or it is the one this
+    command claims (`owned`); never a directory, device, FIFO or socket, even with `force`.
+    Refusals are `ConfigError`s naming the path, checked before anything runs."""
+    shown = str(path)
+    if path.is_symlink() and not path.exists():
+        raise ConfigError(f"{what} {shown!r} is a symbolic link to nothing; name a file")
+    if path.exists() and not path.is_file():
+        kind = "a directory" if path.is_dir() else "not a regular file (a device, FIFO or socket)"
+        raise ConfigError(f"{what} {shown!r} is {kind}; name a file to write")
+    resolved = path.resolve()
+    for source in inputs:
+        if source.exists() and resolved == source.resolve():
+            raise ConfigError(f"{what} {shown!r} is the file this command reads; name another file")
+    parent = resolved.parent
+    claimed = twin_directory(parent)
+    mine = None if owned is None else owned.resolve()
+    own = mine is not None and (parent == mine or mine in parent.parents)
+    if claimed is not None and not own and not force:
+        raise ConfigError(
+            f"{what} {shown!r} is inside {str(claimed)!r}, the outputs of another twin "
+            f"command; write it elsewhere, or pass --force to write there anyway"
+        )
+    existing = next((p for p in (parent, *parent.parents) if p.exists()), None)
+    if existing is None or not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(f"{what} {shown!r} cannot be written: {str(existing)!r} is not "
+                          "a directory this process may write into")  # fmt: skip
 
 
 def read_journal(path: Path) -> list[dict[str, Any]]:

@@ -59,8 +59,11 @@ class Run:
 
     @property
     def passed(self) -> bool:
-        """The run completed and met every requirement of its scenario."""
-        return self.completed and all(v.passed for v in self.summary.requirements)
+        """The run completed, is valid and met every requirement of its scenario (the
+        verdicts of `twin run`'s exit code)."""
+        from twin.requirements import with_validity
+
+        return all(v.passed for v in with_validity(self.summary.requirements, self.summary))
 
 
 def scenario_for(
@@ -108,16 +111,56 @@ def run(
     progress: bool = False,
     budget_gib: float = BUDGET_GIB,
     max_steps: int = MAX_STEPS,
+    junit: str | Path | None = None,
 ) -> Run:
     """Run `scenario` on `plant` (module docstring). `figures`: "none", "paper" or "all" (with
     `out`); `force`: clear an `out` made by something else first; `progress`: a progress bar
-    on stderr for the twin. A run that fails half-way returns normally, its result carrying
-    the error (`Run.completed` False); bad input raises `ConfigError` before anything runs."""
+    on stderr for the twin; `junit`: the run's verdicts as a JUnit report there (inside
+    `out`, one of the run's files, published and replaced with them). A run that fails
+    half-way returns normally, its result carrying the error (`Run.completed` False); bad
+    input raises `ConfigError` before anything runs."""
     sc = scenario_for(scenario, overrides, sheet)
     estimate = prepare(sc, plant, budget_gib, max_steps)
+    report = None if junit is None else Path(junit)
+    if report is not None:
+        check_report(report, None if out is None else Path(out), force)
     if out is None:
-        return _in_memory(sc, plant, estimate, progress)
-    return _to_directory(sc, plant, Path(out), estimate, figures, force, progress)
+        done = _in_memory(sc, plant, estimate, progress)
+    else:
+        done = _to_directory(sc, plant, Path(out), estimate, figures, force, progress, report)
+    if report is not None and not _inside(report, done.out):
+        write_report(done, report)
+    return done
+
+
+def check_report(junit: Path, out: Path | None, force: bool) -> None:
+    """A JUnit path a run may write (`twin.outdir.check_output_file`); inside the run's own
+    directory an .xml name, which no other output of a run has."""
+    from twin.outdir import check_output_file
+
+    check_output_file(junit, "--junit", owned=out, force=force)
+    if _inside(junit, out) and junit.suffix != ".xml":
+        raise ConfigError(
+            f"--junit {str(junit)!r} is inside the run's --out: name it *.xml, so that it "
+            f"cannot take the name of one of the run's own files"
+        )
+
+
+def _inside(path: Path, folder: Path | None) -> bool:
+    if folder is None:
+        return False
+    mine, parent = folder.resolve(), path.resolve().parent
+    return parent == mine or mine in parent.parents
+
+
+def write_report(done: Run, path: Path) -> None:
+    """The run's verdicts (its requirements and its validity) as JUnit XML at `path`."""
+    from twin.requirements import with_validity, write_junit
+
+    summary = done.summary
+    suite = f"{summary.scenario} ({summary.plant} plant)"
+    verdicts = with_validity(summary.requirements, summary)
+    write_junit(path, [(suite, verdicts, summary.wall_time_s or 0.0)])
 
 
 def _simulate(scenario: Scenario, plant: str, estimate: Estimate, progress: bool,
@@ -145,7 +188,8 @@ def _in_memory(scenario: Scenario, plant: str, estimate: Estimate, progress: boo
 
 
 def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
-                  figures: str, force: bool, progress: bool) -> Run:  # fmt: skip
+                  figures: str, force: bool, progress: bool,
+                  report: Path | None) -> Run:  # fmt: skip
     from twin.errors import writing
     from twin.outdir import OutputDir
     from twin.recording import McapRecorder, server
@@ -167,7 +211,10 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
             # threads).
             drawing = FigureDrawing(result, claimed.staging, figures)
             recorder.close(summary)
+        done = Run(result, summary, out)
+        if report is not None and _inside(report, out):
+            write_report(done, claimed.staging / report.resolve().relative_to(out.resolve()))
         # The replay from what the recorder wrote (equal to reading the file back).
         write_rrd(recorder.recording(), claimed.staging / f"{scenario.name}.rrd")
         drawing.wait()
-    return Run(result, summary, out)
+    return done

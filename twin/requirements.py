@@ -107,6 +107,32 @@ def judge(requirements: tuple[Requirement, ...], summary: Summary) -> tuple[Verd
     return tuple(out)
 
 
+#: The name of the verdict every run gets besides its requirements (`validity`).
+VALIDITY = "the run completed and is valid"
+
+
+def validity(summary: Summary) -> Verdict:
+    """The verdict every run gets, requirements or none: it completed and its `valid` holds
+    (no wheel steered past 90 deg, the sheet never stretched, and on the twin no nip slid
+    or lost contact past its limit); the reason names what broke it."""
+    if not summary.completed:
+        reason = f"the run did not complete: {summary.error}"
+    elif not summary.valid:
+        reason = "; ".join(summary.warnings) or "valid is false"
+    else:
+        reason = ""
+    return Verdict(
+        name=VALIDITY, metric="valid", value=summary.valid, bound="== True",
+        passed=not reason, reason=reason,
+    )  # fmt: skip
+
+
+def with_validity(verdicts: tuple[Verdict, ...], summary: Summary) -> tuple[Verdict, ...]:
+    """`verdicts` and the run's `validity`: what a run is judged by at the command line (its
+    exit code, its JUnit report: never without a test case, never passing an invalid run)."""
+    return (*verdicts, validity(summary))
+
+
 class RequirementsFile(Table, frozen=True):
     """A `--require` file: `[[requirements]]` tables only."""
 
@@ -117,6 +143,11 @@ def parse_requirements(text: str, origin: str) -> tuple[Requirement, ...]:
     """`[[requirements]]` of a TOML file (`twin check --require`), checked."""
     try:
         reqs = convert(parse_toml(text, origin), RequirementsFile).requirements
+        if not reqs:
+            raise ConfigError(
+                "holds no [[requirements]] table: nothing to judge (a run's validity is "
+                "judged without one)"
+            )
         check_requirements(reqs)
     except ConfigError as exc:
         raise ConfigError(f"{origin}: {exc}") from None
@@ -161,9 +192,6 @@ def write_junit(path: Path, suites: list[tuple[str, tuple[Verdict, ...], float]]
     import os
 
     with writing(path, "write the JUnit report"):
-        if path.is_char_device():  # /dev/stdout, /dev/null: written as it is
-            path.write_bytes(junit_xml(suites))
-            return
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".partial")
         tmp.write_bytes(junit_xml(suites))

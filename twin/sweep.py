@@ -193,6 +193,12 @@ def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
     try:
         spec = convert(data, SweepFile)
         base = load_scenario(spec.base)
+        try:  # what `twin run` of the base would refuse, refused before any run
+            from twin.pipeline import prepare
+
+            prepare(base, spec.plant)
+        except ConfigError as exc:
+            raise ConfigError(f"base {spec.base!r}: {exc}") from None
         for i, v in enumerate(spec.vary):
             _check_vary(i, v, base.source_text)
         if spec.refine is not None:

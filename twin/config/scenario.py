@@ -22,7 +22,7 @@ import msgspec
 from msgspec import Meta
 
 from twin.config.overrides import apply_overrides, dump_toml
-from twin.errors import ConfigError
+from twin.errors import ConfigError, elided
 from twin.model import BuckleConvention, NipModel, Reference
 from twin.schema import (
     AngleDeg,
@@ -305,6 +305,13 @@ class Requirement(Table, frozen=True):
         return " and ".join(f"{symbols[k]} {v!r}" for k, v in self.bounds().items())
 
 
+#: The `[controller]` keys the loop reads; the others are the controller's parameters.
+CONTROLLER_LOOP_KEYS = ("kind", "step_timeout_s")
+#: The default budget of one controller call: generous (a first call may compile), finite
+#: (a controller that hangs ends the run instead of the job).
+STEP_TIMEOUT_S = 60.0
+
+
 class Scenario(Table, frozen=True):
     """A whole scenario file. `[controller]` holds `kind` (a built-in name or "module:Class",
     `controllers.registry`) and the controller's own parameters, which the controller checks
@@ -332,8 +339,15 @@ class Scenario(Table, frozen=True):
 
     @property
     def controller_params(self) -> dict[str, Any]:
-        """The `[controller]` keys other than kind: the controller's constructor arguments."""
-        return {k: v for k, v in self.controller.items() if k != "kind"}
+        """The `[controller]` keys other than the loop's own (kind, step_timeout_s): the
+        controller's constructor arguments."""
+        return {k: v for k, v in self.controller.items() if k not in CONTROLLER_LOOP_KEYS}
+
+    @property
+    def controller_step_timeout_s(self) -> float:
+        """How long one call of the controller (reset, step) may run before the run ends as
+        its failure (`[controller] step_timeout_s`)."""
+        return float(self.controller.get("step_timeout_s", STEP_TIMEOUT_S))
 
     def model(self, convention: BuckleConvention | None = None) -> NipModel:
         """The analytic model: the `[analytic]` convention unless another is named."""
@@ -378,6 +392,17 @@ def _cross_checks(s: Scenario) -> None:
             "missing key controller.kind (a built-in controller, e.g. 'paper', or 'module:Class')"
             if kind is None
             else f"controller.kind must be a non-empty string, got {kind!r}"
+        )
+    timeout = s.controller.get("step_timeout_s", STEP_TIMEOUT_S)
+    if (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, int | float)
+        or not math.isfinite(timeout)
+        or timeout <= 0
+    ):
+        raise ConfigError(
+            f"controller.step_timeout_s must be a positive number of seconds (how long one "
+            f"controller call may run), got {elided(repr(timeout))}"
         )
     check_period(sim.control_period_s, sim.timestep_s)
     if sheet.kind is SheetKind.SHELL and (

@@ -1,0 +1,362 @@
+"""The paths a user takes when something is wrong, through the command a user types: a
+controller that fails, hangs or exits at any point, outputs that would overwrite what a
+command reads or a run owns, and CI verdicts that must never pass a failed or invalid run.
+
+Each case checks the message (the user's own words, the controller, the time), the exit
+code, and that nothing is lost: a failed run still leaves a closed recording and a summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from twin.cli import main
+from twin.recording import read_recording
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: A user's controllers, each failing in its own way. `Const` holds a constant command.
+CONTROLLERS = """
+import math, sys, time
+from controllers import Command
+
+
+class Base:
+    def __init__(self, model, reference, **params):
+        self.params = params
+
+    def reset(self, observation):
+        pass
+
+    def step(self, observation, period_s):
+        return Command(u=[0.0] * 4)
+
+
+class Raises(Base):
+    def step(self, observation, period_s):
+        raise RuntimeError("my estimator diverged")
+
+
+class ReturnsNone(Base):
+    def step(self, observation, period_s):
+        return None
+
+
+class ReturnsNaN(Base):
+    def step(self, observation, period_s):
+        return Command(u=[math.nan] * 4)
+
+
+class WrongShape(Base):
+    def step(self, observation, period_s):
+        return Command(u=[0.0] * 3)
+
+
+class ResetRaises(Base):
+    def reset(self, observation):
+        raise ValueError("no calibration file")
+
+
+class Exits0(Base):
+    def step(self, observation, period_s):
+        sys.exit(0)
+
+
+class Exits3(Base):
+    def step(self, observation, period_s):
+        sys.exit(3)
+
+
+class Interrupts(Base):
+    def step(self, observation, period_s):
+        raise KeyboardInterrupt
+
+
+class ExitsInInit(Base):
+    def __init__(self, model, reference, **params):
+        sys.exit("no licence")
+
+
+class Hangs(Base):
+    def step(self, observation, period_s):
+        open(__file__ + ".hanging", "w").close()  # for the test: inside the endless step
+        while True:
+            time.sleep(0.05)
+
+
+class Const(Base):
+    def step(self, observation, period_s):
+        return Command(u=list(self.params["u"]))
+"""
+
+
+@pytest.fixture
+def user(tmp_path: Path, paper_text_free: str) -> Path:
+    """A folder with the user's controller file (named controllers.py: the tool's own
+    package name, which a file path must not collide with) and a 10 ms paper scenario."""
+    (tmp_path / "controllers.py").write_text(CONTROLLERS)
+    (tmp_path / "base.toml").write_text(
+        paper_text_free.replace("duration_s = 0.4", "duration_s = 0.01")
+    )
+    return tmp_path
+
+
+def scenario(user: Path, cls: str, extra: str = "", name: str = "paper") -> Path:
+    """The short scenario with `[controller] kind = "<user>/controllers.py:<cls>"`."""
+    text = (user / "base.toml").read_text()
+    start, end = text.index("[controller]"), text.index("[sheet]")
+    table = f'[controller]\nkind = "{user / "controllers.py"}:{cls}"\n{extra}\n\n'
+    path = user / f"{cls}.toml"
+    path.write_text(text[:start] + table + text[end:].replace('name = "paper"', f'name = "{name}"'))
+    return path
+
+
+def cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    """Exit code and stderr of `twin ARGS` in this process; no traceback may reach the user,
+    and no exception (SystemExit, KeyboardInterrupt) may leave `main`."""
+    try:
+        code = main(args)
+    except BaseException as exc:
+        pytest.fail(f"twin {' '.join(args)} raised {type(exc).__name__}: {exc}")
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, err
+    return code, err
+
+
+def assert_failed_run_kept(out: Path, name: str, message: str) -> None:
+    """A run that failed at t = 0: its summary says why, its recording is closed and holds
+    the measured start (one sample), and its error quotes the user's words."""
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False and message in summary["error"], summary["error"]
+    assert summary["duration_s"] == 0.0
+    rec = read_recording(out / f"{name}.mcap")
+    assert rec.complete and rec.summary is not None and not rec.summary.completed
+    assert len(rec.messages["/sheet/state"]) == 1
+
+
+# --------------------------------------------------------------- controllers that fail
+@pytest.mark.parametrize(
+    ("cls", "message"),
+    [
+        ("Raises", "step raised RuntimeError: my estimator diverged"),
+        ("ReturnsNone", "step returned NoneType, not a Command"),
+        ("ReturnsNaN", "u is not finite: [nan, nan, nan, nan]"),
+        ("WrongShape", "u has shape (3,), not (4,)"),
+        ("ResetRaises", "reset raised ValueError: no calibration file"),
+        ("Exits0", "step raised SystemExit (sys.exit(0))"),
+        ("Exits3", "step raised SystemExit (sys.exit(3))"),
+        ("Interrupts", "step raised KeyboardInterrupt"),
+    ],
+)
+def test_a_controller_failing_at_its_first_step_ends_the_run_with_its_own_words(
+    user: Path, capsys: pytest.CaptureFixture[str], cls: str, message: str
+) -> None:
+    """Exit 1 (never 0 for sys.exit(0), never 3 for sys.exit(3), never 130 for its own
+    KeyboardInterrupt), the controller, the time and its problem in one line; the summary and
+    a closed recording of the measured start are kept."""
+    out = user / "out"
+    code, err = cli(["run", str(scenario(user, cls)), "--out", str(out), "--quiet"], capsys)
+    kind = f"{user / 'controllers.py'}:{cls}"
+    assert code == 1, err
+    assert f"controller '{kind}': {message}" in err and "(at t = 0 s)" in err, err
+    assert_failed_run_kept(out, "paper", message)
+
+
+@pytest.mark.slow
+def test_a_controller_failing_at_its_first_step_on_the_twin(
+    user: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The same on the MuJoCo twin's compiled loop, which runs a user's controller itself."""
+    out = user / "out"
+    args = ["run", str(scenario(user, "Raises")), "--plant", "mujoco", "--out", str(out), "--quiet"]
+    code, err = cli(args, capsys)
+    assert code == 1 and "my estimator diverged (at t = 0 s)" in err, err
+    assert_failed_run_kept(out, "paper", "my estimator diverged")
+    assert (out / "twin.npz").is_file()
+
+
+def test_a_controller_that_exits_while_it_is_built_is_bad_input(
+    user: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = user / "out"
+    code, err = cli(["run", str(scenario(user, "ExitsInInit")), "--out", str(out)], capsys)
+    assert code == 2 and "SystemExit (sys.exit('no licence'))" in err, err
+    assert not out.exists()
+
+
+def test_a_controller_that_hangs_ends_at_its_step_budget(
+    user: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = user / "out"
+    path = scenario(user, "Hangs", "step_timeout_s = 0.3")
+    start = time.monotonic()
+    code, err = cli(["run", str(path), "--out", str(out), "--quiet"], capsys)
+    assert time.monotonic() - start < 60
+    assert code == 1
+    assert "ran longer than [controller] step_timeout_s = 0.3 s" in err and "Hangs'" in err, err
+    assert_failed_run_kept(out, "paper", "step_timeout_s = 0.3 s")
+
+
+@pytest.mark.parametrize("value", ["0.0", "-1.0", "nan", "true", '"soon"'])
+def test_a_bad_step_budget_is_named(
+    user: Path, capsys: pytest.CaptureFixture[str], value: str
+) -> None:
+    code, err = cli(["run", str(scenario(user, "Const", f"step_timeout_s = {value}")),
+                     "--out", str(user / "out")], capsys)  # fmt: skip
+    assert code == 2 and "controller.step_timeout_s must be a positive number" in err, err
+
+
+def test_a_controller_file_loads_by_path_whatever_its_name(
+    user: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`kind = "path/controllers.py:Const"` is the user's file, not the tool's package of the
+    same name (which goes on working: the built-ins are still importable)."""
+    out = user / "out"
+    path = scenario(user, "Const", "u = [0.0, 0.0, 0.0, 0.0]")
+    code, err = cli(["run", str(path), "--out", str(out), "--quiet"], capsys)
+    assert code == 0, err
+    import controllers.paper  # noqa: F401  (the tool's package, untouched)
+
+    missing = user / "gone.toml"
+    missing.write_text(path.read_text().replace("controllers.py:", "nothere.py:"))
+    code, err = cli(["run", str(missing), "--out", str(user / "o2")], capsys)
+    assert code == 2 and "nothere.py' is not a file" in err, err
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_controller_that_never_returns(user: Path) -> None:
+    """A real process: SIGINT while the controller loops forever ends the run at once (not
+    at the step budget of 60 s), exit 1, with the summary and a closed recording."""
+    out = user / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin.cli", "run", str(scenario(user, "Hangs")), "--out", str(out),
+         "--quiet"],
+        stderr=subprocess.PIPE, text=True, cwd=user,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )  # fmt: skip
+    deadline, entered = time.monotonic() + 120, user / "controllers.py.hanging"
+    while not entered.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - sent < 20
+    assert proc.returncode == 1, err
+    assert "stopped by signal 2 inside the step of controller" in err, err
+    assert_failed_run_kept(out, "paper", "stopped by signal 2")
+
+
+# ------------------------------------------------------------------------ CI verdicts
+def test_an_invalid_run_without_requirements_fails_ci(
+    user: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A run that stretches the sheet has no requirement to fail, and still exits 3 with the
+    reason; its JUnit report holds the validity case, failed."""
+    out, junit = user / "out", user / "out" / "junit.xml"
+    path = scenario(user, "Const", "u = [0.0, 0.0, 0.0, -500.0]")
+    code, err = cli(["run", str(path), "--out", str(out), "--junit", str(junit)], capsys)
+    assert code == 3 and "the run is not valid: the sheet was stretched" in err, err
+    (suite,) = ET.parse(junit).getroot()
+    assert suite.get("tests") == "1" and suite.get("failures") == "1"
+    # The same verdict when the finished run is judged again.
+    code, err = cli(["check", str(out)], capsys)
+    assert code == 3 and "the run is not valid" in err
+
+
+def test_an_empty_requirements_file_is_refused(
+    user: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = user / "out"
+    assert cli(["run", str(scenario(user, "Const", "u = [0.0, 0.0, 0.0, 0.0]")),
+                "--out", str(out), "--quiet"], capsys)[0] == 0  # fmt: skip
+    (user / "empty.toml").write_text("# nothing\n")
+    code, err = cli(["check", str(out), "--require", str(user / "empty.toml")], capsys)
+    assert code == 2 and "holds no [[requirements]] table" in err, err
+
+
+def test_a_sweep_says_when_its_runs_failed(user: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Runs that failed make the sweep exit 1 (its table and report still written);
+    `--fail-on never` exits 0; a base `twin run` would refuse is refused before any run."""
+    spec = user / "sweep.toml"
+    spec.write_text(
+        f'name = "s"\nbase = "{scenario(user, "Raises")}"\nplant = "analytic"\n'
+        '[[vary]]\nkey = "initial.phi_deg"\ngrid = [0.0, 5.0]\n[criteria]\nno_stretch = true\n'
+    )
+    code, err = cli(["sweep", str(spec), "--out", str(user / "s1"), "--workers", "1",
+                     "--quiet"], capsys)  # fmt: skip
+    assert code == 1 and "2 of 2 runs failed" in err, err
+    assert (user / "s1" / "results.parquet").is_file()
+    assert cli(["sweep", str(spec), "--out", str(user / "s2"), "--workers", "1", "--quiet",
+                "--fail-on", "never"], capsys)[0] == 0  # fmt: skip
+    spec.write_text(spec.read_text().replace("Raises.toml", "ExitsInInit.toml"))
+    scenario(user, "ExitsInInit")
+    code, err = cli(["sweep", str(spec), "--out", str(user / "s3")], capsys)
+    assert code == 2 and "base" in err and "no licence" in err, err
+    assert not (user / "s3").exists()
+
+
+# --------------------------------------------------------------------- protected outputs
+@pytest.fixture
+def finished(user: Path, capsys: pytest.CaptureFixture[str]) -> Path:
+    out = user / "run"
+    path = scenario(user, "Const", "u = [0.0, 0.0, 0.0, 0.0]")
+    assert cli(["run", str(path), "--out", str(out), "--quiet", "--figures", "none"],
+               capsys)[0] == 0  # fmt: skip
+    return out
+
+
+def test_no_command_overwrites_what_it_reads_or_what_a_run_owns(
+    user: Path, finished: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mcap, summary = finished / "paper.mcap", finished / "summary.json"
+    before = {p.name: p.read_bytes() for p in (mcap, summary)}
+    other = user / "other"
+    cases = [
+        (["replay", str(mcap), "--save", str(mcap)], "is the file this command reads"),
+        (["replay", str(mcap), "--save", str(finished / "again.rrd")], "outputs of another"),
+        (["check", str(finished), "--junit", str(summary)], "is the file this command reads"),
+        (["compare", str(finished), str(finished), "--figure", str(summary)],
+         "is the file this command reads"),
+        (["run", "paper", "--out", str(other), "--junit", str(summary)], "outputs of another"),
+        (["run", "paper", "--out", str(other), "--junit", str(other / "summary.json")],
+         "name it *.xml"),
+        (["run", "paper", "--out", str(other), "--junit", str(user)], "is a directory"),
+        (["traction", "paper", "--out", str(finished)], "made by `twin run`"),
+    ]  # fmt: skip
+    for args, message in cases:
+        code, err = cli(args, capsys)
+        assert code == 2 and message in err, (args, err)
+    assert {p.name: p.read_bytes() for p in (mcap, summary)} == before
+    assert not other.exists()
+    # --force writes beside the run where the user insists; never onto a FIFO, even so.
+    fifo = user / "fifo"
+    os.mkfifo(fifo)
+    code, err = cli(["replay", str(mcap), "--save", str(fifo), "--force"], capsys)
+    assert code == 2 and "not a regular file" in err
+    assert cli(["replay", str(mcap), "--save", str(finished / "again.rrd"), "--force"],
+               capsys)[0] == 0  # fmt: skip
+
+
+def test_a_report_inside_the_run_is_replaced_with_it(
+    user: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """JUnit written inside --out is one of the run's files: a later run into the directory
+    replaces it, or removes it when it writes none (no stale report beside a new run)."""
+    out = user / "out"
+    path = scenario(user, "Const", "u = [0.0, 0.0, 0.0, -500.0]")
+    assert cli(["run", str(path), "--out", str(out), "--junit", str(out / "junit.xml"),
+                "--figures", "none"], capsys)[0] == 3  # fmt: skip
+    assert (out / "junit.xml").is_file()
+    fine = scenario(user, "Const", "u = [0.0, 0.0, 0.0, 0.0]")
+    assert cli(["run", str(fine), "--out", str(out), "--figures", "none"], capsys)[0] == 0
+    assert not (out / "junit.xml").exists()
