@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= recordings
 
-.PHONY: setup run test test-all test-slow wheel-check bench screenshot lint format clean
+.PHONY: setup run test test-all test-slow wheel-check bench screenshot browser lint format clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -44,6 +44,9 @@ wheel-check: $(STAMP)  ## the wheel, installed in a fresh venv outside the check
 	$$where/venv/bin/twin run paper --plant mujoco --out $$where/out --quiet || [ $$? -eq 3 ]; \
 	test -s $$where/out/summary.json && test -s $$where/out/paper.mcap; \
 	rm -rf $$where
+
+browser:  ## Debian's headless Chromium, which the web viewer's test drives (apt-get: as root)
+	command -v chromium >/dev/null || { apt-get update -qq && apt-get install -y -qq chromium; }
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.analytic

@@ -360,3 +360,14 @@ def test_a_report_inside_the_run_is_replaced_with_it(
     fine = scenario(user, "Const", "u = [0.0, 0.0, 0.0, 0.0]")
     assert cli(["run", str(fine), "--out", str(out), "--figures", "none"], capsys)[0] == 0
     assert not (out / "junit.xml").exists()
+
+
+def test_spawning_the_viewer_without_a_display_says_so(
+    finished: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    start = time.monotonic()
+    code, err = cli(["replay", str(finished / "paper.mcap"), "--spawn"], capsys)
+    assert code == 2 and "needs a display" in err and "--serve" in err, err
+    assert time.monotonic() - start < 10 and err.count("\n") == 1

@@ -130,6 +130,10 @@ def _parser() -> argparse.ArgumentParser:
     how.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
     how.add_argument("--serve", action="store_true", help="serve it to the web viewer")
     replay.add_argument("--force", action="store_true", help=WRITE_INSIDE_HELP)
+    replay.add_argument(
+        "--web-port", type=int, metavar="PORT",
+        help="--serve: the web viewer's port (default 9090, or a free one)",
+    )  # fmt: skip
     info = sub.add_parser("info", help="scenario, duration, channels and summary of an MCAP")
     info.add_argument("file", type=Path)
     sw = sub.add_parser("sweep", help="a sweep spec: grids and random draws of a scenario")
@@ -269,7 +273,7 @@ def _twin_rows(summary: Summary) -> list[tuple[str, str]]:
 
 def _replay(args: argparse.Namespace) -> int:
     from twin.recording import RecordingError, read_recording
-    from twin.rerun_view import write_rrd
+    from twin.rerun_view import serve, write_rrd
 
     if args.save is not None:
         check_output_file(args.save, "--save", inputs=[args.file], force=args.force)
@@ -282,16 +286,22 @@ def _replay(args: argparse.Namespace) -> int:
         print(f"twin: {args.file} is incomplete ({recording.error}); replaying what it holds",
               file=sys.stderr)  # fmt: skip
     if args.serve:
-        import rerun as rr
-
-        url = write_rrd(recording, None, sink="serve")
-        rr.serve_web_viewer(connect_to=url, open_browser=False)
-        print(f"serving {args.file}: Rerun gRPC at {url}, web viewer on http://localhost:9090; "
-              "Ctrl-C to stop")  # fmt: skip
+        viewer, stream = serve(recording, args.web_port)
+        print(f"serving {args.file} to the web viewer: open {viewer} in a browser on this "
+              "machine; Ctrl-C to stop", flush=True)  # fmt: skip
         with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is how a user stops serving
-            signal.pause()
+            while True:  # the relay lives as long as `stream`
+                signal.pause()
+        stream.disconnect()
         return EXIT_OK
     if args.spawn:
+        if sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        ):
+            raise ConfigError(
+                "replay --spawn opens the native viewer, which needs a display (neither DISPLAY "
+                "nor WAYLAND_DISPLAY is set); use --serve for the web viewer, or --save FILE.rrd"
+            )
         write_rrd(recording, None, sink="spawn")
         return EXIT_OK
     write_rrd(recording, args.save)

@@ -14,8 +14,10 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import socket
 import sys
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 import rerun as rr
@@ -74,20 +76,45 @@ def _scalars(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarr
     )
 
 
-def write_rrd(recording: Recording, path: Path | None, sink: str = "save") -> str | None:
+def write_rrd(recording: Recording, path: Path | None, sink: str = "save") -> None:
     """Build the Rerun recording of an MCAP recording and send it to `sink`: "save" (to
-    `path`), "spawn" (a native viewer) or "serve" (a gRPC server, returned as its URL, for
-    the web viewer). The sink is chosen before anything is logged, so it receives it all."""
+    `path`) or "spawn" (a native viewer). The sink is chosen before anything is logged, so it
+    receives it all. (`serve` keeps it for the web viewer.)"""
     partial = None if path is None else path.with_name(path.name + ".partial")
     try:
-        return _write(recording, path, sink, partial)
+        _write(recording, path, sink, partial)
     finally:  # a replay that failed leaves no partial .rrd behind
         if partial is not None:
             partial.unlink(missing_ok=True)
 
 
-def _write(recording: Recording, path: Path | None, sink: str, partial: Path | None) -> str | None:
-    """The recording logged to its sink (`write_rrd`)."""
+def serve(recording: Recording, web_port: int | None = None) -> tuple[str, rr.RecordingStream]:
+    """The Rerun recording of an MCAP recording held by a Rerun relay (gRPC) in this
+    process, and the web viewer served over HTTP connected to it (on `web_port`; None: 9090,
+    or a free port when 9090 is taken; 0: a free port). Returns the viewer's address and the
+    stream: the relay lives as long as the stream, so the caller keeps it while it serves."""
+    url, rec = _write(recording, None, "serve", None)
+    port = web_port if web_port else _free_port(9090 if web_port is None else 0)
+    rr.serve_web_viewer(web_port=port, open_browser=False, connect_to=url)
+    return f"http://localhost:{port}/?url={quote(str(url), safe='')}", rec
+
+
+def _free_port(preferred: int) -> int:
+    """`preferred` if nothing listens on it on this machine, else a port the system picks."""
+    for port in (preferred, 0):
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+            try:
+                probe.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return int(probe.getsockname()[1])
+    raise OSError("no free port for the web viewer")
+
+
+def _write(recording: Recording, path: Path | None, sink: str,
+           partial: Path | None) -> tuple[str | None, rr.RecordingStream]:  # fmt: skip
+    """The recording logged to its sink (`write_rrd`); the gRPC URL for "serve", and the
+    stream."""
     run = recording.metadata.get("run", {})
     b, r = float(run.get("nip_half_span_m", "0.1")), float(run.get("wheel_radius_m", "0.02"))
     twin = all(topic in recording.messages for topic in TWIN_ONLY)
@@ -96,7 +123,7 @@ def _write(recording: Recording, path: Path | None, sink: str, partial: Path | N
     if sink == "spawn":
         rr.spawn(executable_path=viewer_executable(), recording=rec)
     elif sink == "serve":
-        url = rec.serve_grpc()
+        url = rec.serve_relay(grpc_port=0)
     elif path is not None and partial is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         rec.save(partial)  # renamed into place once complete: never a partial .rrd at `path`
@@ -221,7 +248,7 @@ def _write(recording: Recording, path: Path | None, sink: str, partial: Path | N
     if sink == "save" and path is not None and partial is not None:
         rec.disconnect()  # closes the file
         os.replace(partial, path)
-    return url
+    return url, rec
 
 
 def viewer_executable() -> str | None:
