@@ -371,3 +371,21 @@ def test_spawning_the_viewer_without_a_display_says_so(
     code, err = cli(["replay", str(finished / "paper.mcap"), "--spawn"], capsys)
     assert code == 2 and "needs a display" in err and "--serve" in err, err
     assert time.monotonic() - start < 10 and err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_an_unstable_twin_names_the_quantity_and_the_likely_cause(
+    user: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A command violent enough to blow MuJoCo up: exit 1, the quantity in words, MuJoCo's
+    own warning, what to change; the summary of what ran; MuJoCo's log not in the working
+    directory."""
+    monkeypatch.chdir(user)
+    out = user / "out"
+    path = scenario(user, "Const", "u = [0.0, 0.0, 1e12, 0.0]")
+    code, err = cli(["run", str(path), "--plant", "mujoco", "--out", str(out), "--quiet"], capsys)
+    assert code == 1
+    assert "the simulation went unstable: the accelerations became non-finite" in err, err
+    assert "mjWARN_BADQACC" in err and "simulation.timestep_s" in err
+    assert json.loads((out / "summary.json").read_text())["completed"] is False
+    assert not (user / "MUJOCO_LOG.TXT").exists()

@@ -84,6 +84,24 @@ def advance_targets(tg: FloatArray, u: FloatArray, h: float) -> None:
     tg[5] += u[3] * h
 
 
+#: What each of MuJoCo's warnings means for a run of the twin, in words.
+WARNING_MEANINGS = {
+    "mjWARN_BADQACC": "the accelerations became non-finite",
+    "mjWARN_BADQVEL": "the velocities became non-finite or huge",
+    "mjWARN_BADQPOS": "the positions became non-finite or huge",
+    "mjWARN_CONTACTFULL": "more contacts than the model has room for",
+    "mjWARN_CNSTRFULL": "more constraint rows than the model has room for",
+    "mjWARN_INERTIA": "a body's inertia is not physical",
+    "mjWARN_BADCTRL": "a control became non-finite",
+}
+#: The likely causes of an unstable run, as the twin's error states them.
+UNSTABLE_ADVICE = (
+    "likely causes: a timestep too long for the sheet's stiffness or speed (lower "
+    "simulation.timestep_s), a sheet too stiff or too finely cut for it (sheet.youngs_modulus_pa, "
+    "sheet.n_strips), or a command too violent (the controller's gains)"
+)
+
+
 @dataclass(frozen=True)
 class NipContact:
     """What one nip's contact does, for wheel k (index k - 1 in the arrays)."""
@@ -503,11 +521,31 @@ class MujocoPlant:
         d = self.data
         counts = d.warning.number  # (mjNWARNING,) one numpy read, not a Python loop
         if counts.any():
-            bad = [f"{mujoco.mjtWarning(i).name} x{n}" for i, n in enumerate(counts) if n]
-            said = f" ({WARNING_TEXTS[-1]})" if WARNING_TEXTS else ""
-            raise SimulationError(f"MuJoCo warnings: {', '.join(bad)}{said}", time_s=self.time_s)
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            raise SimulationError("the MuJoCo state became non-finite", time_s=self.time_s)
+            named = [i for i, n in enumerate(counts) if n]
+            bad = [f"{mujoco.mjtWarning(i).name} x{counts[i]}" for i in named]
+            said = f"; MuJoCo said: {WARNING_TEXTS[-1]}" if WARNING_TEXTS else ""
+            what = "; ".join(WARNING_MEANINGS.get(mujoco.mjtWarning(i).name, "") for i in named)
+            raise SimulationError(
+                f"the simulation went unstable: {what.strip('; ') or 'MuJoCo warned'} "
+                f"({', '.join(bad)}{said}); {UNSTABLE_ADVICE}",
+                time_s=self.time_s,
+            )
+        for name, values in (("position", d.qpos), ("velocity", d.qvel)):
+            bad_dofs = np.flatnonzero(~np.isfinite(values))
+            if bad_dofs.size:
+                joint = self._joint_of(int(bad_dofs[0]), name == "position")
+                raise SimulationError(
+                    f"the simulation went unstable: the {name} of joint {joint!r} became "
+                    f"non-finite; {UNSTABLE_ADVICE}",
+                    time_s=self.time_s,
+                )
+
+    def _joint_of(self, index: int, in_qpos: bool) -> str:
+        """The name of the joint whose qpos (or dof) `index` is."""
+        m = self.model
+        starts = m.jnt_qposadr if in_qpos else m.jnt_dofadr
+        joint = int(np.searchsorted(starts, index, side="right")) - 1
+        return mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, joint) or f"joint {joint}"
 
     # ---------------------------------------------------------------------- measurement
     def measure(self) -> Measurement:
