@@ -389,3 +389,82 @@ def test_an_unstable_twin_names_the_quantity_and_the_likely_cause(
     assert "mjWARN_BADQACC" in err and "simulation.timestep_s" in err
     assert json.loads((out / "summary.json").read_text())["completed"] is False
     assert not (user / "MUJOCO_LOG.TXT").exists()
+
+
+# ------------------------------------------------------------------------------ messages
+def test_inputs_that_are_not_text_files_are_named_for_what_they_are(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], paper_text: str
+) -> None:
+    (tmp_path / "adir").mkdir()
+    os.mkfifo(tmp_path / "fifo")
+    big = tmp_path / "big.toml"
+    with big.open("wb") as f:
+        f.truncate(20 * 2**20)
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    digits = paper_text.replace("duration_s = 0.4", "duration_s = " + "9" * 5000)
+    (tmp_path / "digits.toml").write_text(digits)
+    out = str(tmp_path / "o")
+    cases = [
+        (["run", str(tmp_path / "adir"), "--out", out], "is a directory, not a file"),
+        (["run", str(tmp_path / "fifo"), "--out", out], "is not a regular file (a FIFO"),
+        (["run", str(big), "--out", out], "is 20 MiB: not a text file of the twin's"),
+        (["run", "paper", "--out", str(tmp_path / "dangling")], "a symbolic link to nothing"),
+        (["run", str(tmp_path / "digits.toml"), "--out", out], "a number of more digits"),
+        (["run", "/dev/zero", "--out", out], "'/dev/zero' is not a regular file"),
+    ]
+    for args, message in cases:
+        start = time.monotonic()
+        code, err = cli(args, capsys)
+        assert code == 2 and message in err and err.count("\n") == 1, (args, err)
+        assert time.monotonic() - start < 5
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_byte_order_mark_is_no_syntax_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], paper_text_free: str
+) -> None:
+    path = tmp_path / "bom.toml"
+    path.write_bytes(
+        b"\xef\xbb\xbf" + paper_text_free.replace("duration_s = 0.4", "duration_s = 0.01").encode()
+    )
+    code, err = cli(["run", str(path), "--out", str(tmp_path / "o"), "--figures", "none"], capsys)
+    assert code == 0, err
+
+
+def test_a_huge_value_in_a_message_is_elided(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], paper_text: str
+) -> None:
+    gains = "k = [" + ", ".join(["1.0"] * 100_000) + "]"
+    path = tmp_path / "gains.toml"
+    path.write_text(paper_text.replace("k = [60.0, 60.0, 60.0, 600.0]", gains))
+    code, err = cli(["run", str(path), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "controller.k must be a list of 4 entries" in err
+    assert len(err) < 1000 and "characters]..." in err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["compare", "a", "b", "--atol-m", "-1"], "a tolerance is a finite number >= 0"),
+        (["compare", "a", "b", "--atol-rad", "nan"], "a tolerance is a finite number >= 0"),
+        (["compare", "a", "b", "--atol-rate", "x"], "a tolerance is a finite number >= 0"),
+        (["replay", "f.mcap", "--serve", "--web-port", "70000"], "a port is 0"),
+        (["sweep", "envelope", "--out", "o", "--max-runs", "0"], "a count is a whole number"),
+        (["run", "paper", "--out", "o", "--budget-gib", "nan"], "--budget-gib and --max-steps"),
+        (["run", "paper", "--out", "o", "--max-steps", "-5"], "--budget-gib and --max-steps"),
+        (["sweep", "envelope", "--out", "o", "--workers", "0"], "--workers must be >= 1"),
+        (["creep-coefficient", "--load-n", "-2"], "must be a finite positive number"),
+    ],
+)
+def test_every_command_line_number_is_checked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    args: list[str], message: str,
+) -> None:  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse's own refusal: usage and the error, exit 2
+        code = int(exc.code or 0)
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and "Traceback" not in err, err
+    assert not (tmp_path / "o").exists()

@@ -25,7 +25,7 @@ from twin.config import (
     load_scenario,
     shipped_scenarios,
 )
-from twin.errors import ConfigError, TwinError
+from twin.errors import ConfigError, TwinError, elided
 from twin.outdir import check_output_file
 from twin.progress import Bar
 from twin.report import FIGURES
@@ -52,6 +52,35 @@ FORCE_HELP = "clear --out first if it holds something else (default: refuse it)"
 WRITE_INSIDE_HELP = (
     "write the output even inside a directory another twin command made (default: refuse)"
 )
+
+
+def _number(text: str, kind: type[int] | type[float], what: str) -> Any:
+    try:
+        return kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what}, got {text!r}") from None
+
+
+def _tolerance(text: str) -> float:
+    """A tolerance on the command line: a finite number >= 0."""
+    value = _number(text, float, "a tolerance is a finite number >= 0")
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"a tolerance is a finite number >= 0, got {text!r}")
+    return value
+
+
+def _port(text: str) -> int:
+    value = _number(text, int, "a port is 0 (a free one) to 65535")
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0 (a free one) to 65535, got {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    value = _number(text, int, "a count is a whole number >= 1")
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"a count is a whole number >= 1, got {text!r}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -104,17 +133,17 @@ def _parser() -> argparse.ArgumentParser:
     compare = sub.add_parser("compare", help="compare a run with a baseline run, signal by signal")
     compare.add_argument("baseline", type=Path)
     compare.add_argument("candidate", type=Path)
-    compare.add_argument("--atol-m", type=float, default=ATOL_M,
+    compare.add_argument("--atol-m", type=_tolerance, default=ATOL_M,
                          help=f"tolerance of x, y, delta (default {ATOL_M:g} m)")  # fmt: skip
     compare.add_argument(
         "--atol-rad",
-        type=float,
+        type=_tolerance,
         default=ATOL_RAD,
         help=f"tolerance of phi and the wheel angles (default {ATOL_RAD:g} rad)",
     )
     compare.add_argument(
         "--atol-rate",
-        type=float,
+        type=_tolerance,
         default=ATOL_RATE,
         help=f"tolerance of wheel rates and slip (default {ATOL_RATE:g} /s)",
     )
@@ -131,7 +160,7 @@ def _parser() -> argparse.ArgumentParser:
     how.add_argument("--serve", action="store_true", help="serve it to the web viewer")
     replay.add_argument("--force", action="store_true", help=WRITE_INSIDE_HELP)
     replay.add_argument(
-        "--web-port", type=int, metavar="PORT",
+        "--web-port", type=_port, metavar="PORT",
         help="--serve: the web viewer's port (default 9090, or a free one)",
     )  # fmt: skip
     info = sub.add_parser("info", help="scenario, duration, channels and summary of an MCAP")
@@ -142,7 +171,7 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
     sw.add_argument("--force", action="store_true", help=FORCE_HELP)
     sw.add_argument("--quiet", action="store_true", help="no progress output")
-    sw.add_argument("--max-runs", type=int, default=MAX_RUNS,
+    sw.add_argument("--max-runs", type=_count, default=MAX_RUNS,
                     help=f"refuse a sweep of more runs (default {MAX_RUNS:,})")  # fmt: skip
     sw.add_argument(
         "--ray", metavar="ADDRESS", help="run on a Ray cluster ('auto', an address, or 'local')"
@@ -226,11 +255,16 @@ def print_table(summary: Summary) -> None:
         print(f"  warning: {warning}")
 
 
+def _bad_input(exc: Exception) -> int:
+    """Bad input's one line (a message quoting a huge value elided) and exit code 2."""
+    print(f"twin: bad input: {elided(str(exc), 600)}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
 def _failed(exc: TwinError, what: str) -> int:
     """The message and exit code of a command that raised: 2 for bad input, else 1."""
     if isinstance(exc, ConfigError):
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _bad_input(exc)
     print(f"twin: {what} failed: {exc}", file=sys.stderr)
     return EXIT_FAILED
 
@@ -280,8 +314,7 @@ def _replay(args: argparse.Namespace) -> int:
     try:
         recording = read_recording(args.file)
     except RecordingError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _bad_input(exc)
     if not recording.complete:
         print(f"twin: {args.file} is incomplete ({recording.error}); replaying what it holds",
               file=sys.stderr)  # fmt: skip
@@ -389,8 +422,7 @@ def _info(path: Path) -> int:
     try:
         rec = read_recording(path)
     except RecordingError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _bad_input(exc)
     toml = rec.metadata.get("scenario", {}).get("toml", "")
     name = next((ln.split("=", 1)[1].strip().strip('"') for ln in toml.splitlines()
                  if ln.startswith("name")), "?")  # fmt: skip
@@ -465,8 +497,7 @@ def _creep_coefficient(args: argparse.Namespace) -> int:
         along, across = roller.creep_coefficients_n(args.load_n)
         sigma_along, sigma_across = roller.relaxation_lengths_m(args.load_n)
     except ConfigError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _bad_input(exc)
     kind = "crowned (point contact)" if args.width_m is None else f"{args.width_m} m wide"
     print(
         f"  roller r = {args.radius_m} m, E = {args.modulus_pa:g} Pa, {kind}, N = {args.load_n} N"
@@ -506,8 +537,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
             if max(estimate.memory_bytes, estimate.disk_bytes) > NOTE_BYTES:
                 print(f"twin: note: this run is large: {estimate.describe()}", file=sys.stderr)
     except ConfigError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _bad_input(exc)
     if args.command == "model":
         return _export(scenario, args.file)
     if args.command == "traction":
@@ -626,8 +656,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _main(argv)
     except ConfigError as exc:
-        print(f"twin: bad input: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _bad_input(exc)
     except KeyboardInterrupt:
         print("twin: interrupted (what was finished is kept; a sweep or study resumes where "
               "it stopped when run again into the same directory)", file=sys.stderr)  # fmt: skip

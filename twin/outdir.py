@@ -71,6 +71,11 @@ class OutputDir:
     # ------------------------------------------------------------------------- claim
     def __enter__(self) -> OutputDir:
         path = self.path
+        if path.is_symlink() and not path.exists():
+            raise ConfigError(
+                f"--out {str(path)!r} is a symbolic link to nothing ({os.readlink(path)!r}); "
+                f"remove it, or choose another directory"
+            )
         if path.exists() and not path.is_dir():
             raise ConfigError(f"--out {str(path)!r} is a file, not a directory")
         try:

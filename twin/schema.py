@@ -172,11 +172,30 @@ def describe(exc: msgspec.ValidationError, data: Any, kind: type, prefix: str = 
     return f"{key} {phrase}, got {value!r}"
 
 
+#: The largest text file an input may be (a scenario, a spec, requirements): far above any
+#: real one, far below what would take a while to read (`--require /dev/zero`).
+MAX_TEXT_BYTES = 16 * 2**20
+
+
 def read_text(path: Path, what: str) -> str:
-    """A UTF-8 text file's contents, or `ConfigError` naming the file and why it cannot be read
-    (missing, a directory, unreadable, not UTF-8)."""
+    """A UTF-8 text file's contents (a byte-order mark dropped), or `ConfigError` naming the
+    file and why it cannot be read: missing, a directory, not a regular file (a FIFO, a
+    device), larger than `MAX_TEXT_BYTES`, unreadable, not UTF-8."""
+    shown = str(path)
+    if not path.exists():
+        raise ConfigError(f"{what} {shown!r} does not exist")
+    if path.is_dir():
+        raise ConfigError(f"{what} {shown!r} is a directory, not a file")
+    if not path.is_file():
+        raise ConfigError(f"{what} {shown!r} is not a regular file (a FIFO, device or socket)")
     try:
-        return path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+        if size > MAX_TEXT_BYTES:
+            raise ConfigError(
+                f"{what} {shown!r} is {size / 2**20:.0f} MiB: not a text file of the twin's "
+                f"(at most {MAX_TEXT_BYTES // 2**20} MiB)"
+            )
+        return path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ConfigError(
             f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: {exc.reason})"
@@ -191,6 +210,11 @@ def parse_toml(text: str, origin: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{origin}: not valid TOML: {exc}") from exc
+    except ValueError as exc:  # an integer literal of thousands of digits
+        raise ConfigError(
+            f"{origin}: not valid TOML for the twin: a number of more digits than Python reads "
+            f"({str(exc).split(':')[0]})"
+        ) from exc
 
 
 def convert(data: Any, kind: type[T], prefix: str = "") -> T:

@@ -522,9 +522,7 @@ def shipped_scenarios() -> list[str]:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a shipped scenario by name (e.g. ``paper``) or a TOML file by path."""
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ConfigError(f"scenario file {str(path)!r} does not exist")
+    if path.suffix == ".toml" or path.exists() or path.is_symlink():
         return parse_scenario(read_text(path, "scenario file"), origin=str(path))
     name = str(name_or_path)
     if name not in shipped_scenarios():
