@@ -468,3 +468,65 @@ def test_every_command_line_number_is_checked(
     err = capsys.readouterr().err
     assert code == 2 and message in err and "Traceback" not in err, err
     assert not (tmp_path / "o").exists()
+
+
+# -------------------------------------------------------------------- foreign recordings
+def _rewritten(src: Path, dst: Path, drop: str = "", spoil: str = "") -> Path:
+    """A copy of a recording without the channel `drop`, or with the messages of `spoil`
+    replaced by a JSON object the twin never writes."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with src.open("rb") as f, dst.open("wb") as g:
+        reader, writer = make_reader(f), Writer(g)
+        writer.start()
+        for md in reader.iter_metadata():
+            writer.add_metadata(md.name, md.metadata)
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages():
+            if channel.topic == drop or schema is None:
+                continue
+            if schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                            schema.data)  # fmt: skip
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schemas[schema.id], channel.metadata
+                )
+            data = b'{"steer_rad": 1.0}' if channel.topic == spoil else message.data
+            writer.add_message(channels[channel.id], message.log_time, data, message.publish_time)
+        writer.finish()
+    return dst
+
+
+def test_replay_and_info_read_any_mcap(
+    user: Path, finished: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A foreign MCAP is named as such (info lists it, replay refuses it), a missing channel
+    and a malformed message are reported; never a traceback, never a partial .rrd."""
+    from mcap.writer import Writer
+
+    foreign = user / "foreign.mcap"
+    with foreign.open("wb") as f:
+        writer = Writer(f)
+        writer.start()
+        schema = writer.register_schema("foo.Bar", "jsonschema", b'{"type": "object"}')
+        channel = writer.register_channel("/foo", "json", schema)
+        for i in range(3):
+            writer.add_message(channel, i, json.dumps({"a": i}).encode(), i)
+        writer.finish()
+    code = main(["info", str(foreign)])
+    shown = capsys.readouterr()
+    assert code == 0 and "not a recording of the twin" in shown.out and "killed" not in shown.out
+    mcap = finished / "paper.mcap"
+    cases = [
+        (foreign, "is not a recording of the twin"),
+        (_rewritten(mcap, user / "missing.mcap", drop="/wheels"), "lacks the channels ['/wheels']"),
+        (_rewritten(mcap, user / "spoilt.mcap", spoil="/wheels"), "a message does not hold what"),
+    ]
+    for path, message in cases:
+        save = user / f"{path.stem}.rrd"
+        code, err = cli(["replay", str(path), "--save", str(save)], capsys)
+        assert code == 2 and message in err, err
+        assert not save.exists() and not save.with_name(save.name + ".partial").exists()

@@ -315,6 +315,10 @@ def _replay(args: argparse.Namespace) -> int:
         recording = read_recording(args.file)
     except RecordingError as exc:
         return _bad_input(exc)
+    try:
+        recording.check_replayable()
+    except RecordingError as exc:
+        return _bad_input(exc)
     if not recording.complete:
         print(f"twin: {args.file} is incomplete ({recording.error}); replaying what it holds",
               file=sys.stderr)  # fmt: skip
@@ -337,7 +341,10 @@ def _replay(args: argparse.Namespace) -> int:
             )
         write_rrd(recording, None, sink="spawn")
         return EXIT_OK
-    write_rrd(recording, args.save)
+    try:
+        write_rrd(recording, args.save)
+    except RecordingError as exc:
+        return _bad_input(exc)
     print(f"wrote {args.save}")
     return EXIT_OK
 
@@ -428,6 +435,11 @@ def _info(path: Path) -> int:
                  if ln.startswith("name")), "?")  # fmt: skip
     times = [t for ts in rec.times_ns.values() for t in ts]
     run = rec.metadata.get("run", {})
+    if rec.foreign:
+        print(f"  file        {path}  (not a recording of the twin: no nipstwin run metadata)")
+        for topic, msgs in rec.messages.items():
+            print(f"    {topic:<16} {len(msgs):>7} messages")
+        return EXIT_OK
     print(f"  file        {path}{'' if rec.complete else f'  (incomplete: {rec.error})'}")
     print(f"  scenario    {name}   plant {run.get('plant', '?')}   sheet {run.get('sheet', '?')}")
     print(f"  duration    {max(times) * 1e-9 if times else 0.0:.6g} s simulated")

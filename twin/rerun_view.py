@@ -23,7 +23,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from twin.recording import Recording
+from twin.recording import Recording, RecordingError
 from twin.recording.schema import TWIN_ONLY
 
 TIMELINE = "sim_time"
@@ -82,7 +82,7 @@ def write_rrd(recording: Recording, path: Path | None, sink: str = "save") -> No
     receives it all. (`serve` keeps it for the web viewer.)"""
     partial = None if path is None else path.with_name(path.name + ".partial")
     try:
-        _write(recording, path, sink, partial)
+        _checked(recording, path, sink, partial)
     finally:  # a replay that failed leaves no partial .rrd behind
         if partial is not None:
             partial.unlink(missing_ok=True)
@@ -93,7 +93,7 @@ def serve(recording: Recording, web_port: int | None = None) -> tuple[str, rr.Re
     process, and the web viewer served over HTTP connected to it (on `web_port`; None: 9090,
     or a free port when 9090 is taken; 0: a free port). Returns the viewer's address and the
     stream: the relay lives as long as the stream, so the caller keeps it while it serves."""
-    url, rec = _write(recording, None, "serve", None)
+    url, rec = _checked(recording, None, "serve", None)
     port = web_port if web_port else _free_port(9090 if web_port is None else 0)
     rr.serve_web_viewer(web_port=port, open_browser=False, connect_to=url)
     return f"http://localhost:{port}/?url={quote(str(url), safe='')}", rec
@@ -109,6 +109,20 @@ def _free_port(preferred: int) -> int:
                 continue
             return int(probe.getsockname()[1])
     raise OSError("no free port for the web viewer")
+
+
+def _checked(recording: Recording, path: Path | None, sink: str,
+             partial: Path | None) -> tuple[str | None, rr.RecordingStream]:  # fmt: skip
+    """`_write` of a recording of the twin with every channel it draws; a message that does
+    not hold what the twin writes is a `RecordingError` naming the file, not a traceback."""
+    recording.check_replayable()
+    try:
+        return _write(recording, path, sink, partial)
+    except (KeyError, IndexError, ValueError, TypeError) as exc:
+        raise RecordingError(
+            f"{str(recording.path)!r} cannot be replayed: a message does not hold what the "
+            f"twin writes ({type(exc).__name__}: {exc})"
+        ) from exc
 
 
 def _write(recording: Recording, path: Path | None, sink: str,

@@ -13,10 +13,12 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from twin.errors import ConfigError
-from twin.recording.schema import CONTROLLER_TOPIC, TOPICS, RecordingError
+from twin.recording.schema import CONTROLLER_TOPIC, TOPICS, TWIN_ONLY, RecordingError
 from twin.summary import Summary
 
 FloatArray = np.ndarray
+#: The channels every replay draws (a twin's recording also has `TWIN_ONLY`).
+REPLAYED = (*(t for t in TOPICS if t not in TWIN_ONLY), "/scene")
 
 
 @dataclass
@@ -29,6 +31,27 @@ class Recording:
     times_ns: dict[str, list[int]] = field(default_factory=dict)
     messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
     error: str | None = None
+
+    @property
+    def foreign(self) -> bool:
+        """Not written by the twin: no run metadata (the twin writes it before any sample)."""
+        return "run" not in self.metadata
+
+    def check_replayable(self) -> None:
+        """`RecordingError` unless this is a recording of the twin holding every channel a
+        replay draws (a foreign MCAP, or one with channels missing, is named as such)."""
+        if self.foreign:
+            raise RecordingError(
+                f"{str(self.path)!r} is not a recording of the twin (it has no nipstwin run "
+                f"metadata; channels {sorted(self.messages)}): `twin info` lists it, Foxglove "
+                f"opens it"
+            )
+        missing = [t for t in REPLAYED if t not in self.messages]
+        if missing:
+            raise RecordingError(
+                f"{str(self.path)!r} lacks the channels {missing} that a replay draws "
+                f"(it has {sorted(self.messages)})"
+            )
 
     def column(self, topic: str, key: str) -> FloatArray:
         """(n,) or (n, k) array of one field of a topic."""
@@ -76,7 +99,7 @@ def read_recording(path: Path) -> Recording:
                     rec.metadata[record.name] = dict(record.metadata)
                 elif isinstance(record, Schema):
                     pass
-            rec.complete = "summary" in rec.metadata
+            rec.complete = "summary" in rec.metadata or rec.foreign  # read to its end
             if not rec.complete:
                 rec.error = "the file ends before its summary (the run was killed)"
         except Exception as exc:  # a cut or corrupt file: any decoder may fail, the rest is lost
