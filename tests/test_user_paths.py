@@ -530,3 +530,37 @@ def test_replay_and_info_read_any_mcap(
         code, err = cli(["replay", str(path), "--save", str(save)], capsys)
         assert code == 2 and message in err, err
         assert not save.exists() and not save.with_name(save.name + ".partial").exists()
+
+
+def test_sigterm_after_the_loop_still_publishes_the_run(
+    tmp_path: Path, paper_text_free: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A SIGTERM while the replay is built (after the loop, before the publish) is noted: the
+    finished run is published whole, not stranded in its staging folder."""
+    import twin.rerun_view as rerun_view
+
+    write = rerun_view.write_rrd
+
+    def terminated_meanwhile(*args: object, **kwargs: object) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        write(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(rerun_view, "write_rrd", terminated_meanwhile)
+    path = tmp_path / "short.toml"
+    path.write_text(paper_text_free.replace("duration_s = 0.4", "duration_s = 0.01"))
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--figures", "none"]) == 0
+    assert (out / "paper.rrd").is_file() and (out / "summary.json").is_file()
+    assert not list(out.glob(".staging-*"))
+
+
+def test_a_signal_before_the_first_sample_keeps_the_measured_start() -> None:
+    from twin.config import load_scenario
+    from twin.loop import run_analytic
+    from twin.stop import stop_on_signals
+
+    scenario = load_scenario("paper")
+    with stop_on_signals():
+        os.kill(os.getpid(), signal.SIGINT)
+        result = run_analytic(scenario, fast=False)
+    assert len(result.trajectory) == 1 and "stopped by signal 2" in str(result.error)

@@ -668,8 +668,8 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
             for i in range(n_steps + 1):
                 row = table.twin[i]
                 t = float(row[47])
-                check_stop(t)
                 try:
+                    check_stop(t)
                     if compiled is not None:
                         status = law_row(compiled[0], compiled[1], compiled[2], period, i, t,
                                          row[31:39], row[39:47], last_rates, z, observer,

@@ -304,8 +304,8 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     try:
         with step_budget(scenario.controller_step_timeout_s):
             for i in range(n_steps + 1):
-                check_stop(meas.time_s)  # SIGINT / SIGTERM: the run ends here, recorded so far
                 try:
+                    check_stop(meas.time_s)  # SIGINT / SIGTERM: the run ends here, recorded
                     observation = Observation(meas.time_s, meas.p, meas.pdot)
                     if i == 0:
                         guarded.reset(observation)
@@ -313,8 +313,8 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
                 except SimulationError as exc:
                     if i > 0:
                         raise
-                    # Failed before its first command: the measured start is still the run's
-                    # one sample, its command NaN, so that every output has what was measured.
+                    # Stopped or failed before its first command: the measured start is still
+                    # the run's one sample, its command NaN, so that every output has it.
                     error = exc
                     u, signals = guarded.no_command()
                 row = {

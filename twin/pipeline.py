@@ -198,13 +198,19 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
     from twin.stop import stop_on_signals
 
     server.start()  # the recording's writer server boots while the rest is imported
-    with OutputDir(out, "run", force=force) as claimed, writing(out, "write into"):
+    # SIGINT and SIGTERM are noted from the claim to the publish: the loop ends at the next
+    # sample, and once it has ended the outputs are finished and published whole.
+    with (
+        stop_on_signals(),
+        OutputDir(out, "run", force=force) as claimed,
+        writing(out, "write into"),
+    ):
         for folder in claimed.leftovers:
             print(f"twin: warning: {folder} holds what a twin process that was killed had "
                   "written (a recording so far, `twin info` reads it); kept",
                   file=sys.stderr)  # fmt: skip
         mcap = claimed.staging / f"{scenario.name}.mcap"
-        with stop_on_signals(), McapRecorder.for_scenario(mcap, scenario, plant) as recorder:
+        with McapRecorder.for_scenario(mcap, scenario, plant) as recorder:
             result = _simulate(scenario, plant, estimate, progress, [recorder])
             summary = write_records(result, claimed.staging)
             # Drawn by forked workers while the replay is built (before Rerun starts its
