@@ -16,6 +16,7 @@ import sys
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -564,3 +565,49 @@ def test_a_signal_before_the_first_sample_keeps_the_measured_start() -> None:
         os.kill(os.getpid(), signal.SIGINT)
         result = run_analytic(scenario, fast=False)
     assert len(result.trajectory) == 1 and "stopped by signal 2" in str(result.error)
+
+
+# ---------------------------------------------------------------------------- full disks
+@pytest.fixture
+def small_disk(tmp_path: Path):  # type: ignore[no-untyped-def]
+    """A tmpfs of its own (root only; skipped where mounting is not allowed), resized by
+    calling it with a size ("100k", "3m"); unmounted at the end."""
+    where = tmp_path / "disk"
+    where.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=100k", "tmpfs", str(where)],
+                             capture_output=True, text=True)  # fmt: skip
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.strip()}")
+
+    def resize(size: str) -> Path:
+        subprocess.run(["mount", "-o", f"remount,size={size}", str(where)], check=True)
+        return where
+
+    try:
+        yield resize
+    finally:
+        subprocess.run(["umount", "-l", str(where)], check=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("size", "failing"), [("100k", "paper.mcap"), ("3m", "paper.rrd")])
+def test_a_full_disk_names_the_file_leaves_nothing_behind_and_the_run_can_be_repeated(
+    small_disk: Any, capsys: pytest.CaptureFixture[str], size: str, failing: str
+) -> None:
+    """Full while the recording (100 kB) or the replay (3 MB) is written: exit 2 naming the
+    file where it would have been, no temporary file left, the summary (when there is one)
+    marked incomplete; with room made, the same command runs."""
+    out = small_disk(size) / "o"
+    args = ["run", "paper", "--plant", "mujoco", "--out", str(out), "--quiet"]
+    code, err = cli(args, capsys)
+    assert code == 2 and f"cannot write '{out / failing}': No space left on device" in err, err
+    left = {p.name for p in out.iterdir()}
+    assert not {n for n in left if n.endswith((".partial", ".tmp")) or n.startswith(".staging")}
+    if (out / "summary.json").exists():
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["completed"] is False and failing in summary["error"]
+    small_disk("64m")
+    assert cli(args, capsys)[0] == 3  # the paper's law misses its requirements on the twin
+    assert (out / "paper.rrd").is_file() and json.loads((out / "summary.json").read_text())[
+        "completed"
+    ]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterator
+from pathlib import Path
 
 
 class TwinError(Exception):
@@ -35,13 +36,28 @@ class SingularControlError(SimulationError):
 
 
 @contextlib.contextmanager
-def writing(path: object, what: str = "write") -> Iterator[None]:
-    """File-system errors inside the block as bad input naming `path` and the cause (a write
-    that fails for a full disk carries no file name of its own)."""
+def writing(path: object, what: str = "write",
+            staged: tuple[Path, Path] | None = None) -> Iterator[None]:  # fmt: skip
+    """File-system errors inside the block as bad input naming the file (or `path`, for a
+    write that carries no file name of its own) and the cause. `staged` (staging folder,
+    output directory): a staged file is named where it would have been published."""
     try:
         yield
     except OSError as exc:
-        raise ConfigError(f"cannot {what} {str(path)!r}: {exc.strerror or exc}") from exc
+        if not exc.filename:
+            where = f"{what} {str(path)!r}"
+        else:
+            where = f"write {published_name(exc.filename, staged)!r}"
+        raise ConfigError(f"cannot {where}: {exc.strerror or exc}") from exc
+
+
+def published_name(filename: object, staged: tuple[Path, Path] | None) -> str:
+    """A file's name as a user looks for it: a staged file (`staged`: staging folder,
+    output directory) where it would have been published."""
+    name = Path(str(filename))
+    if staged is not None and name.is_relative_to(staged[0]):
+        name = staged[1] / name.relative_to(staged[0])
+    return str(name)
 
 
 #: What a user's controller may raise that ends the run as its failure, not the tool's:

@@ -85,6 +85,9 @@ class OutputDir:
         self._take_lock()
         try:
             self._check_owner()
+            # Marked as this command's before anything is written: whatever stops it later (a
+            # full disk, a kill), the same command may run into the directory again.
+            self._write_marker({**self._marker(), "files": self._previous.get("files", [])})
             self.leftovers = sorted(
                 p for p in path.glob(f"{STAGING_PREFIX}*") if p != self.staging and p.is_dir()
             )
@@ -166,10 +169,31 @@ class OutputDir:
         self._previous = previous
 
     # ---------------------------------------------------------------------- publish
-    def publish(self) -> list[str]:
+    def _marker(self) -> dict[str, Any]:
+        return {"command": self.command, "identity": self.identity}
+
+    def _write_marker(self, marker: dict[str, Any]) -> None:
+        """The marker, whole (a temporary name renamed into place, removed if the write
+        fails); a failure is a `ConfigError` naming it."""
+        tmp = self.path / f"{MARKER}.tmp"
+        try:
+            tmp.write_text(json.dumps(marker, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+            os.replace(tmp, self.path / MARKER)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise ConfigError(
+                f"cannot write {str(self.path / MARKER)!r}: {exc.strerror or exc}"
+            ) from exc
+
+    def publish(self, failed: bool = False) -> list[str]:
         """Rename every file written into the staging folder into place (each atomic), remove
         the previous run's files this one did not write, record the marker. Returns the
-        published names (relative to the directory)."""
+        published names (relative to the directory). After a failure (`failed`) a file still
+        being written (`*.partial`: a recording or replay not closed) is removed, not
+        published."""
+        if failed:
+            for partial in self.staging.rglob("*.partial"):
+                partial.unlink(missing_ok=True)
         names = sorted(
             str(p.relative_to(self.staging)) for p in self.staging.rglob("*") if p.is_file()
         )
@@ -182,10 +206,8 @@ class OutputDir:
             if old not in kept:
                 (self.path / old).unlink(missing_ok=True)
         shutil.rmtree(self.staging, ignore_errors=True)
-        marker = {"command": self.command, "identity": self.identity, "files": sorted(kept)}
-        tmp = self.path / f"{MARKER}.tmp"
-        tmp.write_text(json.dumps(marker, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-        os.replace(tmp, self.path / MARKER)
+        marker = {**self._marker(), "files": sorted(kept)}
+        self._write_marker(marker)
         self._previous = marker
         return names
 
@@ -205,7 +227,7 @@ class OutputDir:
                  tb: object) -> None:  # fmt: skip
         try:
             if self.staging.is_dir():
-                self.publish()  # what was written, even by a run that failed half-way
+                self.publish(failed=exc is not None)  # what was written, even by a failure
         finally:
             self._release()
 

@@ -190,7 +190,7 @@ def _in_memory(scenario: Scenario, plant: str, estimate: Estimate, progress: boo
 def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
                   figures: str, force: bool, progress: bool,
                   report: Path | None) -> Run:  # fmt: skip
-    from twin.errors import writing
+    from twin.errors import published_name, writing
     from twin.outdir import OutputDir
     from twin.recording import McapRecorder, server
     from twin.report import FigureDrawing, write_records
@@ -203,7 +203,7 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
     with (
         stop_on_signals(),
         OutputDir(out, "run", force=force) as claimed,
-        writing(out, "write into"),
+        writing(out, "write into", staged=(claimed.staging, out)),
     ):
         for folder in claimed.leftovers:
             print(f"twin: warning: {folder} holds what a twin process that was killed had "
@@ -218,9 +218,30 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
             drawing = FigureDrawing(result, claimed.staging, figures)
             recorder.close(summary)
         done = Run(result, summary, out)
-        if report is not None and _inside(report, out):
-            write_report(done, claimed.staging / report.resolve().relative_to(out.resolve()))
-        # The replay from what the recorder wrote (equal to reading the file back).
-        write_rrd(recorder.recording(), claimed.staging / f"{scenario.name}.rrd")
-        drawing.wait()
+        try:
+            if report is not None and _inside(report, out):
+                write_report(done, claimed.staging / report.resolve().relative_to(out.resolve()))
+            # The replay from what the recorder wrote (equal to reading the file back).
+            write_rrd(recorder.recording(), claimed.staging / f"{scenario.name}.rrd")
+            drawing.wait()
+        except OSError as exc:  # the outputs after the summary (a full disk): it says so
+            drawing.cancel()
+            name = published_name(exc.filename or out, (claimed.staging, out))
+            _outputs_incomplete(claimed.staging / "summary.json", summary, name, exc)
+            raise ConfigError(
+                f"cannot write {name!r}: {exc.strerror or exc}; the run's other outputs are "
+                f"kept, and its summary.json says that this one is missing"
+            ) from exc
     return done
+
+
+def _outputs_incomplete(path: Path, summary: Summary, name: str, exc: OSError) -> None:
+    """summary.json rewritten as incomplete, naming the output that could not be written (the
+    failed output's partial file is gone by now, which frees what it held)."""
+    import msgspec
+
+    marked = msgspec.structs.replace(
+        summary, completed=False,
+        error=f"the run's outputs are incomplete: cannot write {name}: {exc.strerror or exc}",
+    )  # fmt: skip
+    path.write_bytes(marked.encode())

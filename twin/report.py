@@ -151,6 +151,8 @@ def _draw_in_worker(group: str, result: RunResult, out_dir: Path, conn: Connecti
     try:
         _draw(group, result, out_dir)
         conn.send(None)
+    except OSError as exc:  # a full disk: raised again in the command's process
+        conn.send(OSError(exc.errno, exc.strerror, exc.filename))
     except Exception as exc:  # named in the command's process
         conn.send(f"{type(exc).__name__}: {exc}")
 
@@ -187,16 +189,29 @@ class FigureDrawing:
             self._workers.append((group, worker, mine))
 
     def wait(self) -> None:
-        """Every figure written, or a `TwinError` naming the group that failed."""
-        failures = []
+        """Every figure written, or a `TwinError` naming the group that failed (an `OSError`,
+        such as a full disk, raised as it is)."""
+        failures, written = [], None
         for group, worker, conn in self._workers:
             try:
                 problem = conn.recv()
             except EOFError:
                 problem = "the worker ended without a word"
             worker.join()
-            if problem is not None:
+            if isinstance(problem, OSError):
+                written = problem
+            elif problem is not None:
                 failures.append(f"{group} figures: {problem}")
         self._workers = []
+        if written is not None:
+            raise written
         if failures:
             raise TwinError(f"drawing the figures failed: {'; '.join(failures)}")
+
+    def cancel(self) -> None:
+        """The workers stopped and gone (their figures will not be published)."""
+        for _, worker, conn in self._workers:
+            worker.kill()
+            worker.join()
+            conn.close()
+        self._workers = []

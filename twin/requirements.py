@@ -20,7 +20,14 @@ from pathlib import Path
 from twin.config.scenario import REQUIREMENT_BOUNDS, Requirement
 from twin.errors import ConfigError, writing
 from twin.schema import Table, convert, declared_type, parse_toml, to_builtins, value_at
-from twin.summary import TWIN_FIELDS, Summary, Verdict
+from twin.summary import (
+    LOST_CONTACT_LIMIT,
+    SLIDING_LIMIT,
+    STEER_LIMIT_RAD,
+    TWIN_FIELDS,
+    Summary,
+    Verdict,
+)
 
 
 def metric_steps(metric: str) -> list[str | int]:
@@ -118,13 +125,30 @@ def validity(summary: Summary) -> Verdict:
     if not summary.completed:
         reason = f"the run did not complete: {summary.error}"
     elif not summary.valid:
-        reason = "; ".join(summary.warnings) or "valid is false"
+        reason = "; ".join(invalid_because(summary)) or "valid is false"
     else:
         reason = ""
     return Verdict(
         name=VALIDITY, metric="valid", value=summary.valid, bound="== True",
         passed=not reason, reason=reason,
     )  # fmt: skip
+
+
+def invalid_because(summary: Summary) -> list[str]:
+    """What makes a completed run invalid, each in a few words with its figure."""
+    why = []
+    if summary.buckle.stretched:
+        why.append(f"the sheet was stretched (min delta {summary.buckle.min_m:.3g} m)")
+    for k, peak in enumerate(summary.steer_peak_rad):
+        if peak > STEER_LIMIT_RAD:
+            why.append(f"wheel {k + 1} steered past 90 deg (peak {math.degrees(peak):.1f} deg)")
+    for name, nip in (summary.slip or {}).items():
+        if nip.sliding_fraction > SLIDING_LIMIT:
+            why.append(f"{name} slid {nip.sliding_fraction:.1%} of the run (limit "
+                       f"{SLIDING_LIMIT:.0%})")  # fmt: skip
+        if nip.lost_contact_fraction > LOST_CONTACT_LIMIT:
+            why.append(f"{name} lost contact {nip.lost_contact_fraction:.1%} of the run")
+    return why
 
 
 def with_validity(verdicts: tuple[Verdict, ...], summary: Summary) -> tuple[Verdict, ...]:

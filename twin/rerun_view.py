@@ -11,9 +11,11 @@ the slip reconstruction.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
+import shutil
 import socket
 import sys
 from pathlib import Path
@@ -258,11 +260,25 @@ def _write(recording: Recording, path: Path | None, sink: str,
             res = recording.column("/analytic", "reconstruction_residual")
             for i, name in enumerate(("x_um", "y_um", "phi_urad", "delta_um")):
                 _scalars(rec, f"residual/{name}", t, res[:, i] * 1e6)
-    rec.flush()
+    try:
+        rec.flush()
+        if sink == "save" and path is not None and partial is not None:
+            rec.disconnect()  # closes the file
+    except RuntimeError as exc:  # Rerun's file writer gave up: say why, as the OS would
+        raise _writer_failure(exc, partial) from exc
     if sink == "save" and path is not None and partial is not None:
-        rec.disconnect()  # closes the file
         os.replace(partial, path)
     return url, rec
+
+
+def _writer_failure(exc: RuntimeError, partial: Path | None) -> OSError:
+    """Rerun's file writer reports a failed write as a RuntimeError without a cause: a full
+    disk (the commonest) is named as ENOSPC on the file, anything else as EIO."""
+    if partial is None:
+        return OSError(errno.EIO, f"the Rerun recording could not be sent: {exc}")
+    free = shutil.disk_usage(partial.parent).free
+    code = errno.ENOSPC if free < 2**20 else errno.EIO
+    return OSError(code, os.strerror(code), str(partial.with_name(partial.name[:-8])))
 
 
 def viewer_executable() -> str | None:
