@@ -41,6 +41,7 @@ from twin.requirements import (
 from twin.schema import read_text
 from twin.studies import STUDIES
 from twin.summary import Summary, Verdict
+from twin.units import si
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_REQUIREMENT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -229,24 +230,29 @@ def _fmt(value: Any, scale: float = 1.0, unit: str = "", digits: int = 4) -> str
     return f"{value * scale:.{digits}g} {unit}".rstrip()
 
 
+def _peak(b: Any) -> str:
+    """The buckle's peak, and what a peak at t = 0 means."""
+    text = f"{si(b.peak_m, 'm')} at {_fmt(b.peak_time_s, unit='s')}"
+    return text + " (the initial buckle: delta never rose above it)" if b.peak_time_s == 0 else text
+
+
 def print_table(summary: Summary) -> None:
     b, st, fe = summary.buckle, summary.settling_time_s, summary.final_error
     rows = [
         ("scenario / plant", f"{summary.scenario} / {summary.plant}"),
         ("simulated", _fmt(summary.duration_s, unit="s")),
-        ("peak buckle", f"{_fmt(b.peak_m, 1e6, 'um')} at {_fmt(b.peak_time_s, unit='s')}"),
-        ("min buckle (t > 0)", _fmt(b.min_m, 1e6, "um")),
+        ("peak buckle", _peak(b)),
+        ("min buckle (t > 0)", si(b.min_m, "m")),
         ("stretched", str(b.stretched)),
         ("settling x, y, phi, delta",
-         ", ".join(_fmt(v, 1e3, "ms") for v in (st.x, st.y, st.phi, st.delta))),
-        ("final error x, y", f"{_fmt(fe.x_m, 1e6, 'um')}, {_fmt(fe.y_m, 1e6, 'um')}"),
-        ("final error phi, delta",
-         f"{_fmt(fe.phi_rad, 1e3, 'mrad')}, {_fmt(fe.delta_m, 1e6, 'um')}"),
+         ", ".join(si(v, "s") for v in (st.x, st.y, st.phi, st.delta))),
+        ("final error x, y", f"{si(fe.x_m, 'm')}, {si(fe.y_m, 'm')}"),
+        ("final error phi, delta", f"{si(fe.phi_rad, 'rad')}, {si(fe.delta_m, 'm')}"),
         ("peak steer 1, 2",
          ", ".join(_fmt(math.degrees(v), unit="deg") for v in summary.steer_peak_rad)),
         ("valid", str(summary.valid)),
         *_twin_rows(summary),
-        ("wall time", _fmt(summary.wall_time_s, unit="s", digits=3)),
+        ("loop wall time", _fmt(summary.wall_time_s, unit="s", digits=3)),
     ]  # fmt: skip
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
@@ -295,12 +301,10 @@ def _twin_rows(summary: Summary) -> list[tuple[str, str]]:
          f"{_fmt(start.fraction_of_cone if start else None, 100, '%')} of mu N"),
         ("max slip ratio 1, 2", f"{_fmt(s1.max_ratio)}, {_fmt(s2.max_ratio)}"),
         ("sliding 1, 2", f"{s1.sliding_fraction:.1%}, {s2.sliding_fraction:.1%}"),
-        ("twin - no-slip x, phi",
-         f"{_fmt(div.x_m, 1e6, 'um')}, {_fmt(div.phi_rad, 1e3, 'mrad')}"),
-        ("twin - no-slip delta", _fmt(div.delta_m, 1e6, "um")),
+        ("twin - no-slip x, phi", f"{si(div.x_m, 'm')}, {si(div.phi_rad, 'rad')}"),
+        ("twin - no-slip delta", si(div.delta_m, "m")),
         ("unexplained by slip x, delta",
-         f"{_fmt(res.x_m if res else None, 1e6, 'um')}, "
-         f"{_fmt(res.delta_m if res else None, 1e6, 'um')}"),
+         f"{si(res.x_m if res else None, 'm')}, {si(res.delta_m if res else None, 'm')}"),
         ("real-time factor", _fmt(summary.real_time_factor, digits=3)),
     ]  # fmt: skip
 

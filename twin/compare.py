@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -157,29 +158,45 @@ def headline(summary: Summary) -> dict[str, str]:
     return out
 
 
-def figure(base: RunDir, cand: RunDir, path: Path) -> Path:
-    """Candidate - baseline over time, one panel per unit."""
-    import matplotlib
+#: The panels of `figure`: the signals drawn together (one quantity, one unit each).
+FIGURE_PANELS = (
+    ("sheet position x, y, delta", ("x", "y", "delta"), "m"),
+    ("sheet skew phi", ("phi",), "rad"),
+    ("rolling angles th1, th2", ("th1", "th2"), "rad"),
+    ("steering angles phi1, phi2", ("phi1", "phi2"), "rad"),
+    ("wheel rates", ("th1_dot", "th2_dot", "phi1_dot", "phi2_dot"), "rad/s"),
+    ("slip at the nips", ("slip_along_nip1", "slip_across_nip1", "slip_along_nip2",
+                          "slip_across_nip2"), "m/s"),
+)  # fmt: skip
 
-    matplotlib.use("Agg")
+
+def draw_figure(base: RunDir, cand: RunDir) -> Any:
+    """Candidate - baseline over time: one panel per quantity (the sheet's skew apart from
+    the wheels' angles, whose magnitude would hide it), each in the SI prefix its data
+    needs, legends beside the panels."""
+    from twin.figures import plot_quantity, time_axes
+
+    panels = [(title, [n for n in names if n in base.signals and n in cand.signals], unit)
+              for title, names, unit in FIGURE_PANELS]  # fmt: skip
+    panels = [p for p in panels if p[1]]
+    fig, axes = time_axes(len(panels), 2.0 * len(panels) + 0.8)
+    styles = ("-", "--", "-.", ":")
+    for ax, (title, names, unit) in zip(axes, panels, strict=True):
+        named = [(n, cand.signals[n][0] - base.signals[n][0], styles[i % 4])
+                 for i, n in enumerate(names)]  # fmt: skip
+        plot_quantity(ax, base.time_s, named, f"{title}\ndifference", unit)
+    fig.suptitle(f"candidate - baseline: {cand.path} - {base.path}", fontsize=10)
+    return fig
+
+
+def figure(base: RunDir, cand: RunDir, path: Path) -> Path:
+    """`draw_figure` written to `path` whole (a temporary name renamed into place)."""
     import matplotlib.pyplot as plt
 
-    units = sorted({u for _, u in base.signals.values()})
-    fig, axes = plt.subplots(len(units), 1, figsize=(8, 2.4 * len(units)), sharex=True,
-                             squeeze=False)  # fmt: skip
-    for ax, unit in zip(axes[:, 0], units, strict=True):
-        for name, (values, u) in base.signals.items():
-            if u == unit and name in cand.signals:
-                ax.plot(base.time_s, cand.signals[name][0] - values, label=name, lw=0.9)
-        ax.set_ylabel(f"difference [{unit}]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=4)
-    axes[-1, 0].set_xlabel("time [s]")
-    axes[0, 0].set_title(f"{cand.path} - {base.path}")
-    fig.tight_layout()
+    fig = draw_figure(base, cand)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".partial.png")
-    fig.savefig(tmp, dpi=100)
+    fig.savefig(tmp, dpi=100, bbox_inches="tight")
     plt.close(fig)
     tmp.replace(path)
     return path

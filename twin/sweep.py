@@ -514,6 +514,9 @@ def _histogram(ax: Any, values: list[Any], scale: float, label: str) -> None:
     spread = float(np.ptp(finite))
     tiny = spread <= 1e-9 * max(float(np.max(np.abs(finite))), 1e-300)
     ax.hist(finite, bins=1 if tiny else 40)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # runs are counted, never fractions
 
 
 def write_report(
@@ -571,13 +574,14 @@ def write_report(
             edge = sorted((b[yk], b[xk]) for b in boundary if b["from_pass"] == side)
             if edge:
                 ys, xs = zip(*edge, strict=True)
-                ax.plot(xs, ys, style, label=f"boundary, pass {'below' if side else 'above'}")
+                where = "smaller" if side else "larger"  # bisected along x: pass on that side
+                ax.plot(xs, ys, style, label=f"boundary (pass at {where} {xk})")
         ax.set_xlabel(xk)
         ax.set_ylabel(yk)
-        ax.legend()
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8,
+                  frameon=False)  # fmt: skip
         ax.set_title("Operating envelope")
-        fig.tight_layout()
-        fig.savefig(out_dir / "envelope.png", dpi=110)
+        fig.savefig(out_dir / "envelope.png", dpi=110, bbox_inches="tight")
         plt.close(fig)
         lines += ["![envelope](envelope.png)", ""]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
