@@ -55,12 +55,8 @@ bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.sweep
 	MPLBACKEND=Agg $(BIN)/python -m bench.ratios
 
-screenshot: run  ## docs/rerun_layout.png from recordings/paper/paper.rrd (needs a Vulkan driver:
-	# apt-get install mesa-vulkan-drivers gives the CPU one; the viewer runs headless)
-	# Compacted first: the headless viewer shoots before a many-chunk file has fully loaded.
-	$(BIN)/rerun rrd optimize $(OUT)/paper/paper.rrd -o $(OUT)/paper/paper-compact.rrd
-	XDG_RUNTIME_DIR=$${XDG_RUNTIME_DIR:-/tmp} $(BIN)/rerun --headless --renderer vulkan \
-	  --window-size 1280x720 --screenshot-to docs/rerun_layout.png $(OUT)/paper/paper-compact.rrd
+screenshot: run browser  ## docs/rerun_layout.png: the paper run in Rerun's web viewer, in headless Chromium
+	$(BIN)/python -m twin.screenshot $(OUT)/paper/paper.mcap docs/rerun_layout.png
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -11,23 +11,20 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from twin.screenshot import DRAWN_PIXELS, chromium, shoot
+
 ROOT = Path(__file__).resolve().parents[1]
-#: Software WebGL (SwiftShader): a machine without a GPU, as in CI. WebGPU on the software
-#: adapter refuses the viewer's 32 MiB buffers.
-BROWSER_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 
 
 def _chromium() -> str:
-    found = os.environ.get("NIPSTWIN_CHROMIUM") or shutil.which("chromium")
+    found = chromium()
     if found is None:
         message = "no headless Chromium: `make browser` installs Debian's"
         if os.environ.get("CI"):
@@ -36,18 +33,10 @@ def _chromium() -> str:
     return found
 
 
-def _plot_pixels(image: np.ndarray) -> int:
-    """Saturated pixels (the series' colours) in the right-hand two thirds: the plots. The
-    paper run's twelve plots hold about 6,500 at 1280 x 720; a viewer still starting, or
-    its panels before the data arrive, a few hundred at most."""
-    rgb = image[:, image.shape[1] // 3 :, :3].astype(int)
-    return int(((rgb.max(axis=2) - rgb.min(axis=2)) > 80).sum())
-
-
 @pytest.mark.slow
 def test_the_served_web_viewer_shows_the_recording(tmp_path: Path) -> None:
-    chromium = _chromium()
-    playwright = pytest.importorskip("playwright.sync_api")
+    chromium_path = _chromium()
+    pytest.importorskip("playwright.sync_api")
     from PIL import Image
 
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
@@ -69,26 +58,10 @@ def test_the_served_web_viewer_shows_the_recording(tmp_path: Path) -> None:
         match = re.search(r"open (http://localhost:\d+/\S+) in a browser", line)
         assert match, line + (server.stderr.read() if server.poll() is not None else "")
         shot = tmp_path / "viewer.png"
-        with playwright.sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium, headless=True,
-                                        args=BROWSER_ARGS)  # fmt: skip
-            page = browser.new_page(viewport={"width": 1280, "height": 720})
-            page.goto(match.group(1) + "&renderer=webgl")
-            deadline, pixels = time.monotonic() + 120, 0
-            while time.monotonic() < deadline:
-                time.sleep(2.0)
-                page.screenshot(path=str(shot))
-                shown = page.inner_text("body")
-                assert "Rerun has crashed" not in shown, shown
-                pixels = _plot_pixels(np.asarray(Image.open(shot)))
-                if pixels > 3_000:
-                    break
-            time.sleep(3.0)  # the rest of the stream
-            page.screenshot(path=str(shot))
-            browser.close()
+        pixels = shoot(match.group(1), shot, chromium_path)
         image = np.asarray(Image.open(shot))[:, :, :3].astype(int)
         assert image.std() > 20, "a blank page"
-        assert _plot_pixels(image) > 3_000, f"the plots hold {pixels} coloured pixels"
+        assert pixels > DRAWN_PIXELS, f"the plots hold {pixels} coloured pixels"
         # The 3-D view (the left third, below the top bar): the platen and its grid, not
         # one flat colour.
         scene = image[60:680, : image.shape[1] // 3]
