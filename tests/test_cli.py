@@ -129,9 +129,12 @@ def test_shell_sheet_runs_from_the_cli(tmp_path: Path, paper_text_free: str) -> 
     path.write_text(text)
     out = tmp_path / "out"
     args = ["run", str(path), "--plant", "mujoco", "--sheet", "shell", "--out", str(out)]
-    assert main(args) == 0
+    # The shell's flat start reads a quarter micrometre of stretch in its first 4 ms: the run
+    # completes and is judged invalid for it (exit 3), as any run that stretches the sheet.
+    assert main(args) == 3
     summary = json.loads((out / "summary.json").read_text())
     assert summary["sheet"] == "shell" and summary["completed"]
+    assert summary["buckle"]["stretched"] and not summary["valid"]
 
 
 def test_model_export(tmp_path: Path) -> None:

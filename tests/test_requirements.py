@@ -121,7 +121,7 @@ def test_check_judges_a_finished_run_without_running_it(
     assert not list(out.glob("*.png"))  # --figures none draws none
     before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
     code, printed, _ = cli(["check", str(out)], capsys)  # the run's own requirements
-    assert code == 0 and printed.count("    pass  ") == 2
+    assert code == 0 and printed.count("    pass  ") == 3  # both and the run's validity
     require = tmp_path / "stricter.toml"
     require.write_text(FAILING)
     junit = tmp_path / "check.xml"
