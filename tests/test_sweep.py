@@ -67,14 +67,27 @@ def test_same_table_whatever_the_worker_count(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+def _strict(text: str) -> object:
+    def refuse(constant: str) -> None:
+        raise AssertionError(f"the journal holds a bare {constant}: not JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
 def test_resume_runs_only_what_is_missing(tmp_path: Path) -> None:
     spec = parse_spec(SMALL)
     out = tmp_path / "resume"
     sweep(spec, out, workers=1)
+    fresh = _table(out / "results.parquet")
     journal = out / "runs.jsonl"
     lines = journal.read_text().splitlines()
+    # NaN (a settling time never reached: x at x0 = 0 has nothing to settle from) as null,
+    # the project's JSON rule; json.dumps wrote a bare NaN.
+    rows = [_strict(line) for line in lines]
+    assert any(r["settling_x_s"] is None for r in rows)  # type: ignore[index]
     journal.write_text("\n".join(lines[:4]) + "\n")  # as if interrupted after 4 runs
     sweep(spec, out, workers=1)
+    assert _table(out / "results.parquet") == fresh  # resumed rows read as fresh ones
     keys = [json.loads(line)["key"] for line in journal.read_text().splitlines()]
     assert len(keys) == 9 and len(set(keys)) == 9  # the 5 missing ones ran, once each
     sweep(spec, out, workers=1)

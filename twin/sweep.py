@@ -416,9 +416,10 @@ def execute(
     source: Iterable[dict[str, Any]] = map_tasks(run_one, todo, workers, ray_address)
     with journal.open("a") as f:
         for i, row in enumerate(source, start=1):
-            f.write(json.dumps(row, sort_keys=True) + "\n")
+            line = json_text(row, indent=None)  # NaN as null, as every JSON the twin writes
+            f.write(line + "\n")
             f.flush()
-            done[row["key"]] = row
+            done[row["key"]] = json.loads(line)  # a fresh row as a resumed one reads
             if progress:
                 progress(i, len(todo))
     return [done[k] for k in keys]
