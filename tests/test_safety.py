@@ -22,7 +22,8 @@ from twin.outdir import LOCK, MARKER, read_journal
 
 
 def cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    """Exit code and stderr of `twin ARGS`; a traceback reaching the user fails the test."""
+    """Exit code and stderr of `twin ARGS` in this process; a traceback reaching the user,
+    or an exception (SystemExit, KeyboardInterrupt) leaving `main`, fails the test."""
     try:
         code = main(args)
     except BaseException as exc:

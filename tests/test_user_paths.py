@@ -20,6 +20,7 @@ from typing import Any
 
 import pytest
 
+from tests.test_safety import cli
 from twin.cli import main
 from twin.recording import read_recording
 
@@ -119,18 +120,6 @@ def scenario(user: Path, cls: str, extra: str = "", name: str = "paper") -> Path
     path = user / f"{cls}.toml"
     path.write_text(text[:start] + table + text[end:].replace('name = "paper"', f'name = "{name}"'))
     return path
-
-
-def cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    """Exit code and stderr of `twin ARGS` in this process; no traceback may reach the user,
-    and no exception (SystemExit, KeyboardInterrupt) may leave `main`."""
-    try:
-        code = main(args)
-    except BaseException as exc:
-        pytest.fail(f"twin {' '.join(args)} raised {type(exc).__name__}: {exc}")
-    err = capsys.readouterr().err
-    assert "Traceback" not in err, err
-    return code, err
 
 
 def assert_failed_run_kept(out: Path, name: str, message: str) -> None:
