@@ -147,3 +147,38 @@ def test_compare_draws_the_skew_apart_from_the_wheel_angles(tmp_path: object) ->
     assert re.search(r"\[[zafpnum]rad\]$", skew.get_ylabel()), labels
     assert any(lab.startswith("rolling angles th1, th2") for lab in labels)
     check_axes(fig)
+
+
+def test_the_sweep_figures_read_at_a_glance() -> None:
+    """The envelope's legend beside the map, its boundaries named by the axis they were
+    bisected along; the histograms count whole runs."""
+    from twin.sweep import draw_envelope, draw_histograms, parse_spec
+
+    spec = parse_spec(
+        'name = "e"\nbase = "paper"\nplant = "analytic"\n'
+        '[[vary]]\nkey = "initial.phi_deg"\ngrid = [-5.0, 5.0]\n'
+        '[[vary]]\nkey = "initial.x_m"\ngrid = [-0.1, 0.0, 0.1]\n'
+        "[criteria]\nno_stretch = true\n"
+        '[refine]\nalong = "initial.x_m"\nacross = "initial.phi_deg"\ntolerance = 0.01\n'
+    )
+    grid = [(x, p) for x in (-0.1, 0.0, 0.1) for p in (-5.0, 5.0)]
+    rows = [{"initial.x_m": x, "initial.phi_deg": p, "pass": abs(x) < 0.05,
+             "peak_buckle_m": 5e-6 + 1e-7 * i, "settling_x_s": 0.19}
+            for i, (x, p) in enumerate(grid)]  # fmt: skip
+    boundary = [{"initial.x_m": 0.05, "initial.phi_deg": p, "from_pass": True} for p in (-5.0, 5.0)]
+    fig = draw_envelope(spec, rows, boundary)
+    fig.canvas.draw()
+    (ax,) = fig.axes
+    assert ax.get_xlabel() == "initial.x_m" and ax.get_ylabel() == "initial.phi_deg"
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "boundary (pass at smaller initial.x_m)" in texts
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    assert ax.get_legend().get_window_extent(renderer).x0 >= ax.get_window_extent(renderer).x1 - 1
+    plt.close(fig)
+    fig = draw_histograms(rows)
+    fig.canvas.draw()
+    for ax in fig.axes:
+        assert ax.get_ylabel() == "runs" and UNIT.search(ax.get_xlabel())
+        ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
+        assert ticks and all(float(t).is_integer() for t in ticks)
+    plt.close(fig)

@@ -181,6 +181,13 @@ def test_a_controller_that_exits_while_it_is_built_is_bad_input(
     code, err = cli(["run", str(scenario(user, "ExitsInInit")), "--out", str(out)], capsys)
     assert code == 2 and "SystemExit (sys.exit('no licence'))" in err, err
     assert not out.exists()
+    # ... and one that exits as it is imported.
+    (user / "quits.py").write_text("import sys\nsys.exit(0)\n")
+    path = scenario(user, "Const")
+    path.write_text(path.read_text().replace(str(user / "controllers.py"), str(user / "quits.py")))
+    code, err = cli(["run", str(path), "--out", str(out)], capsys)
+    assert code == 2 and "cannot be imported (SystemExit (sys.exit(0)))" in err, err
+    assert not out.exists()
 
 
 def test_a_controller_that_hangs_ends_at_its_step_budget(
@@ -321,6 +328,8 @@ def test_no_command_overwrites_what_it_reads_or_what_a_run_owns(
         (["run", "paper", "--out", str(other), "--junit", str(other / "summary.json")],
          "name it *.xml"),
         (["run", "paper", "--out", str(other), "--junit", str(user)], "is a directory"),
+        (["run", "paper", "--out", str(other), "--junit", str(user / "base.toml" / "x.xml")],
+         "is not a directory this process may write into"),
         (["traction", "paper", "--out", str(finished)], "made by `twin run`"),
     ]  # fmt: skip
     for args, message in cases:

@@ -520,6 +520,46 @@ def _histogram(ax: Any, values: list[Any], scale: float, label: str) -> None:
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # runs are counted, never fractions
 
 
+def draw_envelope(spec: SweepSpec, rows: list[dict[str, Any]],
+                  boundary: list[dict[str, Any]]) -> Any:  # fmt: skip
+    """The pass/fail map over the first two varied keys (the refined pair, x along the
+    bisection) and the bisected boundary, its legend beside the map."""
+    import matplotlib.pyplot as plt
+
+    grids = [v.key for v in spec.vary]
+    xk, yk = (spec.refine.along, spec.refine.across) if spec.refine else (grids[0], grids[1])
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    for ok, colour, label in ((True, "tab:green", "pass"), (False, "tab:red", "fail")):
+        pts = [(r[xk], r[yk]) for r in rows if r["pass"] == ok and xk in r and yk in r]
+        if pts:
+            xs_, ys_ = zip(*pts, strict=True)
+            ax.scatter(xs_, ys_, c=colour, s=14, label=label)
+    for side, style in ((True, "k.-"), (False, "k.--")):  # the two edges of the envelope
+        edge = sorted((b[yk], b[xk]) for b in boundary if b["from_pass"] == side)
+        if edge:
+            ys, xs = zip(*edge, strict=True)
+            where = "smaller" if side else "larger"  # bisected along x: pass on that side
+            ax.plot(xs, ys, style, label=f"boundary (pass at {where} {xk})")
+    ax.set_xlabel(xk)
+    ax.set_ylabel(yk)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8,
+              frameon=False)  # fmt: skip
+    ax.set_title("Operating envelope")
+    return fig
+
+
+def draw_histograms(rows: list[dict[str, Any]]) -> Any:
+    """Peak buckle and settling time of x over the runs (whole run counts)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    panels = (("peak_buckle_m", 1e6, "peak buckle [um]"),
+              ("settling_x_s", 1e3, "settling time of x [ms]"))  # fmt: skip
+    for ax, (key, scale, label) in zip(axes, panels, strict=True):
+        _histogram(ax, [r.get(key) for r in rows], scale, label)
+    return fig
+
+
 def write_report(
     spec: SweepSpec,
     rows: list[dict[str, Any]],
@@ -562,36 +602,13 @@ def write_report(
         *(f"| {k} | {v} |" for k, v in sorted(reasons.items())),
         "",
     ]
-    grids = [v.key for v in spec.vary]
-    if len(grids) >= 2:
-        xk, yk = (spec.refine.along, spec.refine.across) if spec.refine else (grids[0], grids[1])
-        fig, ax = plt.subplots(figsize=(6.5, 5))
-        for ok, colour, label in ((True, "tab:green", "pass"), (False, "tab:red", "fail")):
-            pts = [(r[xk], r[yk]) for r in rows if r["pass"] == ok and xk in r and yk in r]
-            if pts:
-                xs_, ys_ = zip(*pts, strict=True)
-                ax.scatter(xs_, ys_, c=colour, s=14, label=label)
-        for side, style in ((True, "k.-"), (False, "k.--")):  # the two edges of the envelope
-            edge = sorted((b[yk], b[xk]) for b in boundary if b["from_pass"] == side)
-            if edge:
-                ys, xs = zip(*edge, strict=True)
-                where = "smaller" if side else "larger"  # bisected along x: pass on that side
-                ax.plot(xs, ys, style, label=f"boundary (pass at {where} {xk})")
-        ax.set_xlabel(xk)
-        ax.set_ylabel(yk)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8,
-                  frameon=False)  # fmt: skip
-        ax.set_title("Operating envelope")
+    if len([v.key for v in spec.vary]) >= 2:
+        fig = draw_envelope(spec, rows, boundary)
         fig.savefig(out_dir / "envelope.png", dpi=110, bbox_inches="tight")
         plt.close(fig)
         lines += ["![envelope](envelope.png)", ""]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    panels = (("peak_buckle_m", 1e6, "peak buckle [um]"),
-              ("settling_x_s", 1e3, "settling time of x [ms]"))  # fmt: skip
-    for ax, (key, scale, label) in zip(axes, panels, strict=True):
-        _histogram(ax, [r.get(key) for r in rows], scale, label)
-    fig.tight_layout()
-    fig.savefig(out_dir / "histograms.png", dpi=110)
+    fig = draw_histograms(rows)
+    fig.savefig(out_dir / "histograms.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     lines += ["![histograms](histograms.png)", ""]
     if boundary and spec.refine is not None:
