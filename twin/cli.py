@@ -88,6 +88,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="twin", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write its outputs")
+    run.set_defaults(func=_run)
     run.add_argument(
         "scenario", help=f"a shipped scenario name ({', '.join(shipped_scenarios())}) or a path"
     )
@@ -118,10 +119,12 @@ def _parser() -> argparse.ArgumentParser:
     model = sub.add_parser("model", help="the composed MuJoCo model")
     model_sub = model.add_subparsers(dest="model_command", required=True)
     export = model_sub.add_parser("export", help="write the composed MJCF of a scenario")
+    export.set_defaults(func=_export)
     export.add_argument("scenario")
     export.add_argument("file", type=Path)
-    sub.add_parser("scenarios", help="list the shipped scenarios")
+    sub.add_parser("scenarios", help="list the shipped scenarios").set_defaults(func=_scenarios)
     check = sub.add_parser("check", help="judge requirements on a finished run's directory")
+    check.set_defaults(func=_check)
     check.add_argument("dir", type=Path, help="a run's --out directory")
     check.add_argument(
         "--require",
@@ -132,6 +135,7 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
     check.add_argument("--force", action="store_true", help=WRITE_INSIDE_HELP)
     compare = sub.add_parser("compare", help="compare a run with a baseline run, signal by signal")
+    compare.set_defaults(func=_compare)
     compare.add_argument("baseline", type=Path)
     compare.add_argument("candidate", type=Path)
     compare.add_argument("--atol-m", type=_tolerance, default=ATOL_M,
@@ -154,6 +158,7 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
     compare.add_argument("--force", action="store_true", help=WRITE_INSIDE_HELP)
     replay = sub.add_parser("replay", help="rebuild the Rerun recording of an MCAP archive")
+    replay.set_defaults(func=_replay)
     replay.add_argument("file", type=Path)
     how = replay.add_mutually_exclusive_group(required=True)
     how.add_argument("--save", type=Path, metavar="OUT.rrd", help="write a .rrd file")
@@ -165,8 +170,10 @@ def _parser() -> argparse.ArgumentParser:
         help="--serve: the web viewer's port (default 9090, or a free one)",
     )  # fmt: skip
     info = sub.add_parser("info", help="scenario, duration, channels and summary of an MCAP")
+    info.set_defaults(func=_info)
     info.add_argument("file", type=Path)
     sw = sub.add_parser("sweep", help="a sweep spec: grids and random draws of a scenario")
+    sw.set_defaults(func=_sweep)
     sw.add_argument("spec", type=Path, help="sweep spec TOML, or a shipped one by name (envelope)")
     sw.add_argument("--out", type=Path, required=True)
     sw.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
@@ -186,6 +193,7 @@ def _parser() -> argparse.ArgumentParser:
     traction = sub.add_parser(
         "traction", help="the traction-curve rig: force against creepage at the scenario's nips"
     )
+    traction.set_defaults(func=_traction)
     traction.add_argument("scenario", help="a shipped scenario name or a TOML file")
     traction.add_argument("--direction", choices=("along", "across"), default="along")
     traction.add_argument(
@@ -198,6 +206,7 @@ def _parser() -> argparse.ArgumentParser:
     creep = sub.add_parser(
         "creep-coefficient", help="K of a rubber roller from rolling-contact theory"
     )
+    creep.set_defaults(func=_creep_coefficient)
     creep.add_argument("--modulus-pa", type=float, default=5e6, help="rubber modulus E")
     creep.add_argument("--radius-m", type=float, default=0.020, help="roller (crown) radius")
     creep.add_argument("--load-n", type=float, default=2.0, help="nip force")
@@ -209,6 +218,7 @@ def _parser() -> argparse.ArgumentParser:
     study_sub = study.add_subparsers(dest="study", required=True)
     for name, registered in STUDIES.items():
         one = study_sub.add_parser(name, help=registered.help)
+        one.set_defaults(func=_study)
         one.add_argument("--quick", action="store_true", help="the ends of every sweep (< 2 min)")
         one.add_argument("--out", type=Path, required=True)
         one.add_argument("--workers", type=int, default=2, help="processes (default 2)")
@@ -275,9 +285,11 @@ def _failed(exc: TwinError, what: str) -> int:
     return EXIT_FAILED
 
 
-def _export(scenario: Scenario, path: Path) -> int:
+def _export(args: argparse.Namespace) -> int:
     from twin.mjcf import export_xml
+    from twin.pipeline import scenario_for
 
+    scenario, path = scenario_for(args.scenario), args.file
     try:
         export_xml(scenario, path)
     except TwinError as exc:
@@ -427,9 +439,10 @@ def _sweep_exit(rows: list[dict[str, Any]], fail_on: str) -> int:
     return EXIT_OK
 
 
-def _info(path: Path) -> int:
+def _info(args: argparse.Namespace) -> int:
     from twin.recording import RecordingError, read_recording
 
+    path = args.file
     try:
         rec = read_recording(path)
     except RecordingError as exc:
@@ -459,10 +472,13 @@ def _info(path: Path) -> int:
     return EXIT_OK
 
 
-def _traction(scenario: Scenario, args: argparse.Namespace) -> int:
+def _traction(args: argparse.Namespace) -> int:
     """The rig into --out, claimed as `twin run` claims its directory (`twin.outdir`)."""
     from twin.errors import writing
     from twin.outdir import OutputDir
+    from twin.pipeline import scenario_for
+
+    scenario = scenario_for(args.scenario)
 
     with OutputDir(args.out, "traction", force=args.force) as claimed, writing(args.out):
         return _traction_rig(scenario, args.direction, claimed.staging, args.step, args.out)
@@ -529,37 +545,22 @@ def _creep_coefficient(args: argparse.Namespace) -> int:
 
 def _main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    if args.command == "scenarios":
-        print("\n".join(shipped_scenarios()))
-        return EXIT_OK
-    if args.command in ("replay", "info"):
-        return _replay(args) if args.command == "replay" else _info(args.file)
-    if args.command == "study":
-        return _study(args)
-    if args.command == "sweep":
-        return _sweep(args)
-    if args.command == "creep-coefficient":
-        return _creep_coefficient(args)
-    if args.command == "check":
-        return _check(args)
-    if args.command == "compare":
-        return _compare(args)
-    from twin.pipeline import prepare, scenario_for
+    return int(args.func(args))  # each subcommand's own function (`set_defaults(func=...)`)
 
-    try:
-        scenario = scenario_for(args.scenario, sheet=getattr(args, "sheet", None))
-        if args.command == "run":  # the controller checks its parameters before any output
-            estimate = prepare(scenario, args.plant, args.budget_gib, args.max_steps)
-            if max(estimate.memory_bytes, estimate.disk_bytes) > NOTE_BYTES:
-                print(f"twin: note: this run is large: {estimate.describe()}", file=sys.stderr)
-    except ConfigError as exc:
-        return _bad_input(exc)
-    if args.command == "model":
-        return _export(scenario, args.file)
-    if args.command == "traction":
-        return _traction(scenario, args)
-    from twin.pipeline import run
 
+def _scenarios(args: argparse.Namespace) -> int:
+    print("\n".join(shipped_scenarios()))
+    return EXIT_OK
+
+
+def _run(args: argparse.Namespace) -> int:
+    from twin.pipeline import prepare, run, scenario_for
+
+    scenario = scenario_for(args.scenario, sheet=args.sheet)
+    # The controller checks its parameters, and the run its budget, before any output.
+    estimate = prepare(scenario, args.plant, args.budget_gib, args.max_steps)
+    if max(estimate.memory_bytes, estimate.disk_bytes) > NOTE_BYTES:
+        print(f"twin: note: this run is large: {estimate.describe()}", file=sys.stderr)
     try:
         done = run(scenario, args.plant, out=args.out, figures=args.figures, force=args.force,
                    progress=not args.quiet, budget_gib=args.budget_gib,
