@@ -24,8 +24,8 @@ run: $(STAMP)  ## the main job: the paper's scenario in the twin with both contr
 	$(BIN)/twin run paper-creep-robust --plant mujoco --out $(OUT)/paper-creep-robust --force --junit $(OUT)/paper-creep-robust/junit.xml || [ $$? -eq 3 ]
 	$(BIN)/twin run paper --plant analytic --out $(OUT)/paper-analytic --force --junit $(OUT)/paper-analytic/junit.xml || [ $$? -eq 3 ]
 
-test: $(STAMP)  ## the default suite (fast; what CI runs)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -m "not slow" -q
+test: $(STAMP)  ## the default suite (fast; what CI runs): one worker per core, a test file per worker
+	MPLBACKEND=Agg $(BIN)/python -m pytest -m "not slow" -q -n auto --dist loadfile
 
 test-all: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
