@@ -64,13 +64,16 @@ class GuardedController:
     def __init__(self, controller: Controller, kind: str) -> None:
         self.controller, self.kind = controller, kind
         self.layout: dict[str, tuple[int, ...]] | None = None
+        # The calls as a signal or the step budget names them (worded once, not every step).
+        self._reset_call, self._step_call = (f"{call} of controller {kind!r}"
+                                             for call in ("reset", "step"))  # fmt: skip
 
     def _fail(self, time_s: float, problem: str) -> ControllerError:
         return ControllerError(f"controller {self.kind!r}: {problem}", time_s=time_s)
 
     def reset(self, observation: Observation) -> None:
         try:
-            with in_user_code(observation.time_s, f"reset of controller {self.kind!r}"):
+            with in_user_code(observation.time_s, self._reset_call):
                 self.controller.reset(observation)
         except SimulationError:
             raise
@@ -87,7 +90,7 @@ class GuardedController:
         shapes (scalars or 1-D) every step."""
         t = observation.time_s
         try:
-            with in_user_code(t, f"step of controller {self.kind!r}"):
+            with in_user_code(t, self._step_call):
                 command = self.controller.step(observation, period_s)
         except SimulationError:
             raise  # the controller's own account of why it cannot act (e.g. a singular N)

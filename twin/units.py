@@ -33,12 +33,13 @@ def scaled(values: Any, unit: str) -> tuple[np.ndarray, str]:
 
 def scaled_together(arrays: Sequence[Any], unit: str) -> tuple[list[np.ndarray], str]:
     """Several series of one quantity in one prefixed unit (the one their joint peak needs)."""
-    joint, prefixed = scaled(np.concatenate([np.ravel(a) for a in arrays]), unit)
-    factor = 1.0 if not joint.size else factor_of(unit, prefixed)
+    _, prefixed = scaled(np.concatenate([np.ravel(a) for a in arrays]), unit)
+    factor = factor_of(unit, prefixed)
     return [np.asarray(a, dtype=float) / factor for a in arrays], prefixed
 
 
 def factor_of(unit: str, prefixed: str) -> float:
+    """The factor of the prefix `prefixed` puts on `unit` ("mm" on "m": 1e-3)."""
     prefix = prefixed[: len(prefixed) - len(unit)]
     return next(f for f, p in PREFIXES if p == prefix)
 
