@@ -241,6 +241,14 @@ def twin_directory(path: Path) -> Path | None:
     return None
 
 
+def inside(path: Path, folder: Path | None) -> bool:
+    """`path` is a file in `folder` or below it (None: no folder)."""
+    if folder is None:
+        return False
+    mine, parent = folder.resolve(), path.resolve().parent
+    return parent == mine or mine in parent.parents
+
+
 def check_output_file(path: Path, what: str, *, inputs: Sequence[Path] = (),
                       owned: Path | None = None, force: bool = False) -> None:  # fmt: skip
     """An output file a command may write (`what` names its option, "--junit"): a new path
@@ -260,9 +268,7 @@ def check_output_file(path: Path, what: str, *, inputs: Sequence[Path] = (),
             raise ConfigError(f"{what} {shown!r} is the file this command reads; name another file")
     parent = resolved.parent
     claimed = twin_directory(parent)
-    mine = None if owned is None else owned.resolve()
-    own = mine is not None and (parent == mine or mine in parent.parents)
-    if claimed is not None and not own and not force:
+    if claimed is not None and not inside(path, owned) and not force:
         raise ConfigError(
             f"{what} {shown!r} is inside {str(claimed)!r}, the outputs of another twin "
             f"command; write it elsewhere, or pass --force to write there anyway"

@@ -25,6 +25,7 @@ from typing import Any
 from twin.budget import BUDGET_GIB, MAX_STEPS, Estimate, check_run
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.errors import ConfigError
+from twin.outdir import OutputDir, check_output_file, inside
 from twin.summary import Summary
 from twin.trajectory import RunResult, Trajectory, TwinRecord
 
@@ -128,7 +129,7 @@ def run(
         done = _in_memory(sc, plant, estimate, progress)
     else:
         done = _to_directory(sc, plant, Path(out), estimate, figures, force, progress, report)
-    if report is not None and not _inside(report, done.out):
+    if report is not None and not inside(report, done.out):
         write_report(done, report)
     return done
 
@@ -136,21 +137,12 @@ def run(
 def check_report(junit: Path, out: Path | None, force: bool) -> None:
     """A JUnit path a run may write (`twin.outdir.check_output_file`); inside the run's own
     directory an .xml name, which no other output of a run has."""
-    from twin.outdir import check_output_file
-
     check_output_file(junit, "--junit", owned=out, force=force)
-    if _inside(junit, out) and junit.suffix != ".xml":
+    if inside(junit, out) and junit.suffix != ".xml":
         raise ConfigError(
             f"--junit {str(junit)!r} is inside the run's --out: name it *.xml, so that it "
             f"cannot take the name of one of the run's own files"
         )
-
-
-def _inside(path: Path, folder: Path | None) -> bool:
-    if folder is None:
-        return False
-    mine, parent = folder.resolve(), path.resolve().parent
-    return parent == mine or mine in parent.parents
 
 
 def write_report(done: Run, path: Path) -> None:
@@ -191,7 +183,6 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
                   figures: str, force: bool, progress: bool,
                   report: Path | None) -> Run:  # fmt: skip
     from twin.errors import published_name, writing
-    from twin.outdir import OutputDir
     from twin.recording import McapRecorder, server
     from twin.report import FigureDrawing, write_records
     from twin.rerun_view import write_rrd
@@ -219,7 +210,7 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
             recorder.close(summary)
         done = Run(result, summary, out)
         try:
-            if report is not None and _inside(report, out):
+            if report is not None and inside(report, out):
                 write_report(done, claimed.staging / report.resolve().relative_to(out.resolve()))
             # The replay from what the recorder wrote (equal to reading the file back).
             write_rrd(recorder.recording(), claimed.staging / f"{scenario.name}.rrd")
