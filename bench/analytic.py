@@ -22,12 +22,8 @@ from scipy.integrate import solve_ivp
 from controllers.paper import PaperController
 from twin.closed_loop import ClosedLoop
 from twin.config import load_scenario, parse_scenario, with_overrides
-from twin.loop import (
-    build_controller,
-    closed_loop_initial_state,
-    run_analytic,
-    trajectory_from_states,
-)
+from twin.guard import build_controller
+from twin.loop import closed_loop_initial_state, run_analytic, trajectory_from_states
 from twin.plant_analytic import AnalyticPlant
 from twin.schema import to_builtins
 from twin.summary import summarise

@@ -7,7 +7,7 @@ import pytest
 
 from controllers.paper import PaperController
 from twin.config import Scenario, load_scenario, parse_scenario
-from twin.loop import build_controller
+from twin.guard import build_controller
 from twin.model import BuckleConvention, NipModel
 from twin.trajectory import RunResult
 

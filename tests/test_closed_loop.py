@@ -11,7 +11,8 @@ from tests.conftest import variant, with_changes
 from twin.closed_loop import ClosedLoop
 from twin.config import Scenario, load_scenario
 from twin.errors import ConfigError, SimulationError
-from twin.loop import build_controller, closed_loop_initial_state, run_analytic
+from twin.guard import build_controller
+from twin.loop import closed_loop_initial_state, run_analytic
 from twin.model import DELTA, BuckleConvention
 from twin.plant_analytic import AnalyticPlant
 from twin.summary import STRETCH_THRESHOLD_M, summarise

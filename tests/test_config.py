@@ -11,7 +11,7 @@ import pytest
 from tests.conftest import with_changes
 from twin.config import load_scenario, parse_scenario, shipped_scenarios
 from twin.errors import ConfigError
-from twin.loop import build_controller
+from twin.guard import build_controller
 
 
 def test_shipped_scenarios() -> None:

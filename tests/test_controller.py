@@ -12,7 +12,8 @@ from controllers.paper import PaperController, PaperGains
 from tests.conftest import random_states
 from twin.config import Scenario
 from twin.errors import ConfigError, SingularControlError
-from twin.loop import build_controller, closed_loop_initial_state
+from twin.guard import build_controller
+from twin.loop import closed_loop_initial_state
 from twin.model import NipModel
 from twin.plant_analytic import AnalyticPlant
 from twin.schema import convert

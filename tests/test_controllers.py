@@ -19,7 +19,8 @@ from controllers.paper import PaperController
 from tests.conftest import failed_requirements, variant
 from twin.config import Scenario, load_scenario, parse_scenario
 from twin.errors import ConfigError
-from twin.loop import build_controller, run_analytic, run_mujoco
+from twin.guard import build_controller
+from twin.loop import run_analytic, run_mujoco
 from twin.model import PHI1, PHI2, TH1, TH2, NipModel
 from twin.recording import read_recording
 

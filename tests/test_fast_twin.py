@@ -22,7 +22,8 @@ from controllers.interface import Command, Observation
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.errors import SimulationError
 from twin.fast_twin import run_fast
-from twin.loop import build_controller, run_loop, run_mujoco
+from twin.guard import build_controller
+from twin.loop import run_loop, run_mujoco
 from twin.plant_mujoco import MujocoPlant
 from twin.recording import McapRecorder
 from twin.recording.blocks import BLOCK_SAMPLES, TAIL_SAMPLES

@@ -65,6 +65,49 @@ def _reachable(graph: dict[str, set[str]], start: str) -> set[str]:
 GRAPH = _imports()
 
 
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of `graph` among its own modules: its strongly connected components
+    of more than one module, or a module that imports itself (Tarjan's algorithm)."""
+    edges = {m: sorted(n for n in names if n in graph) for m, names in graph.items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    circles: list[list[str]] = []
+
+    def visit(module: str) -> None:
+        index[module] = low[module] = len(index)
+        stack.append(module)
+        for other in edges[module]:
+            if other not in index:
+                visit(other)
+                low[module] = min(low[module], low[other])
+            elif other in stack:
+                low[module] = min(low[module], index[other])
+        if low[module] == index[module]:
+            component = [stack.pop()]
+            while component[-1] != module:
+                component.append(stack.pop())
+            if len(component) > 1 or module in edges[module]:
+                circles.append(sorted(component))
+
+    for module in sorted(edges):
+        if module not in index:
+            visit(module)
+    return circles
+
+
+def test_no_import_circle() -> None:
+    """No module reaches itself through imports, those inside functions included (a deferred
+    import is still a dependency): the layers depend one way."""
+    assert _circles(GRAPH) == []
+
+
+def test_the_circle_finder_sees_a_circle_through_three_modules() -> None:
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a", "d"}, "d": set()}
+    assert _circles(graph) == [["a", "b", "c"]]
+    assert _circles({"a": {"b"}, "b": set()}) == []
+
+
 def test_controllers_never_reach_mujoco() -> None:
     for module in [m for m in GRAPH if m.startswith("controllers")]:
         reached = _reachable(GRAPH, module)

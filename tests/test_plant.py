@@ -11,12 +11,8 @@ from tests.conftest import random_states, variant
 from twin.closed_loop import ClosedLoop
 from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
-from twin.loop import (
-    build_controller,
-    closed_loop_initial_state,
-    run_analytic,
-    trajectory_from_states,
-)
+from twin.guard import build_controller
+from twin.loop import closed_loop_initial_state, run_analytic, trajectory_from_states
 from twin.model import BuckleConvention, NipModel
 from twin.plant_analytic import AnalyticPlant
 from twin.summary import summarise

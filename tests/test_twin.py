@@ -15,10 +15,10 @@ from tests.conftest import failed_requirements, solver_creep, variant, with_chan
 from twin.config import Scenario
 from twin.errors import ConfigError, ModelError
 from twin.loop import run_mujoco
-from twin.mjcf import compile_model, export_xml
+from twin.mjcf import compile_model
 from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, BuckleConvention, NipModel, X, Y
 from twin.names import ModelIds
-from twin.plant_mujoco import MujocoPlant
+from twin.plant_mujoco import MujocoPlant, export_xml
 from twin.sheets import StripSheet
 from twin.summary import summarise, summarise_twin
 
@@ -312,7 +312,8 @@ def test_shell_validates_the_strips_on_the_paper_scenario(paper: Scenario, paper
 def test_the_midphase_flag_changes_nothing(paper: Scenario) -> None:
     """The model ships with the collision midphase off (a speed choice, models/README.md):
     the twin with it on again gives bitwise the same run."""
-    from twin.loop import build_controller, run_loop
+    from twin.guard import build_controller
+    from twin.loop import run_loop
     from twin.plant_mujoco import MujocoPlant
 
     short = msgspec.structs.replace(paper, duration_s=0.02)

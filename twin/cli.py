@@ -286,8 +286,8 @@ def _failed(exc: TwinError, what: str) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from twin.mjcf import export_xml
     from twin.pipeline import scenario_for
+    from twin.plant_mujoco import export_xml
 
     scenario, path = scenario_for(args.scenario), args.file
     try:

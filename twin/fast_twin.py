@@ -47,6 +47,7 @@ from twin.closed_loop import (
 from twin.closed_loop import OK as LAW_OK
 from twin.config import Scenario
 from twin.errors import ModelError, SimulationError
+from twin.guard import GuardedController, n_steps_for
 from twin.kernel import use_source_keyed_cache
 from twin.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
 from twin.nips import LOST_CONTACT_FRACTION, MAX_ROWS, SLIDING_FRACTION
@@ -626,8 +627,6 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
     """The loop of `twin.loop.run_loop` on the fast path: the same samples, the same errors,
     the same record (tested equal); the sinks receive blocks (`write_block`, or `write` row
     by row for a sink without it)."""
-    from twin.loop import GuardedController, n_steps_for
-
     period = scenario.simulation.control_period_s
     n_steps = n_steps_for(scenario.duration_s, period)
     reference = scenario.reference.trajectory()

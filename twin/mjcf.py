@@ -23,7 +23,7 @@ from pathlib import Path
 import mujoco
 
 from twin.config import CreepMode, Scenario, SheetKind
-from twin.errors import ConfigError, ModelError, writing
+from twin.errors import ConfigError, ModelError
 from twin.names import SIDES
 from twin.sheets import sheet_model
 from twin.sheets.layout import BOX_BITS
@@ -140,22 +140,3 @@ def compile_model(
         raise
     except Exception as exc:
         raise ModelError(f"the composed model does not compile: {exc}") from exc
-
-
-def export_xml(scenario: Scenario, path: Path) -> Path:
-    """Write the composed model as one self-contained MJCF file (loads in MuJoCo alone), with
-    the keyframe "start": the state the twin starts its runs from (nips loaded, the sheet
-    settled in its ruck, the wheels rolling at V / r, the servo targets in ctrl), so that the
-    exported model, reset to it, feeds the sheet in a viewer. Outside the twin its nips run
-    on MuJoCo's own friction: the creep law is applied by `twin.nips` every step."""
-    from twin.plant_mujoco import MujocoPlant  # the plant builds on this module
-
-    plant = MujocoPlant(scenario)  # reset to t = 0 on construction
-    spec = build_spec(scenario)
-    d = plant.data
-    spec.add_key(name="start", time=0.0, qpos=d.qpos.tolist(), qvel=d.qvel.tolist(),
-                 ctrl=d.ctrl.tolist())  # fmt: skip
-    spec.compile()
-    with writing(path):
-        path.write_text(spec.to_xml(), encoding="utf-8")
-    return path

@@ -89,7 +89,7 @@ def prepare(scenario: Scenario, plant: str, budget_gib: float = BUDGET_GIB,
     """Everything checked before a run: the plant's name, the controller's parameters (it is
     built once), the run's size against its budget, the requirements against the plant.
     Returns the estimate; bad input is a `ConfigError`."""
-    from twin.loop import build_controller
+    from twin.guard import build_controller
     from twin.requirements import check_plant
 
     if plant not in PLANTS:

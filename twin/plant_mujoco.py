@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any
 
 import msgspec
@@ -38,9 +39,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.config import Scenario, check_period
-from twin.errors import ConfigError, ModelError, SimulationError
+from twin.errors import ConfigError, ModelError, SimulationError, writing
 from twin.kernel import kernel
-from twin.mjcf import WARNING_TEXTS, compile_model
+from twin.mjcf import WARNING_TEXTS, build_spec, compile_model
 from twin.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual
 from twin.names import ModelIds
 from twin.nip_law import rolling_equilibrium_sin
@@ -616,3 +617,20 @@ class MujocoPlant:
             ),
             buckle_height_m=self.sheet.buckle_height(),
         )
+
+
+def export_xml(scenario: Scenario, path: Path) -> Path:
+    """Write the composed model as one self-contained MJCF file (loads in MuJoCo alone), with
+    the keyframe "start": the state the twin starts its runs from (nips loaded, the sheet
+    settled in its ruck, the wheels rolling at V / r, the servo targets in ctrl), so that the
+    exported model, reset to it, feeds the sheet in a viewer. Outside the twin its nips run
+    on MuJoCo's own friction: the creep law is applied by `twin.nips` every step."""
+    plant = MujocoPlant(scenario)  # reset to t = 0 on construction
+    spec = build_spec(scenario)
+    d = plant.data
+    spec.add_key(name="start", time=0.0, qpos=d.qpos.tolist(), qvel=d.qvel.tolist(),
+                 ctrl=d.ctrl.tolist())  # fmt: skip
+    spec.compile()
+    with writing(path):
+        path.write_text(spec.to_xml(), encoding="utf-8")
+    return path

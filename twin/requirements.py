@@ -16,10 +16,19 @@ import math
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 
-from twin.config.scenario import REQUIREMENT_BOUNDS, Requirement
 from twin.errors import ConfigError, writing
-from twin.schema import Table, convert, declared_type, parse_toml, to_builtins, value_at
+from twin.schema import (
+    Finite,
+    Table,
+    Text,
+    convert,
+    declared_type,
+    parse_toml,
+    to_builtins,
+    value_at,
+)
 from twin.summary import (
     LOST_CONTACT_LIMIT,
     SLIDING_LIMIT,
@@ -28,6 +37,29 @@ from twin.summary import (
     Summary,
     Verdict,
 )
+
+#: The bounds a requirement can state.
+REQUIREMENT_BOUNDS = ("max", "min", "abs_max", "equals")
+
+
+class Requirement(Table, frozen=True):
+    """One `[[requirements]]` table: a bound on a metric of the run's summary.json
+    (`twin.requirements` checks the metric's path and judges it)."""
+
+    name: Text  # unique in the scenario
+    metric: Text  # dotted path into summary.json: "final_error.x_m", "steer_peak_rad[1]"
+    max: Finite | None = None
+    min: Finite | None = None
+    abs_max: Finite | None = None
+    equals: bool | Finite | None = None
+
+    def bounds(self) -> dict[str, Any]:
+        """The bounds it states, in `REQUIREMENT_BOUNDS` order."""
+        return {k: v for k in REQUIREMENT_BOUNDS if (v := getattr(self, k)) is not None}
+
+    def describe(self) -> str:
+        symbols = {"max": "<=", "min": ">=", "abs_max": "|.| <=", "equals": "=="}
+        return " and ".join(f"{symbols[k]} {v!r}" for k, v in self.bounds().items())
 
 
 def metric_steps(metric: str) -> list[str | int]:

@@ -180,7 +180,7 @@ def _check_vary(i: int, v: Vary, base_text: str) -> None:
             text = with_overrides(base_text, {v.key: value})
             scenario = parse_scenario(text, origin=f"{v.key} = {value!r}")
             if v.key.startswith("controller."):
-                from twin.loop import build_controller
+                from twin.guard import build_controller
 
                 build_controller(scenario)
         except ConfigError as exc:

@@ -8,13 +8,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.config import Scenario
 from twin.errors import SimulationError
+
+if TYPE_CHECKING:  # a record names its scenario; the config does not depend on records
+    from twin.config import Scenario
 
 FloatArray = NDArray[np.float64]
 

@@ -24,6 +24,7 @@ from msgspec import Meta
 from twin.config.overrides import apply_overrides, dump_toml
 from twin.errors import ConfigError, elided
 from twin.model import BuckleConvention, NipModel, Reference
+from twin.requirements import Requirement, check_requirements
 from twin.schema import (
     AngleDeg,
     Finite,
@@ -281,30 +282,6 @@ class SummaryConfig(Table, frozen=True):
     late_fraction: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.25
 
 
-#: The bounds a requirement can state.
-REQUIREMENT_BOUNDS = ("max", "min", "abs_max", "equals")
-
-
-class Requirement(Table, frozen=True):
-    """One `[[requirements]]` table: a bound on a metric of the run's summary.json
-    (`twin.requirements` checks the metric's path and judges it)."""
-
-    name: Text  # unique in the scenario
-    metric: Text  # dotted path into summary.json: "final_error.x_m", "steer_peak_rad[1]"
-    max: Finite | None = None
-    min: Finite | None = None
-    abs_max: Finite | None = None
-    equals: bool | Finite | None = None
-
-    def bounds(self) -> dict[str, Any]:
-        """The bounds it states, in `REQUIREMENT_BOUNDS` order."""
-        return {k: v for k in REQUIREMENT_BOUNDS if (v := getattr(self, k)) is not None}
-
-    def describe(self) -> str:
-        symbols = {"max": "<=", "min": ">=", "abs_max": "|.| <=", "equals": "=="}
-        return " and ".join(f"{symbols[k]} {v!r}" for k, v in self.bounds().items())
-
-
 #: The `[controller]` keys the loop reads; the others are the controller's parameters.
 CONTROLLER_LOOP_KEYS = ("kind", "step_timeout_s")
 #: The default budget of one controller call: generous (a first call may compile), finite
@@ -475,8 +452,6 @@ def _cross_checks(s: Scenario) -> None:
             )
     if ana.step_s > s.duration_s:
         raise ConfigError(f"analytic.step_s = {ana.step_s!r} exceeds duration_s = {s.duration_s!r}")
-    from twin.requirements import check_requirements  # it reads the summary's declaration
-
     check_requirements(s.requirements)
 
 

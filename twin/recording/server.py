@@ -22,6 +22,7 @@ finishes its file (`twin.recording.writer._serve`).
 
 from __future__ import annotations
 
+import importlib
 import os
 import pickle
 import signal
@@ -38,6 +39,11 @@ from twin.recording.schema import RecordingError
 _LENGTH = struct.Struct("<Q")
 _PID = struct.Struct("<q")
 _MAX_FDS = 8
+#: What the server preloads and forks into, named as multiprocessing's forkserver names its
+#: preload modules: the writer's `versions()` is found once, its `serve_forked(fds, request,
+#: versions)` runs in each fork. The writer uses this server; the server imports it by name in
+#: its own process only.
+PRELOAD = "twin.recording.writer"
 
 
 class _Server:
@@ -163,8 +169,7 @@ def main(fd: int) -> None:
 
     release_inherited((fd,))  # a descriptor a library of the twin left inheritable
     sock = socket.socket(fileno=fd)
-    from twin.recording import writer
-
+    writer = importlib.import_module(PRELOAD)
     versions = writer.versions()  # before SIGCHLD is ignored: it waits for git
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)  # the kernel reaps the writers
     while True:

@@ -28,7 +28,6 @@ from twin import __version__
 from twin.budget import estimate_run
 from twin.config import Scenario
 from twin.outdir import release_inherited
-from twin.recording import server
 from twin.recording.blocks import (
     BLOCK_SAMPLES,
     block_samples,
@@ -53,6 +52,7 @@ from twin.recording.schema import (
     _template,
     controller_fields,
 )
+from twin.recording.server import fork_writer
 from twin.schema import json_text
 from twin.summary import Summary
 
@@ -546,7 +546,7 @@ class McapRecorder:
                 self._written = mmap.mmap(counter.fileno(), 8)  # shared with it (`_count`)
                 ours, theirs = multiprocessing.Pipe()
                 with theirs:
-                    self.writer_pid = server.fork_writer(
+                    self.writer_pid = fork_writer(
                         [theirs.fileno(), file.fileno(), counter.fileno()],
                         (self._metadata, plant, nip_half_span_m, wheel_radius_m, str(path)),
                     )  # fmt: skip
