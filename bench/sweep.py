@@ -33,9 +33,10 @@ grid = {phis}
 [[vary]]
 key = "initial.x_m"
 grid = {xs}
-[criteria]
-no_stretch = true
-steer_max_deg = 90.0
+[[requirements]]
+name = "never stretched"
+metric = "buckle.stretched"
+equals = false
 """)
 
 

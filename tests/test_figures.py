@@ -158,7 +158,7 @@ def test_the_sweep_figures_read_at_a_glance() -> None:
         'name = "e"\nbase = "paper"\nplant = "analytic"\n'
         '[[vary]]\nkey = "initial.phi_deg"\ngrid = [-5.0, 5.0]\n'
         '[[vary]]\nkey = "initial.x_m"\ngrid = [-0.1, 0.0, 0.1]\n'
-        "[criteria]\nno_stretch = true\n"
+        '[[requirements]]\nname = "never stretched"\nmetric = "buckle.stretched"\nequals = false\n'
         '[refine]\nalong = "initial.x_m"\nacross = "initial.phi_deg"\ntolerance = 0.01\n'
     )
     grid = [(x, p) for x in (-0.1, 0.0, 0.1) for p in (-5.0, 5.0)]

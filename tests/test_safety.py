@@ -176,8 +176,10 @@ base = "paper"
 [[vary]]
 key = "initial.x_m"
 grid = [-0.01, 0.01]
-[criteria]
-no_stretch = true
+[[requirements]]
+name = "never stretched"
+metric = "buckle.stretched"
+equals = false
 """
 
 

@@ -31,9 +31,10 @@ mean = 0.0
 std = 8.0
 low = -15.0
 high = 15.0
-[criteria]
-no_stretch = true
-steer_max_deg = 90.0
+[[requirements]]
+name = "never stretched"
+metric = "buckle.stretched"
+equals = false
 """
 
 
@@ -122,8 +123,10 @@ grid = [0.0]
 [[vary]]
 key = "initial.x_m"
 grid = [0.0, 0.04, 0.08, 0.12, 0.16, 0.2]
-[criteria]
-final_error_x_max_m = 1e-5
+[[requirements]]
+name = "registers laterally"
+metric = "final_error.x_m"
+abs_max = 1e-5
 [refine]
 along = "initial.x_m"
 across = "initial.phi_deg"
@@ -140,6 +143,26 @@ tolerance = 0.001
     assert abs(edge["initial.x_m"] - first_fail) <= 0.001 + 1e-9, (edge, first_fail)
 
 
+def test_fail_on_requirements_exits_3_naming_the_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`--fail-on requirements`: a sweep whose runs all completed but some missed a requirement
+    exits 3 and says how many; the default rule exits 0 on the same table (nothing raised)."""
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        'name = "s"\nbase = "paper"\nplant = "analytic"\n'
+        '[[vary]]\nkey = "initial.x_m"\ngrid = [0.0, 0.19]\n'
+        '[[requirements]]\nname = "registers laterally"\nmetric = "final_error.x_m"\n'
+        "abs_max = 1e-5\n"
+    )
+    args = ["sweep", str(spec), "--workers", "1", "--quiet"]
+    assert main([*args, "--out", str(tmp_path / "a"), "--fail-on", "requirements"]) == 3
+    assert "1 of 2 runs missed their requirements" in capsys.readouterr().err
+    rows = pq.read_table(tmp_path / "a" / "results.parquet").to_pylist()
+    assert [r["failed"] for r in rows] == ["", "registers laterally"]
+    assert main([*args, "--out", str(tmp_path / "b")]) == 0
+
+
 def test_bad_specs_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(
         ConfigError, match=r"vary\[0\]\.key: key nowhere\.x: 'nowhere' is not a table"
@@ -151,10 +174,12 @@ def test_bad_specs_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str])
         r"got 'cauchy'",
     ):
         parse_spec(SMALL.replace('"truncnormal"', '"cauchy"'))
-    with pytest.raises(
-        ConfigError, match=r"unknown key criteria\.speed; allowed: \['final_error_delta_max_m'"
-    ):
+    with pytest.raises(ConfigError, match=r"unknown key requirements\[0\]\.speed; allowed"):
         parse_spec(SMALL + "speed = 1\n")
+    with pytest.raises(ConfigError, match=r"metric 'buckle\.nowhere' is not a number"):
+        parse_spec(SMALL.replace('"buckle.stretched"', '"buckle.nowhere"'))
+    with pytest.raises(ConfigError, match=r"\[criteria\] is gone: a sweep states"):
+        parse_spec(SMALL + "[criteria]\nno_stretch = true\n")
     assert main(["sweep", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 2
     assert "does not exist" in capsys.readouterr().err
 
@@ -167,7 +192,10 @@ def test_the_shipped_envelope_sweep_runs(tmp_path: Path) -> None:
     report = (tmp_path / "report.md").read_text()
     # The table holds the plan, 9 skews x 11 offsets; the bisection's runs go to boundary.json.
     passed = sum(1 for r in table if r["pass"])
-    assert len(table) == 99
+    assert len(table) == 99 and passed == 33  # docs/sweeps.md's figures
+    for label, runs in (("registers laterally", 54), ("the sheet was stretched", 42),
+                        ("wheel 1 steered past 90 deg", 11), ("wheel 2 steered past 90 deg", 11)):
+        assert f"| {label} | {runs} |" in report, label  # fmt: skip
     assert f"{len(table)} runs of `paper` on the analytic plant: {passed} pass" in report
     # One boundary row per skew of the grid, each bracket within the tolerance.
     rows = [line for line in report.splitlines() if re.match(r"^\| -?\d", line)]
@@ -203,8 +231,10 @@ def test_a_gain_can_be_swept_entry_by_entry(tmp_path: Path) -> None:
 [[vary]]
 key = "controller.k[3]"
 grid = [300.0, 600.0]
-[criteria]
-no_stretch = true
+[[requirements]]
+name = "never stretched"
+metric = "buckle.stretched"
+equals = false
 """
     )
     rows = sweep(spec, tmp_path, workers=1)["rows"]

@@ -287,7 +287,7 @@ def test_a_sweep_says_when_its_runs_failed(user: Path, capsys: pytest.CaptureFix
     spec = user / "sweep.toml"
     spec.write_text(
         f'name = "s"\nbase = "{scenario(user, "Raises")}"\nplant = "analytic"\n'
-        '[[vary]]\nkey = "initial.phi_deg"\ngrid = [0.0, 5.0]\n[criteria]\nno_stretch = true\n'
+        '[[vary]]\nkey = "initial.phi_deg"\ngrid = [0.0, 5.0]\n[[requirements]]\nname = "never stretched"\nmetric = "buckle.stretched"\nequals = false\n'
     )
     code, err = cli(["sweep", str(spec), "--out", str(user / "s1"), "--workers", "1",
                      "--quiet"], capsys)  # fmt: skip

@@ -187,7 +187,8 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument(
         "--fail-on", choices=FAIL_ON, default="error",
         help="the exit code's rule: 'error' (default): 1 when a run failed (raised, or stopped "
-             "before its end); 'criteria': that, or 3 when a run missed the criteria; 'never': "
+             "before its end); 'requirements': that, or 3 when a run missed a requirement or was "
+             "invalid; 'never': "
              "0 whenever the sweep itself finished",
     )  # fmt: skip
     traction = sub.add_parser(
@@ -418,12 +419,12 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 #: `twin sweep --fail-on`: which runs fail the command.
-FAIL_ON = ("error", "criteria", "never")
+FAIL_ON = ("error", "requirements", "never")
 
 
 def _sweep_exit(rows: list[dict[str, Any]], fail_on: str) -> int:
     """`--fail-on`'s exit code over a sweep's runs: 1 for runs that failed (an error, or a
-    run that stopped before its end), 3 for runs that missed the criteria, 0 otherwise."""
+    run that stopped before its end), 3 for runs that missed a requirement (or are invalid), 0 otherwise."""
     if fail_on == "never":
         return EXIT_OK
     failed = [r["key"] for r in rows if r.get("error") or not r.get("completed", False)]
@@ -432,8 +433,9 @@ def _sweep_exit(rows: list[dict[str, Any]], fail_on: str) -> int:
               "errors are in results.parquet and report.md)", file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
     missed = [r["key"] for r in rows if not r["pass"]]
-    if fail_on == "criteria" and missed:
-        print(f"twin: {len(missed)} of {len(rows)} runs missed the criteria (e.g. {missed[:3]})",
+    if fail_on == "requirements" and missed:
+        print(f"twin: {len(missed)} of {len(rows)} runs missed their requirements (e.g. "
+              f"{missed[:3]}; which ones is in results.parquet's failed column)",
               file=sys.stderr)  # fmt: skip
         return EXIT_REQUIREMENT
     return EXIT_OK

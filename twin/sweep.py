@@ -1,10 +1,12 @@
 """Sweeps at scale: one scenario varied over grids and seeded random draws, on the analytic
 plant or the twin, run on this machine's cores or on a Ray cluster through the same code.
 
-A sweep spec (TOML) names a base scenario, the plant, the varied parameters and pass/fail
-criteria (`parse_spec` validates it). Runs are keyed by a hash of their full parameters;
-every finished run is appended to `DIR/runs.jsonl` as it finishes, so an interrupted sweep
-resumes where it stopped and a rerun of the same spec does nothing. A run that raises is a
+A sweep spec (TOML) names a base scenario, the plant, the varied parameters and, optionally,
+`[[requirements]]` that replace the base's own (`parse_spec` validates it); each run is judged
+as `twin run` judges it, by its requirements and its validity (`verdict`). Runs are keyed by
+a hash of their full parameters and requirements; every finished run is appended to
+`DIR/runs.jsonl` as it finishes, so an interrupted sweep resumes where it stopped and a rerun
+of the same spec does nothing. A run that raises is a
 row with its error. `DIR/results.parquet` holds one row per run in the order of the plan
 (hence the same table whatever the worker count or completion order), `DIR/report.md` the
 pass/fail map, histograms and the envelope's boundary found by bisection.
@@ -39,6 +41,13 @@ from twin.config import (
 )
 from twin.errors import ConfigError, TwinError
 from twin.outdir import OutputDir, read_journal
+from twin.requirements import (
+    VALIDITY,
+    Requirement,
+    check_requirements,
+    invalid_because,
+    with_validity,
+)
 from twin.schema import (
     Finite,
     Positive,
@@ -50,7 +59,7 @@ from twin.schema import (
     to_builtins,
     within_bounds,
 )
-from twin.summary import Figures
+from twin.summary import Summary
 
 #: What a grid may hold: a value as the scenario's key takes it (an integer stays an integer,
 #: sheet.n_strips must be one), checked against the base scenario when the spec is read.
@@ -96,21 +105,6 @@ DISTRIBUTION_KEYS = {
 }
 
 
-class Criteria(Table, frozen=True):
-    """Pass/fail of one run (optional `[criteria]`); an absent criterion is not checked."""
-
-    no_stretch: bool = False
-    peak_buckle_max_m: Finite | None = None
-    steer_max_deg: Finite | None = None
-    final_error_x_max_m: Finite | None = None
-    final_error_phi_max_rad: Finite | None = None
-    final_error_delta_max_m: Finite | None = None
-
-    def stated(self) -> dict[str, Any]:
-        """The criteria the spec sets, as written."""
-        return {k: v for k, v in to_builtins(self).items() if v not in (None, False)}
-
-
 class Refine(Table, frozen=True):
     """Bisect the pass/fail boundary along `along` for each grid value of `across`."""
 
@@ -128,7 +122,9 @@ class SweepFile(Table, frozen=True):
     seed: int = 0
     samples: Annotated[int, Meta(ge=1)] = 1
     vary: tuple[Vary, ...] = ()
-    criteria: Criteria = msgspec.field(default_factory=Criteria)
+    #: Replace the base scenario's own `[[requirements]]` when stated (the same tables as a
+    #: scenario's); each run is judged by these and the run's validity, as `twin run` judges.
+    requirements: tuple[Requirement, ...] = ()
     refine: Refine | None = None
 
 
@@ -142,7 +138,8 @@ class SweepSpec:
     seed: int
     samples: int
     vary: tuple[Vary, ...]
-    criteria: Criteria
+    #: What every run is judged by (`SweepFile.requirements`, or the base's own).
+    requirements: tuple[Requirement, ...]
     refine: Refine | None = None
     source_text: str = field(default="", repr=False)
 
@@ -191,7 +188,13 @@ def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
     """Check a sweep spec against its declaration; errors name the key and the value."""
     data = parse_toml(text, origin)
     try:
+        if "criteria" in data:
+            raise ConfigError(
+                "[criteria] is gone: a sweep states [[requirements]] tables, as a scenario "
+                "does (name, metric, max / min / abs_max / equals; docs/sweeps.md)"
+            )
         spec = convert(data, SweepFile)
+        check_requirements(spec.requirements)
         base = load_scenario(spec.base)
         try:  # what `twin run` of the base would refuse, refused before any run
             from twin.pipeline import prepare
@@ -214,7 +217,7 @@ def parse_spec(text: str, origin: str = "<sweep>") -> SweepSpec:
         spec.seed,
         spec.samples,
         spec.vary,
-        spec.criteria,
+        spec.requirements or base.requirements,
         spec.refine,
         text,
     )
@@ -269,47 +272,47 @@ def plan_and_refusals(spec: SweepSpec) -> tuple[list[dict[str, Any]], dict[str, 
 
 
 def run_key(spec: SweepSpec, params: dict[str, float]) -> str:
-    """A hash of everything that determines a run: base scenario, plant, parameters."""
+    """A hash of everything that determines a run and its verdict: base scenario, plant,
+    parameters, requirements."""
     blob = json.dumps(
-        {"base": spec.base_text, "plant": spec.plant, "params": params}, sort_keys=True
-    )
+        {"base": spec.base_text, "plant": spec.plant, "params": params,
+         "requirements": to_builtins(spec.requirements)},
+        sort_keys=True,
+    )  # fmt: skip
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 # ------------------------------------------------------------------------------ one run
-def evaluate(criteria: Criteria, s: Figures) -> tuple[bool, list[str]]:
-    """Pass/fail of a run's figures against the criteria; the reasons it failed."""
-    why = []
-    if criteria.no_stretch and s.buckle.stretched:
-        why.append("stretched")
-    checks = (
-        (criteria.peak_buckle_max_m, s.buckle.peak_m, "peak buckle"),
-        (criteria.steer_max_deg, math.degrees(max(s.steer_peak_rad)), "steering"),
-        (criteria.final_error_x_max_m, abs(s.final_error.x_m), "final x"),
-        (criteria.final_error_phi_max_rad, abs(s.final_error.phi_rad), "final phi"),
-        (criteria.final_error_delta_max_m, abs(s.final_error.delta_m), "final delta"),
-    )
-    for bound, value, label in checks:
-        if bound is not None and not value <= bound:
-            why.append(f"{label} {value:.4g} > {bound}")
-    return not why, why
+def verdict(summary: Summary) -> tuple[bool, list[str], list[str]]:
+    """A run's pass/fail as `twin run` judges it: every requirement met and the run complete
+    and valid (`twin.requirements.with_validity`). Also what it failed, for the report's count
+    (each requirement by its name, an invalid run by each thing that made it invalid: "the
+    sheet was stretched", "wheel 2 steered past 90 deg"; a run that did not complete fails on
+    that alone), and each failed verdict with its reason."""
+    verdicts = with_validity(summary.requirements, summary)
+    failed = [v for v in verdicts if not v.passed]
+    if not summary.completed:
+        return False, ["did not complete"], [f"{v.name}: {v.reason}" for v in failed[-1:]]
+    labels = [v.name for v in failed if v.name != VALIDITY]
+    if any(v.name == VALIDITY for v in failed):
+        labels += [why.split(" (")[0] for why in invalid_because(summary)] or ["not valid"]
+    return not failed, labels, [f"{v.name}: {v.reason}" for v in failed]
 
 
-def run_one(task: tuple[str, str, Criteria, dict[str, Any], str]) -> dict[str, Any]:
-    """One run (picklable, for any backend): (key, plant, criteria, params, base text)."""
+def run_one(task: tuple[str, str, tuple[Requirement, ...], dict[str, Any], str]) -> dict[str, Any]:
+    """One run (picklable, for any backend): (key, plant, requirements, params, base text)."""
     from twin.loop import run_analytic, run_mujoco
-    from twin.summary import summarise
+    from twin.report import run_summary
 
-    key, plant, criteria, params, base_text = task
+    key, plant, requirements, params, base_text = task
     row: dict[str, Any] = {"key": key, **params}
     start = time.perf_counter()
     try:
         scenario = scenario_with_overrides(base_text, params, f"run {key}", with_text=False)
+        scenario = msgspec.structs.replace(scenario, requirements=requirements)
         result = run_analytic(scenario) if plant == "analytic" else run_mujoco(scenario)
-        s = summarise(result.trajectory)
-        ok, why = evaluate(criteria, s)
-        if result.error is not None:
-            ok, why = False, [f"run failed: {result.error}", *why]
+        s = run_summary(result)
+        ok, failed, why = verdict(s)
         nan = math.nan
         row.update(
             {
@@ -326,14 +329,16 @@ def run_one(task: tuple[str, str, Criteria, dict[str, Any], str]) -> dict[str, A
                 "final_error_delta_m": s.final_error.delta_m,
                 "steer_peak_deg": math.degrees(max(s.steer_peak_rad)),
                 "pass": ok,
+                "failed": "; ".join(failed),
                 "fail_reasons": "; ".join(why),
                 "error": None if result.error is None else str(result.error),
             }
         )
     except TwinError as exc:
         row.update(
-            {"completed": False, "pass": False, "fail_reasons": f"error: {exc}", "error": str(exc)}
-        )
+            {"completed": False, "pass": False, "failed": "error",
+             "fail_reasons": f"error: {exc}", "error": str(exc)}
+        )  # fmt: skip
     row["wall_s"] = time.perf_counter() - start
     return row
 
@@ -408,7 +413,7 @@ def execute(
     done = {row["key"]: row for row in read_journal(journal) if "key" in row}
     keys = [run_key(spec, p) for p in params_list]
     todo = [
-        (k, spec.plant, spec.criteria, p, spec.base_text)
+        (k, spec.plant, spec.requirements, p, spec.base_text)
         for k, p in zip(keys, params_list, strict=True)
         if k not in done
     ]
@@ -576,8 +581,7 @@ def write_report(
     errors = [r for r in rows if r.get("error")]
     reasons: dict[str, int] = {}
     for r in rows:
-        for why in filter(None, (r.get("fail_reasons") or "").split("; ")):
-            label = why.split(" ")[0] if not why.startswith("run failed") else "run failed"
+        for label in filter(None, (r.get("failed") or "").split("; ")):
             reasons[label] = reasons.get(label, 0) + 1
     lines = [
         f"# Sweep `{spec.name}`",
@@ -586,7 +590,11 @@ def write_report(
         f"{spec.plant} plant: "
         f"{n_pass} pass, {len(rows) - n_pass} fail ({len(errors)} of them raised).",
         "",
-        "Criteria: " + ", ".join(f"`{k} = {v}`" for k, v in spec.criteria.stated().items()),
+        "Each run is judged by its validity and: "
+        + (
+            "; ".join(f"{r.name} (`{r.metric}` {r.describe()})" for r in spec.requirements)
+            or "no requirement"
+        ),
         "",
         *(
             [
