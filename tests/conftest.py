@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from controllers.paper import PaperController
-from twin.config import Scenario, load_scenario, parse_scenario
+from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.guard import build_controller
 from twin.model import BuckleConvention, NipModel
 from twin.trajectory import RunResult
@@ -26,7 +26,7 @@ def paper_text(paper: Scenario) -> str:
 def paper_text_free(paper_text: str) -> str:
     """The paper scenario without its requirements: shortened or changed variants miss the
     paper's targets (exit 3), which is not what their tests are about."""
-    return paper_text.split("\n# The paper's own targets")[0] + "\n"
+    return with_overrides(paper_text, {"requirements": []})
 
 
 @pytest.fixture(params=list(BuckleConvention), ids=lambda c: c.value)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from twin.cli import main
+from twin.config import with_overrides
 
 
 def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -75,7 +76,7 @@ def test_failed_run_exits_1_and_keeps_its_summary(
     tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     path = tmp_path / "ahead.toml"
-    path.write_text(paper_text.replace("y_m = 0.010", "y_m = 0.300"))
+    path.write_text(with_overrides(paper_text, {"initial.y_m": 0.300}))
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out)]) == 1
     assert "run failed" in capsys.readouterr().err
@@ -123,10 +124,8 @@ def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
 def test_shell_sheet_runs_from_the_cli(tmp_path: Path, paper_text_free: str) -> None:
     """--sheet shell swaps the sheet model (a short run: the shell is ~25x slower)."""
     path = tmp_path / "short.toml"
-    text = paper_text_free.replace("duration_s = 0.4", "duration_s = 0.004")
-    text = text.replace("nip_force_n = 2.0", 'nip_force_n = 2.0\ncreep = "solver"')
-    text = text.replace("[simulation]\n", '[simulation]\nintegrator = "discrete"\n')
-    path.write_text(text)
+    short = {"duration_s": 0.004, "contact.creep": "solver", "simulation.integrator": "discrete"}
+    path.write_text(with_overrides(paper_text_free, short))
     out = tmp_path / "out"
     args = ["run", str(path), "--plant", "mujoco", "--sheet", "shell", "--out", str(out)]
     # The shell's flat start reads a quarter micrometre of stretch in its first 4 ms: the run

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import with_changes
-from twin.config import load_scenario, parse_scenario, shipped_scenarios
+from twin.config import load_scenario, parse_scenario, shipped_scenarios, with_overrides
 from twin.errors import ConfigError
 from twin.guard import build_controller
 
@@ -27,7 +27,7 @@ def test_shipped_scenarios() -> None:
 
 def test_load_by_path(tmp_path: Path, paper_text: str) -> None:
     path = tmp_path / "mine.toml"
-    path.write_text(paper_text.replace('name = "paper"', 'name = "mine"'))
+    path.write_text(with_overrides(paper_text, {"name": "mine"}))
     assert load_scenario(path).name == "mine"
     assert load_scenario(str(path)).name == "mine"
 
@@ -139,7 +139,7 @@ def test_unknown_scenario_and_missing_file(tmp_path: Path) -> None:
 
 def test_error_names_the_source_file(tmp_path: Path, paper_text: str) -> None:
     path = tmp_path / "bad.toml"
-    path.write_text(paper_text.replace("wheel_radius_m = 0.020", "wheel_radius_m = 0"))
+    path.write_text(with_overrides(paper_text, {"mechanism.wheel_radius_m": 0}))
     with pytest.raises(ConfigError, match=r"bad\.toml: mechanism\.wheel_radius_m"):
         load_scenario(path)
 

@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ from controllers import Command, Controller, Observation, Reference
 from controllers.creep_robust import CreepRobustController
 from controllers.paper import PaperController
 from tests.conftest import failed_requirements, variant
-from twin.config import Scenario, load_scenario, parse_scenario
+from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.errors import ConfigError
 from twin.guard import build_controller
 from twin.loop import run_analytic, run_mujoco
@@ -293,12 +294,12 @@ def test_the_analytic_creep_plant_follows_the_twin(creep_robust: Scenario) -> No
 
 
 def _manoeuvre_scenario(paper_text: str, table: str) -> Scenario:
-    """The paper scenario (sheet square and centred) with `[controller]` replaced."""
-    head, _, rest = paper_text.partition("[controller]")
-    tail = rest[rest.index("\n[sheet]") :]
-    text = head.replace("x_m = -0.012", "x_m = 0.0").replace("phi_deg = 10.0", "phi_deg = 0.0")
-    return parse_scenario(text.replace("duration_s = 0.4", "duration_s = 0.05")
-                          + "[controller]\nkind = \"manoeuvre\"\n" + table + tail)  # fmt: skip
+    """The paper scenario (sheet square and centred, 0.05 s) with `[controller]` replaced by
+    the manoeuvre controller with `table`'s keys."""
+    controller = {"kind": "manoeuvre", **tomllib.loads(table)}
+    return parse_scenario(with_overrides(paper_text, {"initial.x_m": 0.0, "initial.phi_deg": 0.0,
+                                                      "duration_s": 0.05,
+                                                      "controller": controller}))  # fmt: skip
 
 
 @pytest.mark.parametrize(

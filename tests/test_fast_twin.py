@@ -26,7 +26,7 @@ from twin.guard import build_controller
 from twin.loop import run_loop, run_mujoco
 from twin.plant_mujoco import MujocoPlant
 from twin.recording import McapRecorder
-from twin.recording.blocks import BLOCK_SAMPLES, TAIL_SAMPLES
+from twin.recording.blocks import BLOCK_SAMPLES, TAIL_SAMPLES, block_samples
 from twin.trajectory import RunResult
 
 
@@ -165,11 +165,31 @@ def test_the_blocks_are_whole_but_short_at_the_end_of_a_run() -> None:
     fast = run_fast(scenario, MujocoPlant(scenario), controller, [blocks])
     sizes = [len(b["time_s"]) for b in blocks.blocks]
     assert sum(sizes) == len(fast.trajectory) == 501
-    assert sizes == [BLOCK_SAMPLES, 151, 75, 38, 19, 18]
+    assert sizes == _plan(501)  # the loop hands over what the rule says
     assert all(3 * b >= a for a, b in itertools.pairwise(sizes))
     assert sizes[-1] <= 2 * TAIL_SAMPLES
     np.testing.assert_array_equal(np.concatenate([b["time_s"] for b in blocks.blocks]),
                                   fast.trajectory.time_s)  # fmt: skip
+
+
+def _plan(n: int) -> list[int]:
+    sizes, left = [], n
+    while left:
+        sizes.append(block_samples(left))
+        left -= sizes[-1]
+    return sizes
+
+
+def test_the_block_rule_keeps_the_loop_ahead_of_the_writer() -> None:
+    """For any run length: every sample once, whole blocks first, each block at least a third
+    of the one before, the last at most two `TAIL_SAMPLES` (what the run ends waiting for)."""
+    for n in range(1, 4 * BLOCK_SAMPLES):
+        sizes = _plan(n)
+        assert sum(sizes) == n and all(0 < b <= BLOCK_SAMPLES for b in sizes), n
+        assert all(3 * b >= a for a, b in itertools.pairwise(sizes)), (n, sizes)
+        assert sizes[-1] <= 2 * TAIL_SAMPLES, (n, sizes)
+        whole = [b for b in sizes if b == BLOCK_SAMPLES]
+        assert sizes[: len(whole)] == whole, (n, sizes)
 
 
 def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from twin.cli import main
+from twin.config import with_overrides
 from twin.recording import RecordingError, read_recording
 
 RERUN = Path(sys.executable).with_name("rerun")
@@ -60,7 +61,7 @@ def test_twin_recording_has_every_channel_and_is_deterministic(
     tmp_path: Path, paper_text_free: str
 ) -> None:
     path = tmp_path / "short.toml"
-    path.write_text(paper_text_free.replace("duration_s = 0.4", "duration_s = 0.01"))
+    path.write_text(with_overrides(paper_text_free, {"duration_s": 0.01}))
     for out in ("a", "b"):
         assert _run(["run", str(path), "--plant", "mujoco", "--out", str(tmp_path / out)]) == 0
     a, b = (tmp_path / out / "paper.mcap" for out in ("a", "b"))
@@ -103,7 +104,7 @@ def test_non_finite_values_are_written_as_json_null(tmp_path: Path, paper_text: 
     from twin.loop import analytic_rows, run_analytic
     from twin.recording import McapRecorder
 
-    scenario = parse_scenario(paper_text.replace("duration_s = 0.4", "duration_s = 0.002"))
+    scenario = parse_scenario(with_overrides(paper_text, {"duration_s": 0.002}))
     rows = list(analytic_rows(run_analytic(scenario)))
     path = tmp_path / "nan.mcap"
     with McapRecorder.for_scenario(path, scenario, "analytic") as recorder:
@@ -172,7 +173,7 @@ def test_a_run_that_fails_half_way_leaves_a_closed_recording(
     tmp_path: Path, paper_text: str
 ) -> None:
     path = tmp_path / "ahead.toml"
-    path.write_text(paper_text.replace("y_m = 0.010", "y_m = 0.300"))
+    path.write_text(with_overrides(paper_text, {"initial.y_m": 0.300}))
     assert _run(["run", str(path), "--plant", "analytic", "--out", str(tmp_path / "out")]) == 1
     rec = read_recording(tmp_path / "out" / "paper.mcap")
     assert rec.complete and rec.summary is not None
@@ -215,6 +216,7 @@ def test_sigkill_leaves_every_chunk_readable(tmp_path: Path) -> None:
     assert not (tmp_path / "paper.mcap").exists()  # never published: it is not complete
     rec = read_recording(mcap)
     assert not rec.complete and rec.summary is None
+    assert rec.error and rec.error.startswith("unreadable from a byte on")  # cut in a chunk
     states = rec.messages["/sheet/state"]
     assert 10 < len(states) < 2001
     t = rec.time_s("/sheet/state")
@@ -252,7 +254,7 @@ def test_the_recorders_own_copy_equals_the_file_read_back(
     from twin.loop import analytic_rows, run_analytic, run_mujoco
     from twin.recording import McapRecorder
 
-    scenario = parse_scenario(paper_text_free.replace("duration_s = 0.4", "duration_s = 0.004"))
+    scenario = parse_scenario(with_overrides(paper_text_free, {"duration_s": 0.004}))
     path = tmp_path / "copy.mcap"
     with McapRecorder.for_scenario(path, scenario, plant) as recorder:
         if plant == "analytic":
@@ -365,7 +367,7 @@ def test_the_writer_process_shares_no_memory_with_the_twin_process(tmp_path: Pat
     first (1.2-3.7 % of the loop, measured against an idle fork)."""
     from twin.config import load_scenario, parse_scenario, with_overrides
     from twin.loop import run_mujoco
-    from twin.recording import McapRecorder, server
+    from twin.recording import McapRecorder
 
     seen: dict[str, str] = {}
 
@@ -384,8 +386,25 @@ def test_the_writer_process_shares_no_memory_with_the_twin_process(tmp_path: Pat
     assert "mujoco" in Path("/proc/self/maps").read_text()  # the twin has it
     assert "mujoco" not in seen["maps"]
     parent = int(seen["status"].split("PPid:")[1].split()[0])
-    assert server._server is not None and parent == server._server.pid
+    assert [parent] == _writer_servers(os.getpid())
     assert read_recording(tmp_path / "run.mcap").complete
+
+
+def _writer_servers(parent: int) -> list[int]:
+    """The processes `parent` started that run the writer server, as /proc shows them (its
+    children whose command line starts `twin.recording.server`)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            status = (entry / "status").read_text()
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:  # it ended while we looked
+            continue
+        if f"PPid:\t{parent}\n" in status and b"from twin.recording.server import main" in cmdline:
+            found.append(int(entry.name))
+    return found
 
 
 def _record_briefly(path: Path) -> None:
@@ -404,14 +423,12 @@ def _record_briefly(path: Path) -> None:
 def test_a_writer_server_that_has_gone_is_replaced(tmp_path: Path) -> None:
     """The server killed (by a user's kill of the wrong process, say): the next recording
     starts a new one and is complete."""
-    from twin.recording import server
-
     _record_briefly(tmp_path / "one.mcap")
-    assert server._server is not None
-    first = server._server.pid
+    (first,) = _writer_servers(os.getpid())
     os.kill(first, signal.SIGKILL)
     _record_briefly(tmp_path / "two.mcap")
-    assert server._server.pid != first
+    (second,) = _writer_servers(os.getpid())
+    assert second != first
     assert read_recording(tmp_path / "two.mcap").complete
 
 
@@ -419,10 +436,10 @@ _RECORD_AND_EXIT = """
 import sys
 from pathlib import Path
 sys.path.insert(0, sys.argv[2])
-from test_recording import _record_briefly
-from twin.recording import server
+import os
+from test_recording import _record_briefly, _writer_servers
 _record_briefly(Path(sys.argv[1]))
-print(server._server.pid)
+print(*_writer_servers(os.getpid()))
 """
 
 
@@ -475,13 +492,83 @@ def test_the_writer_server_keeps_no_descriptor_of_the_twin(tmp_path: Path) -> No
     leaked = os.open(tmp_path / "lock", os.O_CREAT | os.O_RDWR)
     os.set_inheritable(leaked, True)
     try:
-        server.start()
-        assert server._server is not None
-        server._server.close()  # a fresh server, spawned with the descriptor open
-        server._server = None
+        server.stop()  # a fresh server, spawned with the descriptor open
         _record_briefly(tmp_path / "run.mcap")  # the server is up once a writer is forked
-        assert server._server is not None
-        held = sorted(int(fd) for fd in os.listdir(f"/proc/{server._server.pid}/fd"))
+        (pid,) = _writer_servers(os.getpid())
+        held = sorted(int(fd) for fd in os.listdir(f"/proc/{pid}/fd"))
         assert len(held) == 4 and held[:3] == [0, 1, 2], held
     finally:
         os.close(leaked)
+
+
+def _rewrite(source: Path, target: Path, keep_summary: bool, cut_last_sample: bool) -> int:
+    """`source` copied record by record into a well-formed MCAP `target`, without the run's
+    summary (as a writer killed after its last chunk leaves it) and, with `cut_last_sample`,
+    with the last sample's /sheet/state alone (its other topics lost, as a cut inside a
+    sample leaves it). Returns the samples of /sheet/state written."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with source.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        messages = list(reader.iter_messages())
+        metadata = list(reader.iter_metadata())
+    states = sum(1 for _, channel, _ in messages if channel.topic == "/sheet/state")
+    last = max(m.log_time for _, c, m in messages if c.topic == "/sheet/state")
+    with target.open("wb") as f:
+        out = Writer(f)
+        out.start()
+        schema_ids = {sid: out.register_schema(s.name, s.encoding, s.data)
+                      for sid, s in summary.schemas.items()}  # fmt: skip
+        channel_ids = {cid: out.register_channel(c.topic, c.message_encoding,
+                                                 schema_ids.get(c.schema_id, 0))
+                       for cid, c in summary.channels.items()}  # fmt: skip
+        for _, channel, message in messages:
+            if cut_last_sample and message.log_time == last and channel.topic != "/sheet/state":
+                continue
+            out.add_message(channel_ids[channel.id], message.log_time, message.data,
+                            message.publish_time)  # fmt: skip
+        for record in metadata:
+            if keep_summary or record.name != "summary":
+                out.add_metadata(record.name, record.metadata)
+        out.finish()
+    return states
+
+
+def test_a_recording_without_its_summary_says_the_run_was_killed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A well-formed file that ends before its summary (a writer killed between chunks):
+    read as incomplete with that reason, every sample kept; `twin info` says it too."""
+    out = tmp_path / "run"
+    assert _run(["run", "paper", "--plant", "analytic", "--out", str(out), "--figures", "none",
+                 "--quiet"]) == 0  # fmt: skip
+    capsys.readouterr()
+    target = tmp_path / "killed.mcap"
+    states = _rewrite(out / "paper.mcap", target, keep_summary=False, cut_last_sample=False)
+    rec = read_recording(target)
+    assert not rec.complete and rec.summary is None
+    assert rec.error == "the file ends before its summary (the run was killed)"
+    assert len(rec.messages["/sheet/state"]) == states == 2001
+    assert _run(["info", str(target)]) == 0
+    assert "the file ends before its summary (the run was killed)" in capsys.readouterr().out
+
+
+def test_a_sample_cut_in_the_middle_is_dropped_and_named(tmp_path: Path) -> None:
+    """A file whose last sample has its state but not its other topics: the reader keeps the
+    whole samples only (every per-sample topic the same length) and names what it cut."""
+    out = tmp_path / "run"
+    assert _run(["run", "paper", "--plant", "analytic", "--out", str(out), "--figures", "none",
+                 "--quiet"]) == 0  # fmt: skip
+    target = tmp_path / "cut.mcap"
+    states = _rewrite(out / "paper.mcap", target, keep_summary=False, cut_last_sample=True)
+    rec = read_recording(target)
+    assert not rec.complete
+    assert rec.error == (
+        "the file ends before its summary (the run was killed); the last sample was cut in "
+        f"['/sheet/state'], kept {states - 1} whole samples"
+    )
+    lengths = {t: len(rec.messages[t]) for t in ("/sheet/state", "/reference", "/wheels")}
+    assert set(lengths.values()) == {states - 1}, lengths

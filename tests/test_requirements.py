@@ -5,12 +5,15 @@ progress for CI logs. Through the command line."""
 from __future__ import annotations
 
 import json
+import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from twin.cli import main
+from twin.config import with_overrides
 
 PASSING = """
 [[requirements]]
@@ -42,16 +45,13 @@ def cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, 
 
 
 def _scenario(tmp_path: Path, paper_text: str, requirements: str, name: str = "paper",
-              **changes: str) -> Path:  # fmt: skip
-    """The paper scenario cut to 0.05 s (unless `changes` say otherwise), its own requirements
-    replaced by `requirements`."""
-    text = paper_text.split("\n# The paper's own targets")[0]
-    changes = {"duration_s = 0.4": "duration_s = 0.05", **changes}
-    for old, new in changes.items():
-        assert old in text
-        text = text.replace(old, new)
+              **overrides: Any) -> Path:  # fmt: skip
+    """The paper scenario cut to 0.05 s (unless `overrides` say otherwise), its own
+    requirements replaced by `requirements` (TOML tables)."""
+    stated = tomllib.loads(requirements).get("requirements", [])
+    text = with_overrides(paper_text, {"duration_s": 0.05, "requirements": stated, **overrides})
     path = tmp_path / f"{name}.toml"
-    path.write_text(text + requirements)
+    path.write_text(text)
     return path
 
 
@@ -180,12 +180,7 @@ def test_two_runs_of_one_scenario_compare_exactly_equal(
 def test_a_changed_gain_differs_and_names_the_signal(
     tmp_path: Path, baseline: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    changed = _scenario(
-        tmp_path,
-        paper_text,
-        "",
-        **{"k = [60.0, 60.0, 60.0, 600.0]": "k = [61.0, 60.0, 60.0, 600.0]"},
-    )
+    changed = _scenario(tmp_path, paper_text, "", **{"controller.k[0]": 61.0})
     cand = tmp_path / "cand"
     cli(["run", str(changed), "--out", str(cand)], capsys)
     junit = tmp_path / "compare.xml"
@@ -205,9 +200,7 @@ def test_a_changed_gain_differs_and_names_the_signal(
 def test_runs_of_different_durations_are_not_comparable(
     tmp_path: Path, baseline: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    shorter = _scenario(tmp_path, paper_text, "", name="shorter",
-                        **{"duration_s = 0.4": "duration_s = 0.02", 'name = "paper"':
-                           'name = "shorter"'})  # fmt: skip
+    shorter = _scenario(tmp_path, paper_text, "", name="shorter", duration_s=0.02)
     cand = tmp_path / "short"
     cli(["run", str(shorter), "--out", str(cand)], capsys)
     code, _, err = cli(["compare", str(baseline), str(cand), "--figure", str(tmp_path / "d.png")],

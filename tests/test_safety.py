@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from twin.cli import main
+from twin.config import with_overrides
 from twin.outdir import LOCK, MARKER, read_journal
 
 
@@ -40,11 +41,8 @@ def _outputs(path: Path) -> set[str]:
 def _short(tmp_path: Path, paper_text: str, name: str = "paper", duration: str = "0.02") -> Path:
     """The paper scenario, cut short, without its requirements (a short run misses them)."""
     path = tmp_path / f"{name}.toml"
-    path.write_text(
-        paper_text.split("[[requirements]]")[0]
-        .replace('name = "paper"', f'name = "{name}"')
-        .replace("duration_s = 0.4", f"duration_s = {duration}")
-    )  # fmt: skip
+    path.write_text(with_overrides(paper_text, {"requirements": [], "name": name,
+                                                "duration_s": float(duration)}))  # fmt: skip
     return path
 
 
@@ -131,7 +129,7 @@ def test_a_scenario_name_is_a_file_name_never_a_path(
     tmp_path: Path, paper_text: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     path = tmp_path / "escape.toml"
-    path.write_text(paper_text.replace('name = "paper"', 'name = "../../escape"'))
+    path.write_text(with_overrides(paper_text, {"name": "../../escape"}))
     code, err = cli(["run", str(path), "--out", str(tmp_path / "a" / "b")], capsys)
     assert code == 2 and "name must be a file name" in err
     assert not list(tmp_path.rglob("escape.mcap*"))
@@ -287,7 +285,7 @@ def test_a_stretched_sheet_is_not_valid(tmp_path: Path, paper_text: str) -> None
     from twin.loop import run_analytic
     from twin.report import ignored_keys, run_summary
 
-    scenario = parse_scenario(paper_text.replace("delta_m = 5e-6", "delta_m = -1e-6"))
+    scenario = parse_scenario(with_overrides(paper_text, {"reference.delta_m": -1e-6}))
     summary = run_summary(run_analytic(scenario))
     assert summary.buckle.stretched and not summary.valid
     assert any("stretched" in w for w in summary.warnings)
@@ -303,7 +301,7 @@ def test_a_stretched_sheet_is_not_valid(tmp_path: Path, paper_text: str) -> None
 def short_recording(tmp_path_factory: pytest.TempPathFactory, paper_text_free: str) -> bytes:
     out = tmp_path_factory.mktemp("rec")
     path = out / "short.toml"
-    path.write_text(paper_text_free.replace("duration_s = 0.4", "duration_s = 0.05"))
+    path.write_text(with_overrides(paper_text_free, {"duration_s": 0.05}))
     assert main(["run", str(path), "--out", str(out / "run"), "--figures", "none"]) == 0
     return (out / "run" / "paper.mcap").read_bytes()
 

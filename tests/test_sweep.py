@@ -193,8 +193,12 @@ def test_the_shipped_envelope_sweep_runs(tmp_path: Path) -> None:
     # The table holds the plan, 9 skews x 11 offsets; the bisection's runs go to boundary.json.
     passed = sum(1 for r in table if r["pass"])
     assert len(table) == 99 and passed == 33  # docs/sweeps.md's figures
-    for label, runs in (("registers laterally", 54), ("the sheet was stretched", 42),
-                        ("wheel 1 steered past 90 deg", 11), ("wheel 2 steered past 90 deg", 11)):
+    for label, runs in (
+        ("registers laterally", 54),
+        ("the sheet was stretched", 42),
+        ("wheel 1 steered past 90 deg", 11),
+        ("wheel 2 steered past 90 deg", 11),
+    ):
         assert f"| {label} | {runs} |" in report, label  # fmt: skip
     assert f"{len(table)} runs of `paper` on the analytic plant: {passed} pass" in report
     # One boundary row per skew of the grid, each bracket within the tolerance.

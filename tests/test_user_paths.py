@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ import pytest
 
 from tests.test_safety import cli
 from twin.cli import main
+from twin.config import with_overrides
 from twin.recording import read_recording
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -98,6 +100,18 @@ class Hangs(Base):
 class Const(Base):
     def step(self, observation, period_s):
         return Command(u=list(self.params["u"]))
+
+
+class GrowsASignal(Base):
+    # its signal `trace` is a scalar for two steps, then a 2-vector (a logging bug)
+
+    def reset(self, observation):
+        self.calls = 0
+
+    def step(self, observation, period_s):
+        self.calls += 1
+        trace = 0.0 if self.calls <= 2 else [0.0, 1.0]
+        return Command(u=[0.0] * 4, signals={"trace": trace})
 """
 
 
@@ -106,19 +120,17 @@ def user(tmp_path: Path, paper_text_free: str) -> Path:
     """A folder with the user's controller file (named controllers.py: the tool's own
     package name, which a file path must not collide with) and a 10 ms paper scenario."""
     (tmp_path / "controllers.py").write_text(CONTROLLERS)
-    (tmp_path / "base.toml").write_text(
-        paper_text_free.replace("duration_s = 0.4", "duration_s = 0.01")
-    )
+    (tmp_path / "base.toml").write_text(with_overrides(paper_text_free, {"duration_s": 0.01}))
     return tmp_path
 
 
 def scenario(user: Path, cls: str, extra: str = "", name: str = "paper") -> Path:
     """The short scenario with `[controller] kind = "<user>/controllers.py:<cls>"`."""
-    text = (user / "base.toml").read_text()
-    start, end = text.index("[controller]"), text.index("[sheet]")
-    table = f'[controller]\nkind = "{user / "controllers.py"}:{cls}"\n{extra}\n\n'
+    controller = {"kind": f"{user / 'controllers.py'}:{cls}", **tomllib.loads(extra)}
+    base = (user / "base.toml").read_text()
+    text = with_overrides(base, {"controller": controller, "name": name})
     path = user / f"{cls}.toml"
-    path.write_text(text[:start] + table + text[end:].replace('name = "paper"', f'name = "{name}"'))
+    path.write_text(text)
     return path
 
 
@@ -287,7 +299,8 @@ def test_a_sweep_says_when_its_runs_failed(user: Path, capsys: pytest.CaptureFix
     spec = user / "sweep.toml"
     spec.write_text(
         f'name = "s"\nbase = "{scenario(user, "Raises")}"\nplant = "analytic"\n'
-        '[[vary]]\nkey = "initial.phi_deg"\ngrid = [0.0, 5.0]\n[[requirements]]\nname = "never stretched"\nmetric = "buckle.stretched"\nequals = false\n'
+        '[[vary]]\nkey = "initial.phi_deg"\ngrid = [0.0, 5.0]\n'
+        '[[requirements]]\nname = "never stretched"\nmetric = "buckle.stretched"\nequals = false\n'
     )
     code, err = cli(["sweep", str(spec), "--out", str(user / "s1"), "--workers", "1",
                      "--quiet"], capsys)  # fmt: skip
@@ -424,7 +437,7 @@ def test_a_byte_order_mark_is_no_syntax_error(
 ) -> None:
     path = tmp_path / "bom.toml"
     path.write_bytes(
-        b"\xef\xbb\xbf" + paper_text_free.replace("duration_s = 0.4", "duration_s = 0.01").encode()
+        b"\xef\xbb\xbf" + with_overrides(paper_text_free, {"duration_s": 0.01}).encode()
     )
     code, err = cli(["run", str(path), "--out", str(tmp_path / "o"), "--figures", "none"], capsys)
     assert code == 0, err
@@ -546,7 +559,7 @@ def test_sigterm_after_the_loop_still_publishes_the_run(
 
     monkeypatch.setattr(rerun_view, "write_rrd", terminated_meanwhile)
     path = tmp_path / "short.toml"
-    path.write_text(paper_text_free.replace("duration_s = 0.4", "duration_s = 0.01"))
+    path.write_text(with_overrides(paper_text_free, {"duration_s": 0.01}))
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--quiet", "--figures", "none"]) == 0
     assert (out / "paper.rrd").is_file() and (out / "summary.json").is_file()
@@ -609,3 +622,92 @@ def test_a_full_disk_names_the_file_leaves_nothing_behind_and_the_run_can_be_rep
     assert (out / "paper.rrd").is_file() and json.loads((out / "summary.json").read_text())[
         "completed"
     ]
+
+
+def test_signals_that_change_shape_end_the_run_naming_both_layouts(
+    user: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A controller whose signal changes shape mid-run: exit 1 at that step, both layouts
+    named; the samples before it are kept (recording closed, summary written)."""
+    out = user / "out"
+    code, err = cli(["run", str(scenario(user, "GrowsASignal")), "--out", str(out), "--quiet"],
+                    capsys)  # fmt: skip
+    assert code == 1, err
+    assert "signals changed from {'trace': ()} to {'trace': (2,)}" in err, err
+    assert "(at t = 0.0004 s)" in err, err  # the third step, at two control periods
+    summary = json.loads((out / "summary.json").read_text())
+    assert not summary["completed"] and "signals changed" in summary["error"]
+    rec = read_recording(out / "paper.mcap")
+    assert rec.complete and len(rec.messages["/sheet/state"]) == 2  # the two steps that ran
+
+
+def test_twin_scenarios_lists_what_twin_run_accepts() -> None:
+    """`twin scenarios` (a real process): one shipped name a line, exit 0, each one a name
+    `twin run NAME` takes."""
+    from twin.config import load_scenario
+
+    proc = subprocess.run([sys.executable, "-m", "twin.cli", "scenarios"], capture_output=True,
+                          text=True, cwd=ROOT, check=False)  # fmt: skip
+    assert proc.returncode == 0 and proc.stderr == ""
+    names = proc.stdout.split()
+    assert {"paper", "paper-creep-robust", "printer"} <= set(names)
+    assert [load_scenario(n).name for n in names] == names
+
+
+def _coefficients(*args: str) -> dict[str, float]:
+    proc = subprocess.run([sys.executable, "-m", "twin.cli", "creep-coefficient", *args],
+                          capture_output=True, text=True, cwd=ROOT, check=True)  # fmt: skip
+    out = {}
+    for line in proc.stdout.splitlines():
+        key, sep, value = line.strip().partition(" = ")
+        if sep and key.endswith(("_n", "_m")):
+            out[key] = float(value)
+    return out
+
+
+def test_twin_creep_coefficient_prints_the_scenario_keys_by_contact_theory() -> None:
+    """`twin creep-coefficient` (a real process) prints the four `[contact]` keys the twin
+    uses by default (its typical roller at 2 N: K 47.2 / 36.2 N) and they follow Hertz: a
+    point contact's patch grows as N^(1/3), so K (patch area) as N^(2/3) and the relaxation
+    length (patch size) as N^(1/3)."""
+    from twin.config import load_scenario
+
+    at_2 = _coefficients("--load-n", "2")
+    creep = load_scenario("paper").contact
+    assert at_2["creep_coefficient_along_n"] == pytest.approx(47.2, abs=0.05)
+    assert at_2["creep_coefficient_across_n"] == pytest.approx(36.2, abs=0.05)
+    assert (at_2["relaxation_length_along_m"], at_2["relaxation_length_across_m"]) == (
+        pytest.approx(creep.relaxation_lengths_m()[0], rel=1e-3),
+        pytest.approx(creep.relaxation_lengths_m()[1], rel=1e-3),
+    )
+    at_16 = _coefficients("--load-n", "16")
+    for key, power in (("creep_coefficient_along_n", 2 / 3), ("relaxation_length_along_m", 1 / 3)):
+        assert at_16[key] / at_2[key] == pytest.approx(8.0**power, rel=2e-3), key
+
+
+@pytest.mark.slow
+def test_a_run_that_does_not_fit_in_memory_exits_2(tmp_path: Path) -> None:
+    """A run past the machine's memory (here a 3 GB address-space limit on the process, a run
+    of 75 GiB its budget was raised for): exit 2 with the one-line advice, no traceback, no
+    staging left in the output directory."""
+    import resource
+
+    path = tmp_path / "long.toml"
+    paper = (ROOT / "twin" / "scenarios" / "paper.toml").read_text()
+    path.write_text(
+        with_overrides(paper, {"duration_s": 4000.0, "requirements": [], "name": "long"})
+    )
+    out = tmp_path / "out"
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (3_000_000_000, 3_000_000_000))
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "twin.cli", "run", str(path), "--plant", "analytic", "--out",
+         str(out), "--budget-gib", "100", "--max-steps", "100000000", "--figures", "none"],
+        capture_output=True, text=True, cwd=ROOT, preexec_fn=limit, timeout=300, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert "twin: out of memory: the work does not fit this machine" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".staging")]

@@ -424,7 +424,8 @@ FAIL_ON = ("error", "requirements", "never")
 
 def _sweep_exit(rows: list[dict[str, Any]], fail_on: str) -> int:
     """`--fail-on`'s exit code over a sweep's runs: 1 for runs that failed (an error, or a
-    run that stopped before its end), 3 for runs that missed a requirement (or are invalid), 0 otherwise."""
+    run that stopped before its end), 3 for runs that missed a requirement or are invalid, 0
+    otherwise."""
     if fail_on == "never":
         return EXIT_OK
     failed = [r["key"] for r in rows if r.get("error") or not r.get("completed", False)]

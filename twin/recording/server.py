@@ -120,6 +120,16 @@ def start() -> None:
             _server = _Server()
 
 
+def stop() -> None:
+    """End this process's writer server, if it runs (its socket closed, it reaped); the next
+    recording spawns a fresh one. Writers already forked finish their files."""
+    global _server
+    with _lock:
+        if _server is not None and _server.owner == os.getpid():
+            _server.close()
+        _server = None
+
+
 def fork_writer(fds: list[int], request: tuple[Any, ...]) -> int:
     """A writer process forked from the server, given copies of `fds` (the server sends
     them on to it as its descriptors) and `request` (`twin.recording.writer.serve_forked`'s
