@@ -124,19 +124,11 @@ class _Blocks:
         self.blocks.append(block)
 
 
-class _Rows:
-    def __init__(self) -> None:
-        self.rows: list[dict[str, Any]] = []
-
-    def write(self, row: dict[str, Any]) -> None:
-        self.rows.append(row)
-
-
 def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all() -> None:
     scenario = _scenario(duration_s=0.1)
-    blocks, rows = _Blocks(), _Rows()
-    ref = run_loop(scenario, MujocoPlant(scenario), _FailsAt(0.05))
-    fast = run_fast(scenario, MujocoPlant(scenario), _FailsAt(0.05), [blocks, rows])
+    blocks, ref_blocks = _Blocks(), _Blocks()
+    ref = run_loop(scenario, MujocoPlant(scenario), _FailsAt(0.05), [ref_blocks])
+    fast = run_fast(scenario, MujocoPlant(scenario), _FailsAt(0.05), [blocks])
     assert isinstance(ref.error, SimulationError) and "lost the encoder" in str(ref.error)
     assert_same_run(ref, fast)
     n = len(fast.trajectory)
@@ -149,8 +141,13 @@ def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all(
     np.testing.assert_array_equal(sent, fast.trajectory.p)
     np.testing.assert_array_equal(np.concatenate([b["signals"]["t"] for b in blocks.blocks]),
                                   fast.trajectory.signals["t"])  # fmt: skip
-    assert [r["time_s"] for r in rows.rows] == fast.trajectory.time_s.tolist()
-    assert rows.rows[0]["section"].shape == (scenario.sheet.n_strips + 1, 3)
+    # The one sink protocol: both loops hand their sinks the same blocks.
+    assert [len(b["time_s"]) for b in ref_blocks.blocks] == sizes
+    for ours, theirs in zip(ref_blocks.blocks, blocks.blocks, strict=True):
+        assert ours.keys() == theirs.keys()
+        np.testing.assert_allclose(ours["p"], theirs["p"], rtol=0, atol=1e-9)
+        assert ours["section"].shape == theirs["section"].shape
+    assert blocks.blocks[0]["section"].shape[1:] == (scenario.sheet.n_strips + 1, 3)
 
 
 def test_the_blocks_are_whole_but_short_at_the_end_of_a_run() -> None:

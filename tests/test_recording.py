@@ -19,6 +19,7 @@ import pytest
 from twin.cli import main
 from twin.config import with_overrides
 from twin.recording import RecordingError, read_recording
+from twin.recording.blocks import rows_block
 
 RERUN = Path(sys.executable).with_name("rerun")
 
@@ -108,8 +109,8 @@ def test_non_finite_values_are_written_as_json_null(tmp_path: Path, paper_text: 
     rows = list(analytic_rows(run_analytic(scenario)))
     path = tmp_path / "nan.mcap"
     with McapRecorder.for_scenario(path, scenario, "analytic") as recorder:
-        for row in rows:
-            recorder.write({**row, "signals": {"gain": math.nan, "pair": [1.0, math.inf]}})
+        odd = {"gain": math.nan, "pair": [1.0, math.inf]}
+        recorder.write_block(rows_block([{**row, "signals": odd} for row in rows]))
         recorder.close(None)
     from mcap.reader import make_reader
 
@@ -216,7 +217,8 @@ def test_sigkill_leaves_every_chunk_readable(tmp_path: Path) -> None:
     assert not (tmp_path / "paper.mcap").exists()  # never published: it is not complete
     rec = read_recording(mcap)
     assert not rec.complete and rec.summary is None
-    assert rec.error and rec.error.startswith("unreadable from a byte on")  # cut in a chunk
+    # The writer, killed with its twin or not, closed what it was sent: a well-formed file.
+    assert rec.error == "the file ends before its summary (the run was killed)"
     states = rec.messages["/sheet/state"]
     assert 10 < len(states) < 2001
     t = rec.time_s("/sheet/state")
@@ -258,8 +260,9 @@ def test_the_recorders_own_copy_equals_the_file_read_back(
     path = tmp_path / "copy.mcap"
     with McapRecorder.for_scenario(path, scenario, plant) as recorder:
         if plant == "analytic":
-            for row in analytic_rows(run_analytic(scenario)):
-                recorder.write({**row, "signals": {**row["signals"], "gap": math.nan}})
+            rows = analytic_rows(run_analytic(scenario))
+            gap = [{**row, "signals": {**row["signals"], "gap": math.nan}} for row in rows]
+            recorder.write_block(rows_block(gap))
         else:
             run_mujoco(scenario, sinks=[recorder])
         recorder.close(None)
@@ -409,14 +412,14 @@ def _writer_servers(parent: int) -> list[int]:
 
 def _record_briefly(path: Path) -> None:
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.loop import analytic_rows, run_analytic
+    from twin.loop import analytic_blocks, run_analytic
     from twin.recording import McapRecorder
 
     scenario = load_scenario("paper")
     scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
     with McapRecorder.for_scenario(path, scenario, "analytic") as recorder:
-        for row in analytic_rows(run_analytic(scenario)):
-            recorder.write(row)
+        for block in analytic_blocks(run_analytic(scenario)):
+            recorder.write_block(block)
         recorder.close(None)
 
 

@@ -52,7 +52,7 @@ from twin.kernel import use_source_keyed_cache
 from twin.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
 from twin.nips import LOST_CONTACT_FRACTION, MAX_ROWS, SLIDING_FRACTION
 from twin.plant_mujoco import MujocoPlant, advance_targets
-from twin.recording.blocks import block_rows, block_samples
+from twin.recording.blocks import block_samples
 from twin.sheets import StripSheet
 from twin.sheets.layout import missing
 from twin.stop import check_stop, step_budget
@@ -625,8 +625,7 @@ class FastTwin:
 def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
              sinks: Sequence[Any] = ()) -> RunResult:  # fmt: skip
     """The loop of `twin.loop.run_loop` on the fast path: the same samples, the same errors,
-    the same record (tested equal); the sinks receive blocks (`write_block`, or `write` row
-    by row for a sink without it)."""
+    the same record (tested equal); the sinks receive the same blocks (`twin.loop.BlockSink`)."""
     period = scenario.simulation.control_period_s
     n_steps = n_steps_for(scenario.duration_s, period)
     reference = scenario.reference.trajectory()
@@ -648,11 +647,7 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
     def send(start: int, stop: int) -> int:
         block = table.block(start, stop, reference, rate, signals(start, stop))
         for sink in sinks:
-            if hasattr(sink, "write_block"):
-                sink.write_block(block)
-            else:
-                for row in block_rows(block):
-                    sink.write(row)
+            sink.write_block(block)
         return stop
 
     FastTwin.warm_up(plant, compiled)

@@ -31,6 +31,7 @@ from controllers.paper import PaperController, singular_error
 from twin.config import Scenario
 from twin.errors import ConfigError, SimulationError
 from twin.guard import GuardedController, build_controller, n_steps_for
+from twin.recording.blocks import RowBlocks, blocks_of
 from twin.stop import check_stop, step_budget
 from twin.trajectory import RunResult, Trajectory, TwinRecord
 
@@ -187,10 +188,12 @@ class Plant(Protocol):
         ...
 
 
-class RowSink(Protocol):
-    """A consumer of a run's samples as they happen (e.g. `twin.recording.McapRecorder`)."""
+class BlockSink(Protocol):
+    """A consumer of a run's samples as they happen, in blocks (`twin.recording.blocks`: the
+    keys of a sample row, each with a leading sample axis), e.g. `twin.recording.McapRecorder`,
+    `twin.progress.ProgressSink`. Every loop hands its sinks the same blocks."""
 
-    def write(self, row: dict[str, Any]) -> None: ...
+    def write_block(self, block: dict[str, Any]) -> None: ...
 
 
 #: The fields of every sample row the loop itself fills (the rest are the plant's).
@@ -198,11 +201,11 @@ _LOOP_FIELDS = ("time_s", "p", "pdot", "u", "reference", "reference_rate")
 
 
 def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
-             sinks: Sequence[RowSink] = ()) -> RunResult:  # fmt: skip
+             sinks: Sequence[BlockSink] = ()) -> RunResult:  # fmt: skip
     """The one loop: any controller on any plant, every `simulation.control_period_s`; each
-    sample goes to the record and to the sinks as it happens. A `SimulationError` half-way
-    (the plant's or the controller's) does not raise: the result carries it with every
-    sample up to it."""
+    sample goes to the record and, in blocks (`RowBlocks`), to the sinks as it happens. A
+    `SimulationError` half-way (the plant's or the controller's) does not raise: the result
+    carries it with every sample up to it."""
     period = scenario.simulation.control_period_s
     n_steps = n_steps_for(scenario.duration_s, period)
     guarded = GuardedController(controller, scenario.controller_kind)
@@ -210,6 +213,7 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     rate = np.array(reference.rates())
     rows: dict[str, list[Any]] = {}
     signal_rows: list[dict[str, Any]] = []
+    blocks = RowBlocks(n_steps + 1, sinks)
     error: SimulationError | None = None
     start = time.perf_counter()
     meas = plant.start()
@@ -238,14 +242,15 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
                     if key not in ("signals", "section"):
                         rows.setdefault(key, []).append(value)
                 signal_rows.append(signals)
-                for sink in sinks:
-                    sink.write(row)
+                if sinks:
+                    blocks.add(row)
                 if i == n_steps or error is not None:
                     break
                 meas = plant.step(u, period)
     except SimulationError as exc:
         error = exc
     wall = time.perf_counter() - start
+    blocks.flush()  # the samples of a run that stopped early
     # (n, width) even when no sample was taken (n = 0).
     shapes = {"time_s": (-1,), "p": (-1, 8), "pdot": (-1, 8), "u": (-1, 4),
               "reference": (-1, 4), "reference_rate": (-1, 4)}  # fmt: skip
@@ -262,7 +267,7 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     return RunResult(scenario, plant.name, trajectory, wall, error, record, sliding)
 
 
-def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = (), fast: bool = True) -> RunResult:
+def run_mujoco(scenario: Scenario, sinks: Sequence[BlockSink] = (), fast: bool = True) -> RunResult:
     """The scenario's controller on the MuJoCo twin. The controller's model has
     `simulation.controller_convention` (the validated, material sign by default); beside the
     twin, its no-slip kinematics and slip reconstruction (`twin.side_by_side`).
@@ -281,6 +286,13 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[RowSink] = (), fast: bool = T
 
         return run_fast(scenario, plant, controller, sinks)
     return run_loop(scenario, plant, controller, sinks)
+
+
+def analytic_blocks(result: RunResult) -> Iterator[dict[str, Any]]:
+    """The samples of an analytic run as the blocks its sinks take (`BlockSink`)."""
+    from twin.budget import estimate_run
+
+    return blocks_of(list(analytic_rows(result)), estimate_run(result.scenario, "analytic").samples)
 
 
 def analytic_rows(result: RunResult) -> Iterator[dict[str, Any]]:

@@ -157,14 +157,14 @@ def write_report(done: Run, path: Path) -> None:
 
 def _simulate(scenario: Scenario, plant: str, estimate: Estimate, progress: bool,
               sinks: list[Any]) -> RunResult:  # fmt: skip
-    from twin.loop import analytic_rows, run_analytic, run_mujoco
+    from twin.loop import analytic_blocks, run_analytic, run_mujoco
     from twin.progress import Progress, ProgressSink
 
     if plant == "analytic":
         result = run_analytic(scenario)
-        for sink in sinks:
-            for row in analytic_rows(result):
-                sink.write(row)
+        for block in analytic_blocks(result):
+            for sink in sinks:
+                sink.write_block(block)
         return result
     bar = Progress(estimate.samples, "twin", quiet=not progress)
     result = run_mujoco(scenario, sinks=[*sinks, ProgressSink(bar)])

@@ -58,15 +58,15 @@ class Progress:
 
 
 class ProgressSink:
-    """A run's samples as progress (a `twin.loop.RowSink`)."""
+    """A run's samples as progress (a `twin.loop.BlockSink`)."""
 
     def __init__(self, progress: Progress) -> None:
         self.progress = progress
         self.samples = 0
 
-    def write(self, row: dict[str, Any]) -> None:
-        self.samples += 1
-        self.progress.update(self.samples, f"t = {row['time_s']:.3f} s")
+    def write_block(self, block: dict[str, Any]) -> None:
+        self.samples += len(block["time_s"])
+        self.progress.update(self.samples, f"t = {float(block['time_s'][-1]):.3f} s")
 
 
 class Bar:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import pickle
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -65,6 +66,39 @@ def rows_block(rows: list[dict[str, Any]]) -> dict[str, Any]:
         k: np.array([r["signals"][k] for r in rows]) for k in first.get("signals", {})
     }
     return block
+
+
+class RowBlocks:
+    """Rows gathered into the blocks a run's sinks take (`write_block`, the one sink
+    protocol): `block_samples`'s sizes for a run of `samples` samples, the rows so far as one
+    block at `flush` (a run that stopped early). The compiled path hands over the same blocks
+    from its table, so the sinks (and the recording's bytes) are the same whichever loop ran."""
+
+    def __init__(self, samples: int, sinks: Sequence[Any]) -> None:
+        self.samples, self.sinks = samples, sinks
+        self.sent = 0
+        self._rows: list[dict[str, Any]] = []
+
+    def add(self, row: dict[str, Any]) -> None:
+        self._rows.append(row)
+        if len(self._rows) >= block_samples(self.samples - self.sent):
+            self.flush()
+
+    def flush(self) -> None:
+        if self._rows:
+            block, self._rows = rows_block(self._rows), []
+            self.sent += len(block["time_s"])
+            for sink in self.sinks:
+                sink.write_block(block)
+
+
+def blocks_of(rows: Sequence[dict[str, Any]], samples: int) -> Iterator[dict[str, Any]]:
+    """`rows` (of a run of `samples` samples) as the blocks `RowBlocks` hands its sinks."""
+    sent = 0
+    while sent < len(rows):
+        size = block_samples(samples - sent)
+        yield rows_block(list(rows[sent : sent + size]))
+        sent += size
 
 
 def pack(block: dict[str, Any]) -> bytes:

@@ -25,14 +25,10 @@ import msgspec
 import numpy as np
 
 from twin import __version__
-from twin.budget import estimate_run
 from twin.config import Scenario
 from twin.outdir import release_inherited
 from twin.recording.blocks import (
-    BLOCK_SAMPLES,
-    block_samples,
     pack,
-    rows_block,
     unpack,
 )
 from twin.recording.chunks import ChunkWriter
@@ -495,8 +491,8 @@ class _InProcess:
 
 
 class McapRecorder:
-    """Writes one run as it happens: `write(row)` per sample or `write_block(block)`,
-    `close(summary)` at the end.
+    """Writes one run as it happens: `write_block(block)` (a `twin.loop.BlockSink`: every loop
+    hands it `twin.recording.blocks`' blocks), `close(summary)` at the end.
 
     The encoding and writing happen in a writer process, forked from this process's writer
     server (`twin.recording.server`) once the file is open (so a bad path fails here, at once;
@@ -514,11 +510,7 @@ class McapRecorder:
     """
 
     def __init__(self, path: Path, *, scenario_text: str, plant: str, sheet: str,
-                 nip_half_span_m: float, wheel_radius_m: float,
-                 samples: int | None = None) -> None:  # fmt: skip
-        """`samples`: the run's samples, when known: rows (`write`) are then gathered into
-        the blocks the fast path hands over (`block_samples`), and the file is the same
-        whichever path wrote it; unknown, into whole blocks."""
+                 nip_half_span_m: float, wheel_radius_m: float) -> None:  # fmt: skip
         self.path = path
         #: Written here, renamed to `path` when closed: a complete recording is never replaced
         #: by a partial one, and a killed process leaves `NAME.mcap.partial` (readable).
@@ -552,8 +544,7 @@ class McapRecorder:
                     )  # fmt: skip
                 self._conn = _Pipe(ours)
         self._layouts = _Layouts(plant)  # the controller's layout checked here, at once
-        self._rows: list[dict[str, Any]] = []
-        self._samples, self._sent = samples, 0  # the run's and those sent
+        self._sent = 0  # the samples sent
         self._blocks: list[dict[str, Any]] = []  # what was sent: the replay's source
         self._versions: dict[str, str] = {}  # what the writer recorded, once closed
         self._next_scene_ns = 0
@@ -571,7 +562,6 @@ class McapRecorder:
             sheet=scenario.sheet.kind.value if plant == "mujoco" else "none",
             nip_half_span_m=scenario.mechanism.nip_half_span_m,
             wheel_radius_m=scenario.mechanism.wheel_radius_m,
-            samples=estimate_run(scenario, plant).samples,
         )
 
     def __enter__(self) -> McapRecorder:
@@ -583,24 +573,11 @@ class McapRecorder:
         if not self.closed:
             self.close(None, error=f"{kind.__name__}: {exc}" if kind else None)
 
-    def write(self, row: dict[str, Any]) -> None:
-        """One sample: the keys of a loop row (`time_s`, `p`, `pdot`, `u`, ...; twin rows also
-        `normal_force_n`, ..., `section`); written with the block it completes."""
-        self._rows.append(row)
-        samples = self._samples
-        size = BLOCK_SAMPLES if samples is None else block_samples(samples - self._sent)
-        if len(self._rows) >= size:
-            self._send_rows()
-
     def write_block(self, block: dict[str, Any]) -> None:
-        """Samples as a block (`twin.recording.blocks`): the fast path's sink."""
-        self._send_rows()
+        """Samples as a block (`twin.recording.blocks`): the keys of a loop row (`time_s`,
+        `p`, `pdot`, `u`, ...; twin rows also `normal_force_n`, ..., `section`), each with a
+        leading sample axis."""
         self._send_block(block)
-
-    def _send_rows(self) -> None:
-        if self._rows:
-            rows, self._rows = self._rows, []
-            self._send_block(rows_block(rows))
 
     def _send_block(self, block: dict[str, Any]) -> None:
         """The block sent with its scene samples marked (`scene`, at SCENE_PERIOD_S) and the
@@ -666,7 +643,6 @@ class McapRecorder:
         file is renamed to its final name."""
         if self.closed:
             return
-        self._send_rows()
         clean = (
             None
             if summary is None
