@@ -152,6 +152,12 @@ class CreepRobustController(PaperController):
 
     kind = "creep-robust"
     Parameters: ClassVar[type[PaperGains]] = CreepRobustParameters
+    compiled_law: ClassVar[str] = "creep-robust"
+    SIGNALS: ClassVar[tuple[tuple[str, int], ...]] = (
+        *PaperController.SIGNALS,
+        ("slip_velocity", 4), ("slip_velocity_filtered", 4), ("creep_damping", 0),
+        ("acceleration_gain", 0), ("error_integral", 4),
+    )  # fmt: skip
 
     def _start(self) -> None:
         g = self.gains
@@ -163,6 +169,12 @@ class CreepRobustController(PaperController):
         self._observer = np.zeros(N_OBSERVER)
         self._integral = np.zeros(4)
         self._extra = (0.0,) * 10
+
+    def _kernel_extra(self) -> tuple[float, ...]:
+        return self.robust
+
+    def _kernel_state(self) -> dict[str, int]:
+        return {"observer": N_OBSERVER, "integral": 4}
 
     def reset(self, observation: Observation) -> None:
         super().reset(observation)

@@ -57,6 +57,26 @@ class Command:
     signals: Mapping[str, ArrayLike] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class KernelSpec:
+    """What a compiled loop needs to run a controller's law without calling it (the twin's
+    fast path and the analytic sampled loop, `twin.closed_loop.law_sample`): the law's name
+    (one the compiled loops implement: "paper", "creep-robust"), its parameter tuples, the
+    sizes of the state it advances, and the signals it records, in order, each with its
+    width (0: a scalar), named as the controller's own `step` names them. A controller offers
+    one through `kernel()`; one that does not (or returns None) is called every period."""
+
+    law: str
+    params: tuple[float, ...]
+    extra: tuple[float, ...] = ()
+    state_sizes: Mapping[str, int] = field(default_factory=dict)
+    signals: tuple[tuple[str, int], ...] = ()
+
+    @property
+    def signal_width(self) -> int:
+        return sum(max(width, 1) for _, width in self.signals)
+
+
 @runtime_checkable
 class Controller(Protocol):
     """A controller the loop can run: built as ``Kind(model, reference, **params)``."""

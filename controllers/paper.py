@@ -37,7 +37,7 @@ import numpy as np
 from msgspec import Meta
 from numpy.typing import ArrayLike, NDArray
 
-from controllers.interface import Command, Observation
+from controllers.interface import Command, KernelSpec, Observation
 from twin.errors import ConfigError, SimulationError, SingularControlError
 from twin.kernel import kernel
 from twin.model import (
@@ -200,6 +200,12 @@ class PaperController:
     kind = "paper"
     #: The declaration of `[controller]`'s other keys, with their defaults.
     Parameters: ClassVar[type[PaperGains]] = PaperGains
+    #: The compiled law this class's `step` is (`kernel`), and the signals it records.
+    compiled_law: ClassVar[str] = "paper"
+    SIGNALS: ClassVar[tuple[tuple[str, int], ...]] = (
+        ("v", 4), ("steer_rate_unfiltered", 2), ("steer_rate_filtered", 2),
+        ("filter_rate", 2), ("surface", 2),
+    )  # fmt: skip
 
     def __init__(self, model: NipModel, reference: Reference, **params: Any) -> None:
         self.model = model
@@ -236,6 +242,26 @@ class PaperController:
                     time_s=float(when),
                 )
             raise singular_error(wheel, f"th{wheel}dot = {speed:.3g} rad/s", float(when))
+
+    def kernel(self) -> KernelSpec | None:
+        """The law as a compiled loop runs it (`controllers.interface.KernelSpec`), for the
+        class that declares `compiled_law` itself: a subclass that does not (a user's, which
+        may change `step`) is run by calling it."""
+        if "compiled_law" not in type(self).__dict__:
+            return None
+        return KernelSpec(
+            law=self.compiled_law, params=self.params, extra=self._kernel_extra(),
+            state_sizes={"z": 2, "last_rates": 2, **self._kernel_state()},
+            signals=self.SIGNALS,
+        )  # fmt: skip
+
+    def _kernel_extra(self) -> tuple[float, ...]:
+        """A subclass's own parameter tuple for its compiled law."""
+        return ()
+
+    def _kernel_state(self) -> dict[str, int]:
+        """A subclass's own state for its compiled law: name -> size."""
+        return {}
 
     @property
     def params(self) -> tuple[float, ...]:

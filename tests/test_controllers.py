@@ -327,3 +327,53 @@ def test_manoeuvres_follow_their_programme(paper_text: str, table: str, final_ra
 def test_a_bad_manoeuvre_is_named(paper_text: str) -> None:
     with pytest.raises(ConfigError, match=r"controller\.manoeuvre must be one of"):
         build_controller(_manoeuvre_scenario(paper_text, 'manoeuvre = "loop"'))
+
+
+class _Tuned(PaperController):
+    """A user's subclass that changes the law (its `step` halves the command): it declares no
+    `compiled_law` of its own, so no compiled loop may run the paper's kernel for it."""
+
+    def step(self, observation: Observation, period_s: float) -> Command:
+        command = super().step(observation, period_s)
+        return Command(u=np.asarray(command.u) * 0.5, signals=command.signals)
+
+
+def test_a_subclass_that_changes_the_law_is_called_not_compiled(paper: Scenario) -> None:
+    """The compiled loops (the analytic sampled loop, the twin's fast path) run a controller's
+    `KernelSpec`, which only the class that declares `compiled_law` itself offers: for a
+    subclass `compiled_law` is None, so both call it, and its own `step` runs (its halved
+    command is in the record)."""
+    from twin.closed_loop import compiled_law
+
+    short = variant(paper, duration_s=0.01)
+    model, reference = short.model(), short.reference.trajectory()
+    tuned = _Tuned(model, reference, **short.controller_params)
+    assert tuned.kernel() is None
+    assert compiled_law(tuned) is None
+    spec = compiled_law(PaperController(model, reference, **short.controller_params))
+    assert spec is not None and spec.spec.law == "paper" and spec.signal_width == 12
+    from twin.loop import run_loop
+    from twin.plant_analytic import SampledPlant
+
+    ours = run_loop(short, SampledPlant(short), _Tuned(model, reference, **short.controller_params))
+    theirs = run_analytic(short)
+    np.testing.assert_allclose(ours.trajectory.u[0], 0.5 * theirs.trajectory.u[0], rtol=1e-12)
+
+
+def test_a_kernel_spec_the_compiled_loops_do_not_implement_is_named() -> None:
+    from controllers.interface import KernelSpec
+    from twin.closed_loop import compiled_law
+
+    class Offers:
+        def kernel(self) -> KernelSpec:
+            return KernelSpec(law="mpc", params=(1.0,))
+
+    with pytest.raises(ConfigError, match=r"compiled law 'mpc' is not one the compiled loops"):
+        compiled_law(Offers())
+
+    class Short:
+        def kernel(self) -> KernelSpec:
+            return KernelSpec(law="paper", params=(1.0,), signals=(("v", 4),))
+
+    with pytest.raises(ConfigError, match=r"4 signal values, but the compiled law .* writes 12"):
+        compiled_law(Short())

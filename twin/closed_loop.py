@@ -14,6 +14,7 @@ plant with the other.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numba
@@ -22,6 +23,7 @@ from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 from controllers.creep_robust import N_OBSERVER, N_ROBUST, robust_start, robust_update
+from controllers.interface import KernelSpec
 from controllers.paper import (
     MIN_ROLLING_SPEED_M_S,
     PaperController,
@@ -29,7 +31,7 @@ from controllers.paper import (
     sampled_law,
     singular_error,
 )
-from twin.errors import SimulationError
+from twin.errors import ConfigError, SimulationError
 from twin.kernel import use_source_keyed_cache
 from twin.model import DELTA, PHI1, PHI2, TH1, TH2, NipModel, eq17_top
 
@@ -307,46 +309,74 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
 PLANT_STATUS = 10
 
 
-def sampled_fast(controller: PaperController, plant_params: FloatArray, s0: FloatArray,
+def sampled_fast(controller: Any, plant_params: FloatArray, s0: FloatArray,
                  n_steps: int, period_s: float, n_sub: int) -> tuple[Any, ...]:  # fmt: skip
     """Run `_sampled_loop` for a built-in controller; returns (p, pdot, u, signals dict,
     sliding (n, 2), status, failure time)."""
     compiled = compiled_law(controller)
-    assert compiled is not None, "sampled_fast runs the built-in controllers"
-    law, params, rob = compiled
-    robust = law == LAW_CREEP_ROBUST
+    assert compiled is not None, "sampled_fast runs a controller with a compiled law"
     ps, pdots, us, sig, slides, status, done, t_fail = _sampled_loop(
-        law, params, rob, plant_params, np.ascontiguousarray(s0, dtype=float), int(n_steps),
-        float(period_s), int(n_sub),
+        compiled.law, compiled.params, compiled.extra, plant_params,
+        np.ascontiguousarray(s0, dtype=float), int(n_steps), float(period_s), int(n_sub),
     )  # fmt: skip
-    signals = law_signals(sig[:done], robust)
+    signals = compiled.signals(sig[:done])
     if done < len(ps):  # a failed run: its rows so far, not views of the whole tables
         ps, pdots, us = ps[:done].copy(), pdots[:done].copy(), us[:done].copy()
         slides = slides[:done].copy()
     return ps, pdots, us, signals, slides, int(status), t_fail
 
 
-def compiled_law(controller: Any) -> tuple[int, FloatArray, FloatArray] | None:
-    """(law, params, robust) of `law_sample` for a built-in controller; None for any other."""
-    from controllers.creep_robust import CreepRobustController
+#: The laws `law_sample` implements, by `KernelSpec.law`, with the signal width each writes.
+LAWS = {"paper": (LAW_PAPER, N_PAPER_SIGNALS),
+        "creep-robust": (LAW_CREEP_ROBUST, N_PAPER_SIGNALS + N_ROBUST_SIGNALS)}  # fmt: skip
+#: The state `law_sample` advances, and its sizes (`KernelSpec.state_sizes` may omit a part
+#: its law does not use).
+LAW_STATE = {"z": 2, "last_rates": 2, "observer": N_OBSERVER, "integral": 4}
 
-    if type(controller) not in (PaperController, CreepRobustController):
+
+@dataclass(frozen=True)
+class CompiledLaw:
+    """A controller's `KernelSpec` as the compiled loops take it: the law's number and its
+    parameters as arrays, checked against what `law_sample` implements."""
+
+    spec: KernelSpec
+    law: int
+    params: FloatArray
+    extra: FloatArray
+
+    @property
+    def signal_width(self) -> int:
+        return self.spec.signal_width
+
+    def signals(self, sig: FloatArray) -> dict[str, FloatArray]:
+        """The named signals of `law_sample`'s rows (n, width), as the controller's own
+        `step` names and shapes them."""
+        out: dict[str, FloatArray] = {}
+        start = 0
+        for name, width in self.spec.signals:
+            stop = start + max(width, 1)
+            out[name] = sig[:, start].copy() if width == 0 else sig[:, start:stop].copy()
+            start = stop
+        return out
+
+
+def compiled_law(controller: Any) -> CompiledLaw | None:
+    """The controller's law for the compiled loops (`kernel()`, `KernelSpec`); None for a
+    controller that offers none (it is called every period). A spec the compiled loops do
+    not implement is a `ConfigError` that names it."""
+    kernel = getattr(controller, "kernel", None)
+    spec = kernel() if callable(kernel) else None
+    if spec is None:
         return None
-    robust = isinstance(controller, CreepRobustController)
-    rob = controller.robust if robust else (0.0,) * N_ROBUST
-    return (LAW_CREEP_ROBUST if robust else LAW_PAPER), np.array(controller.params), np.array(rob)
-
-
-def law_signals(sig: FloatArray, robust: bool) -> dict[str, FloatArray]:
-    """The named signals of `law_sample`'s rows (n, k), as the Python controller names them."""
-    names = [("v", 0, 4), ("steer_rate_unfiltered", 4, 6), ("steer_rate_filtered", 6, 8),
-             ("filter_rate", 8, 10), ("surface", 10, 12)]  # fmt: skip
-    if robust:
-        names += [("slip_velocity", 12, 16), ("slip_velocity_filtered", 16, 20),
-                  ("creep_damping", 20, 21), ("acceleration_gain", 21, 22),
-                  ("error_integral", 22, 26)]  # fmt: skip
-    signals = {k: sig[:, a:b].copy() for k, a, b in names}
-    if robust:
-        for k in ("creep_damping", "acceleration_gain"):
-            signals[k] = signals[k][:, 0]
-    return signals
+    if spec.law not in LAWS:
+        raise ConfigError(f"compiled law {spec.law!r} is not one the compiled loops implement "
+                          f"({list(LAWS)})")  # fmt: skip
+    law, width = LAWS[spec.law]
+    sizes = {**LAW_STATE, **spec.state_sizes}
+    if sizes != LAW_STATE or spec.signal_width != width:
+        raise ConfigError(
+            f"compiled law {spec.law!r}: state {dict(spec.state_sizes)} and {spec.signal_width} "
+            f"signal values, but the compiled law advances {LAW_STATE} and writes {width}"
+        )
+    return CompiledLaw(spec, law, np.array(spec.params, dtype=float),
+                       np.array(spec.extra or (0.0,) * N_ROBUST, dtype=float))  # fmt: skip

@@ -35,16 +35,13 @@ from numpy.typing import NDArray
 from controllers.creep_robust import N_OBSERVER
 from controllers.interface import Controller, Observation
 from twin import nip_law
+from twin.closed_loop import OK as LAW_OK
 from twin.closed_loop import (
-    LAW_CREEP_ROBUST,
-    N_PAPER_SIGNALS,
-    N_ROBUST_SIGNALS,
     WHEEL1_SINGULAR,
+    CompiledLaw,
     compiled_law,
     law_sample,
-    law_signals,
 )
-from twin.closed_loop import OK as LAW_OK
 from twin.config import Scenario
 from twin.errors import ModelError, SimulationError
 from twin.guard import GuardedController, n_steps_for
@@ -546,17 +543,17 @@ class FastTwin:
         self._vel6 = np.zeros(6)
 
     @staticmethod
-    def warm_up(plant: MujocoPlant, compiled: tuple[int, FloatArray, FloatArray] | None) -> None:
+    def warm_up(plant: MujocoPlant, compiled: CompiledLaw | None) -> None:
         """Load every kernel (numba's cache: ~0.5 s, once a process) with a period on a copy
         of the plant, so that the run's wall time is the loop's alone."""
         scratch = FastTwin(plant, scratch=True)
         table = SampleTable(2, plant.scenario.sheet.n_strips, scene=True)
         scratch.measure(0, table, advance=False)
         if compiled is not None:
-            law, params, robust = compiled
             state = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
-            sig = np.zeros(N_PAPER_SIGNALS + N_ROBUST_SIGNALS)
-            law_row(law, params, robust, scratch.prm[P_PERIOD], 0, 0.0, table.twin[0, 31:39],
+            sig = np.zeros(compiled.signal_width)
+            law_row(compiled.law, compiled.params, compiled.extra, scratch.prm[P_PERIOD], 0, 0.0,
+                    table.twin[0, 31:39],
                     table.twin[0, 39:47], *state, table.u[0], sig, scratch.ff,
                     scratch.inertia)  # fmt: skip
         scratch.step(np.zeros(4))
@@ -634,14 +631,13 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
     compiled = compiled_law(controller)
     table = SampleTable(n_steps + 1, scenario.sheet.n_strips, scene=bool(sinks))
     fast = FastTwin(plant)
-    robust = compiled is not None and compiled[0] == LAW_CREEP_ROBUST
-    sig = np.zeros((n_steps + 1, N_PAPER_SIGNALS + (N_ROBUST_SIGNALS if robust else 0)))
+    sig = np.zeros((n_steps + 1, 0 if compiled is None else compiled.signal_width))
     z, last_rates, observer, integral = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
     signal_rows: list[dict[str, Any]] = []
 
     def signals(start: int, stop: int) -> dict[str, FloatArray]:
         if compiled is not None:
-            return law_signals(sig[start:stop], robust)
+            return compiled.signals(sig[start:stop])
         return {k: np.array([r[k] for r in signal_rows[start:stop]]) for k in guarded.layout or {}}
 
     def send(start: int, stop: int) -> int:
@@ -665,8 +661,9 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
                 try:
                     check_stop(t)
                     if compiled is not None:
-                        status = law_row(compiled[0], compiled[1], compiled[2], period, i, t,
-                                         row[31:39], row[39:47], last_rates, z, observer,
+                        law = compiled.law, compiled.params, compiled.extra
+                        status = law_row(*law, period, i, t, row[31:39], row[39:47],
+                                         last_rates, z, observer,
                                          integral, table.u[i], sig[i], fast.ff,
                                          fast.inertia)  # fmt: skip
                         if status != LAW_OK:

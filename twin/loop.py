@@ -25,7 +25,6 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.creep_robust import CreepRobustController
 from controllers.interface import Controller, Observation
 from controllers.paper import PaperController, singular_error
 from twin.config import Scenario
@@ -79,11 +78,17 @@ def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = T
     `analytic.step_s`. The built-in controllers run sampled in compiled code (`fast`, equal
     to `run_loop` to round-off, tested); any other controller through `run_loop`.
     """
+    from twin.closed_loop import compiled_law
     from twin.plant_analytic import SampledPlant
 
     controller = build_controller(scenario)
+    compiled = compiled_law(controller)
     if scenario.analytic.loop == "continuous":
-        if type(controller) is not PaperController:
+        if (
+            compiled is None
+            or compiled.spec.law != "paper"
+            or not isinstance(controller, PaperController)
+        ):
             raise ConfigError(
                 f"analytic.loop = 'continuous' runs only controller.kind = 'paper' (the paper's "
                 f"own simulation); {scenario.controller_kind!r} runs sampled: set analytic.loop "
@@ -91,14 +96,12 @@ def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = T
             )
         return _run_continuous(scenario, controller, step_s)
     plant = SampledPlant(scenario)
-    if fast and type(controller) in (PaperController, CreepRobustController):
-        return _run_sampled_fast(scenario, controller, plant)  # type: ignore[arg-type]
+    if fast and compiled is not None:
+        return _run_sampled_fast(scenario, controller, plant)
     return run_loop(scenario, plant, controller)
 
 
-def _run_sampled_fast(
-    scenario: Scenario, controller: PaperController, plant: SampledPlant
-) -> RunResult:
+def _run_sampled_fast(scenario: Scenario, controller: Controller, plant: SampledPlant) -> RunResult:
     from twin.closed_loop import OK, sampled_fast
 
     period = scenario.simulation.control_period_s
