@@ -218,3 +218,26 @@ def test_importing_the_package_loads_no_simulator() -> None:
         "assert callable(twin.run)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+#: Underscored names that are public API of the standard library.
+STDLIB_UNDERSCORED = {"os._exit"}
+
+
+def test_no_module_reads_another_objects_private_state() -> None:
+    """An attribute named `_x` is read only through `self` or `cls`: what one object needs of
+    another (the compiled backend of the plant's, say) is its public, documented interface."""
+    reaches = []
+    for package in ("twin", "controllers"):
+        for path in (ROOT / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if not (isinstance(node, ast.Attribute) and node.attr.startswith("_")):
+                    continue
+                owner = node.value
+                if node.attr.startswith("__") or (
+                    isinstance(owner, ast.Name) and owner.id in ("self", "cls")
+                ):
+                    continue
+                if ast.unparse(node) not in STDLIB_UNDERSCORED:
+                    reaches.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
+    assert reaches == []

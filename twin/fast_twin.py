@@ -22,6 +22,7 @@ per-period path.
 from __future__ import annotations
 
 import copy
+import enum
 import math
 import time
 from collections.abc import Sequence
@@ -59,8 +60,19 @@ use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
 
 FloatArray = NDArray[np.float64]
 
-# Kernel statuses.
-OK, BAD_CONDIM, TOO_MANY_ROWS, NO_SHEET, WARNING, NON_FINITE_STATE = 0, 1, 2, 3, 4, 5
+
+class Status(enum.IntEnum):
+    """What a kernel reports (a compiled kernel cannot raise); `FastTwin._raise` turns each
+    into the error the reference plant raises."""
+
+    OK = 0
+    BAD_CONDIM = 1  # a wheel-sheet contact with condim != 3
+    TOO_MANY_ROWS = 2  # more wheel-sheet contacts than `twin.nips.MAX_ROWS`
+    NO_SHEET_AT_NIP1 = 3  # no strip under the nip's point
+    NO_SHEET_AT_NIP2 = 4
+    WARNING = 5  # MuJoCo reported a warning (an unstable step)
+    NON_FINITE_STATE = 6
+
 
 # idx rows (two columns, nip 1 and nip 2): the model's ids the kernels index with.
 (I_WHEEL_GEOM, I_STEER_QPOS, I_ROLL_QPOS, I_ROLL_DOF, I_STEER_DOF, I_WHEEL_BODY, I_DRIVE,
@@ -71,15 +83,36 @@ OK, BAD_CONDIM, TOO_MANY_ROWS, NO_SHEET, WARNING, NON_FINITE_STATE = 0, 1, 2, 3,
 N_PRM = P_C_LOCAL + 3
 # ist: the integer state: the strip last found under each nip (`StripSheet._locate`'s hint).
 S_HINT = 0
-# The twin's columns of a table row (`MujocoPlant.sample`'s fields, then p, pdot, time).
+#: The twin's columns of a table row, declared once, in order: `MujocoPlant.sample`'s fields,
+#: then p, pdot and time (name, width); `TWIN_COLUMNS` gives each its (start, stop).
+_LAYOUT = (
+    ("normal_force_n", 2), ("slip_along_m_s", 2), ("slip_across_m_s", 2), ("slip_ratio", 2),
+    ("sliding", 2), ("friction_force_n", 2), ("traction_along_n", 2), ("traction_across_n", 2),
+    ("lost_contact", 2), ("buckle_height_m", 1), ("constraint_residual", 4),
+    ("analytic_p", 4), ("reconstruction_p", 4), ("p", 8), ("pdot", 8), ("time_s", 1),
+)  # fmt: skip
+_STARTS = [sum(width for _, width in _LAYOUT[:i]) for i in range(len(_LAYOUT) + 1)]
 TWIN_COLUMNS: dict[str, tuple[int, int]] = {
-    "normal_force_n": (0, 2), "slip_along_m_s": (2, 4), "slip_across_m_s": (4, 6),
-    "slip_ratio": (6, 8), "sliding": (8, 10), "friction_force_n": (10, 12),
-    "traction_along_n": (12, 14), "traction_across_n": (14, 16), "lost_contact": (16, 18),
-    "buckle_height_m": (18, 19), "constraint_residual": (19, 23), "analytic_p": (23, 27),
-    "reconstruction_p": (27, 31), "p": (31, 39), "pdot": (39, 47), "time_s": (47, 48),
-}  # fmt: skip
-N_COLUMNS = 48
+    name: (_STARTS[i], _STARTS[i + 1]) for i, (name, _) in enumerate(_LAYOUT)
+}
+N_COLUMNS = _STARTS[-1]
+# Each column's start, as the kernels index a row (compile-time constants for numba).
+C_NORMAL = TWIN_COLUMNS["normal_force_n"][0]
+C_SLIP_ALONG = TWIN_COLUMNS["slip_along_m_s"][0]
+C_SLIP_ACROSS = TWIN_COLUMNS["slip_across_m_s"][0]
+C_SLIP_RATIO = TWIN_COLUMNS["slip_ratio"][0]
+C_SLIDING = TWIN_COLUMNS["sliding"][0]
+C_FRICTION = TWIN_COLUMNS["friction_force_n"][0]
+C_TRACTION_ALONG = TWIN_COLUMNS["traction_along_n"][0]
+C_TRACTION_ACROSS = TWIN_COLUMNS["traction_across_n"][0]
+C_LOST = TWIN_COLUMNS["lost_contact"][0]
+C_HEIGHT = TWIN_COLUMNS["buckle_height_m"][0]
+C_RESIDUAL = TWIN_COLUMNS["constraint_residual"][0]
+C_ANALYTIC = TWIN_COLUMNS["analytic_p"][0]
+C_RECONSTRUCTION = TWIN_COLUMNS["reconstruction_p"][0]
+C_P = TWIN_COLUMNS["p"][0]
+C_PDOT = TWIN_COLUMNS["pdot"][0]
+C_TIME = TWIN_COLUMNS["time_s"][0]
 _SCALARS = ("buckle_height_m", "time_s")
 _BOOLS = ("sliding", "lost_contact")
 
@@ -174,10 +207,10 @@ def step_solved(warnings, efc_force, count, rows_k, rows_a, rows_rot, qvel, roll
     step resets its data and its rows): the nips' forces and law state (`nip_law.after_solve`)."""
     for w in warnings:
         if w:
-            return WARNING
+            return Status.WARNING
     nip_law.after_solve(efc_force, count, rows_k, rows_a, rows_rot, qvel, roll_dof, law, state,
                         forces)  # fmt: skip
-    return OK
+    return Status.OK
 
 
 @_jit
@@ -193,11 +226,11 @@ def step_rows(geom, dim, efc_address, frame, dist, cpos, friction, mu, is_sheet,
                                steer_qpos, qpos, True, efc_j, nv, efc_vel, efc_aref, rows_c,
                                rows_k, rows_a, rows_rot, rows_depth, rows_pos, count)  # fmt: skip
     if status != nip_law.OK:
-        return BAD_CONDIM if status == nip_law.BAD_CONDIM else TOO_MANY_ROWS
+        return Status.BAD_CONDIM if status == nip_law.BAD_CONDIM else Status.TOO_MANY_ROWS
     if law[nip_law.L_PHYSICAL] > 0.0:
         nip_law.apply_law(count, rows_c, rows_k, rows_a, rows_rot, rows_depth, qvel, roll_dof,
                           law, state, efc_vel, efc_aref, efc_r, efc_d, friction, mu)  # fmt: skip
-    return OK
+    return Status.OK
 
 
 @_jit
@@ -206,7 +239,7 @@ def after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodi
     """`MujocoPlant.step` after each `nips.update`: the rolling rates, each nip's contact
     point and the sheet's velocity there as the wheel side sees it (`MujocoPlant.
     _contact_velocities`) added to the period's sums acc = (roll 2, velocity 2 x 2, point
-    2 x 2). Returns NO_SHEET when a lifted wheel has no sheet under it."""
+    2 x 2). Returns NO_SHEET_AT_NIP1 or 2 when a lifted wheel has no sheet under it."""
     r = prm[P_R]
     along, across, depth = np.zeros(2), np.zeros(2), np.zeros(2)
     nip_law.nip_slip(count, rows_k, rows_a, rows_rot, rows_depth, efc_vel, along, across, depth)
@@ -231,7 +264,7 @@ def after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodi
         if counts[k] == 0:
             i = _locate(xpos, xmat, bodies, prm, ist, k, lx, ly, lz, local)
             if i < 0:
-                return NO_SHEET + 10 * k
+                return Status.NO_SHEET_AT_NIP1 if k == 0 else Status.NO_SHEET_AT_NIP2
             _point_velocity(cvel, xpos, subtree_com, rootid, bodies[i], lx, ly, lz, vel6, v)
             vx, vy = v[0], v[1]
         else:
@@ -249,7 +282,7 @@ def after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodi
         acc[3 + 2 * k] += vy
         acc[6 + 2 * k] += points[k, 0]
         acc[7 + 2 * k] += points[k, 1]
-    return OK
+    return Status.OK
 
 
 # ------------------------------------------------------------------------ per period
@@ -302,18 +335,18 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
                 subtree_com, rootid, bodies, efc_vel, warnings, ist, count, rows_k, rows_a,
                 rows_rot, rows_depth, forces, state, acc, n_sub, side, table,
                 section):  # fmt: skip
-    """The period's end: `MujocoPlant._check_health`, `measure`, `side.advance` (when
+    """The period's end: `MujocoPlant.check_health`, `measure`, `side.advance` (when
     `advance`) and `sample` into table row i (`TWIN_COLUMNS`), and the sheet's section
     (`StripSheet.section`) when `section` has rows. acc (the period's sums) is reset."""
     for w in warnings:
         if w:
-            return WARNING
+            return Status.WARNING
     for j in range(qpos.shape[0]):
         if not math.isfinite(qpos[j]):
-            return NON_FINITE_STATE
+            return Status.NON_FINITE_STATE
     for j in range(qvel.shape[0]):
         if not math.isfinite(qvel[j]):
-            return NON_FINITE_STATE
+            return Status.NON_FINITE_STATE
     r, mu = prm[P_R], prm[P_MU]
     row = table[i]
     vel6, local, v = np.empty(6), np.empty(3), np.empty(3)
@@ -340,7 +373,9 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
         s = _locate(xpos, xmat, bodies, prm, ist, k, points[k, 0], points[k, 1], points[k, 2],
                     local)  # fmt: skip
         if s < 0:
-            return NO_SHEET + 10 * k  # the caller names the point
+            return (
+                Status.NO_SHEET_AT_NIP1 if k == 0 else Status.NO_SHEET_AT_NIP2
+            )  # the caller names the point
         material[k, 0] = (s + 0.5) * prm[P_WIDTH] + local[0]
         material[k, 1] = local[1]
         _point_velocity(cvel, xpos, subtree_com, rootid, bodies[s], points[k, 0], points[k, 1],
@@ -348,22 +383,22 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
         v_mat[k, 0], v_mat[k, 1], v_mat[k, 2] = v[0], v[1], v[2]
         normal = forces[k]
         friction = math.sqrt(forces[2 + k] * forces[2 + k] + forces[4 + k] * forces[4 + k])
-        row[0 + k] = normal
-        row[2 + k] = along[k]
-        row[4 + k] = across[k]
-        row[6 + k] = math.sqrt(along[k] * along[k] + across[k] * across[k]) / max(
+        row[C_NORMAL + k] = normal
+        row[C_SLIP_ALONG + k] = along[k]
+        row[C_SLIP_ACROSS + k] = across[k]
+        row[C_SLIP_RATIO + k] = math.sqrt(along[k] * along[k] + across[k] * across[k]) / max(
             r * abs(qvel[idx[I_ROLL_DOF, k]]), 1e-12
         )
         if prm[P_PHYSICAL] > 0.0:
-            row[8 + k] = state[k, nip_law.SLIDING]
+            row[C_SLIDING + k] = state[k, nip_law.SLIDING]
         else:
-            row[8 + k] = (
+            row[C_SLIDING + k] = (
                 1.0 if (normal > 0.0 and friction >= SLIDING_FRACTION * mu * normal) else 0.0
             )
-        row[10 + k] = friction
-        row[12 + k] = forces[2 + k]
-        row[14 + k] = forces[4 + k]
-        row[16 + k] = 1.0 if normal < LOST_CONTACT_FRACTION * prm[P_NIP_FORCE] else 0.0
+        row[C_FRICTION + k] = friction
+        row[C_TRACTION_ALONG + k] = forces[2 + k]
+        row[C_TRACTION_ACROSS + k] = forces[4 + k]
+        row[C_LOST + k] = 1.0 if normal < LOST_CONTACT_FRACTION * prm[P_NIP_FORCE] else 0.0
     ch0, ch1 = points[1, 0] - points[0, 0], points[1, 1] - points[0, 1]
     ch2 = points[1, 2] - points[0, 2]
     distance = math.sqrt(ch0 * ch0 + ch1 * ch1 + ch2 * ch2)
@@ -371,7 +406,7 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
     delta = math.sqrt(du * du + dv * dv) - distance
     delta_dot = ((v_mat[0, 0] - v_mat[1, 0]) * ch0 + (v_mat[0, 1] - v_mat[1, 1]) * ch1
                  + (v_mat[0, 2] - v_mat[1, 2]) * ch2) / distance  # fmt: skip
-    p, pdot = row[31:39], row[39:47]
+    p, pdot = row[C_P : C_P + 8], row[C_PDOT : C_PDOT + 8]
     p[X], p[Y], p[PHI], p[DELTA] = cx, cy, phi, delta
     pdot[X], pdot[Y], pdot[PHI], pdot[DELTA] = vcx, vcy, omega_z, delta_dot
     for k in range(2):
@@ -379,7 +414,7 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
         pdot[TH1 + k] = qvel[idx[I_ROLL_DOF, k]]
         p[PHI1 + k] = qpos[idx[I_STEER_QPOS, k]]
         pdot[PHI1 + k] = qvel[idx[I_STEER_DOF, k]]
-    row[47] = time_s
+    row[C_TIME] = time_s
     # The buckle height (`StripSheet.buckle_height`).
     top, found = 0.0, False
     for body in bodies:
@@ -387,7 +422,7 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
             z = xpos[body, 2] - prm[P_THICKNESS] / 2.0
             if not found or z > top:
                 top, found = z, True
-    row[18] = top if found else 0.0
+    row[C_HEIGHT] = top if found else 0.0
     # The side-by-side (`SideBySide.advance` with the period's means), then its columns.
     if advance:
         mean = np.empty(10)
@@ -401,14 +436,14 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
         side[4:8] = out
         side[8:10] = steer_end
     acc[:] = 0.0
-    row[23:27] = side[0:4]
-    row[27:31] = side[4:8]
+    row[C_ANALYTIC : C_ANALYTIC + 4] = side[0:4]
+    row[C_RECONSTRUCTION : C_RECONSTRUCTION + 4] = side[4:8]
     res = constraint_residual(prm[P_B], prm[P_R], prm[P_SIGMA], p, pdot)
     for j in range(4):
-        row[19 + j] = res[j]
+        row[C_RESIDUAL + j] = res[j]
     if section.shape[0] > 0:
         _section(xpos, xmat, bodies, prm[P_WIDTH], section[i])
-    return OK
+    return Status.OK
 
 
 @_jit
@@ -505,21 +540,21 @@ class FastTwin:
             1.0 if plant.nips.physical else 0.0, sheet.width, sheet.half_length,
             sc.sheet.thickness_m, side_model.sigma, sc.simulation.control_period_s,
         )  # fmt: skip
-        self.prm[P_C_LOCAL:] = sheet._c_local
+        self.prm[P_C_LOCAL:] = sheet.c_local
         if side_model.wheel_radius_m != sc.mechanism.wheel_radius_m:
             raise ModelError("the side-by-side's model has another wheel radius")
         self.bodies = sheet.bodies.astype(np.int64)
-        self.is_sheet = sheet._is_sheet_geom
+        self.is_sheet = sheet.is_sheet_geom
         self.rootid = m.body_rootid.astype(np.int64)
         self.n_sub = plant.n_substeps
-        self.inertia = plant._inertia.copy()
+        self.inertia = plant.inertia.copy()
         # MjData's fixed arrays, viewed once (the efc and contact arrays move every step).
         self.qpos, self.qvel, self.ctrl = d.qpos, d.qvel, d.ctrl
         self.xpos, self.xquat, self.cvel = d.xpos, d.xquat, d.cvel
         self.xmat, self.subtree_com, self.xfrc = d.xmat, d.subtree_com, d.xfrc_applied
         self.warnings = d.warning.number
         # The plant's state at t = 0, taken over.
-        self.tg, self.ff = plant._targets, plant._feedforward
+        self.tg, self.ff = plant.targets, plant.feedforward
         if scratch:
             self.tg, self.ff = self.tg.copy(), self.ff.copy()
         self.ist = np.full(S_HINT + 2, -1, dtype=np.int64)
@@ -539,7 +574,7 @@ class FastTwin:
         self.acc = np.zeros(10)
         self.side = np.zeros(10)
         self.side[0:4], self.side[4:8] = plant.side.analytic, plant.side.reconstruction
-        self.side[8:10] = plant.side._steer
+        self.side[8:10] = plant.side.steer
         self._vel6 = np.zeros(6)
 
     @staticmethod
@@ -553,8 +588,8 @@ class FastTwin:
             state = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
             sig = np.zeros(compiled.signal_width)
             law_row(compiled.law, compiled.params, compiled.extra, scratch.prm[P_PERIOD], 0, 0.0,
-                    table.twin[0, 31:39],
-                    table.twin[0, 39:47], *state, table.u[0], sig, scratch.ff,
+                    table.twin[0, C_P : C_P + 8],
+                    table.twin[0, C_PDOT : C_PDOT + 8], *state, table.u[0], sig, scratch.ff,
                     scratch.inertia)  # fmt: skip
         scratch.step(np.zeros(4))
         scratch.measure(1, table, advance=True)
@@ -568,7 +603,7 @@ class FastTwin:
             self.rows_rot, self.rows_depth, self.forces, self.state, self.acc, float(self.n_sub),
             self.side, table.twin, table.section,
         )  # fmt: skip
-        if status != OK:
+        if status != Status.OK:
             self._raise(status)
         table.filled = i + 1
 
@@ -583,7 +618,7 @@ class FastTwin:
             status = step_solved(self.warnings, d.efc_force, self.count, self.rows_k,
                                  self.rows_a, self.rows_rot, self.qvel, self.roll_dof, self.law,
                                  self.state, self.forces)  # fmt: skip
-            if status != OK:
+            if status != Status.OK:
                 self._raise(status)
             mujoco.mj_step1(m, d)
             contact = d.contact
@@ -594,26 +629,26 @@ class FastTwin:
                 d.efc_aref, d.efc_R, d.efc_D, self.law, self.state, self.count, self.rows_c,
                 self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos,
             )  # fmt: skip
-            if status != OK:
+            if status != Status.OK:
                 self._raise(status)
             status = after_step(
                 self.idx, self.prm, self.qpos, self.qvel, self.xpos, self.xmat, self.cvel,
                 self.subtree_com, self.rootid, self.bodies, d.efc_vel, self.ist, self.count,
                 self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos, self.acc,
             )  # fmt: skip
-            if status != OK:
+            if status != Status.OK:
                 self._raise(status)
 
     def _raise(self, status: int) -> None:
         plant, d = self.plant, self.d
-        if status in (WARNING, NON_FINITE_STATE):
-            plant._check_health()  # raises, naming the warnings or the non-finite state
+        if status in (Status.WARNING, Status.NON_FINITE_STATE):
+            plant.check_health()  # raises, naming the warnings or the non-finite state
             raise SimulationError(f"the fast path stopped (status {status})", time_s=d.time)
-        if status == BAD_CONDIM:
+        if status == Status.BAD_CONDIM:
             raise ModelError("a wheel-sheet contact has condim != 3: the nips need condim 3")
-        if status == TOO_MANY_ROWS:
+        if status == Status.TOO_MANY_ROWS:
             raise ModelError(f"more than {MAX_ROWS} wheel-sheet contacts")
-        k = 0 if status == NO_SHEET else 1
+        k = 0 if status == Status.NO_SHEET_AT_NIP1 else 1
         body = self.idx[I_WHEEL_BODY, k]
         point = d.xpos[body] - np.array([0.0, 0.0, self.prm[P_R]])
         raise missing(point, float(d.time))
@@ -652,25 +687,25 @@ def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
     error: SimulationError | None = None
     start = time.perf_counter()
     try:
-        plant._fresh = False  # stepped from here on: a later `start` resets
+        plant.fresh = False  # stepped from here on: a later `start` resets
         fast.measure(0, table, advance=False)
         with step_budget(scenario.controller_step_timeout_s):
             for i in range(n_steps + 1):
                 row = table.twin[i]
-                t = float(row[47])
+                t = float(row[C_TIME])
                 try:
                     check_stop(t)
                     if compiled is not None:
                         law = compiled.law, compiled.params, compiled.extra
-                        status = law_row(*law, period, i, t, row[31:39], row[39:47],
-                                         last_rates, z, observer,
+                        measured = row[C_P : C_P + 8], row[C_PDOT : C_PDOT + 8]
+                        status = law_row(*law, period, i, t, *measured, last_rates, z, observer,
                                          integral, table.u[i], sig[i], fast.ff,
                                          fast.inertia)  # fmt: skip
                         if status != LAW_OK:
                             raise _law_error(status, controller, guarded, table.u[i],
-                                             row[39:47], t)  # fmt: skip
+                                             row[C_PDOT : C_PDOT + 8], t)  # fmt: skip
                     else:
-                        p, pdot = row[31:39].copy(), row[39:47].copy()
+                        p, pdot = row[C_P : C_P + 8].copy(), row[C_PDOT : C_PDOT + 8].copy()
                         if i == 0:
                             guarded.reset(Observation(t, p, pdot))
                         u, step_signals = guarded.step(Observation(t, p, pdot), period)
@@ -717,7 +752,7 @@ def _law_error(status: int, controller: Any, guarded: Any, u: FloatArray, pdot: 
     from controllers.paper import crossing_error
 
     if status == -1:
-        return guarded._fail(t, f"u is not finite: {u.tolist()}")
+        return guarded.fail(t, f"u is not finite: {u.tolist()}")
     controller.check_rolling(t, float(pdot[TH1]), float(pdot[TH2]))  # raises a wheel at rest
     wheel = 1 if status == WHEEL1_SINGULAR else 2
     return crossing_error(wheel, float(pdot[TH1 + wheel - 1]), t)

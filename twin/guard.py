@@ -43,7 +43,8 @@ class GuardedController:
         self._reset_call, self._step_call = (f"{call} of controller {kind!r}"
                                              for call in ("reset", "step"))  # fmt: skip
 
-    def _fail(self, time_s: float, problem: str) -> ControllerError:
+    def fail(self, time_s: float, problem: str) -> ControllerError:
+        """The error of the controller's `problem` at `time_s` (a compiled law's too)."""
         return ControllerError(f"controller {self.kind!r}: {problem}", time_s=time_s)
 
     def reset(self, observation: Observation) -> None:
@@ -53,7 +54,7 @@ class GuardedController:
         except SimulationError:
             raise
         except USER_FAILURES as exc:
-            raise self._fail(observation.time_s, f"reset raised {describe_failure(exc)}") from exc
+            raise self.fail(observation.time_s, f"reset raised {describe_failure(exc)}") from exc
 
     def no_command(self) -> tuple[FloatArray, dict[str, Any]]:
         """The sample of a step whose controller failed: u and every signal NaN."""
@@ -70,25 +71,25 @@ class GuardedController:
         except SimulationError:
             raise  # the controller's own account of why it cannot act (e.g. a singular N)
         except USER_FAILURES as exc:
-            raise self._fail(t, f"step raised {describe_failure(exc)}") from exc
+            raise self.fail(t, f"step raised {describe_failure(exc)}") from exc
         if not isinstance(command, Command):
-            raise self._fail(t, f"step returned {type(command).__name__}, not a Command")
+            raise self.fail(t, f"step returned {type(command).__name__}, not a Command")
         try:
             u = np.array(command.u, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise self._fail(t, f"u is not numeric: {exc}") from exc
+            raise self.fail(t, f"u is not numeric: {exc}") from exc
         if u.shape != (4,):
-            raise self._fail(t, f"u has shape {u.shape}, not (4,) (th1dd, th2dd, phi1dd, phi2dd)")
+            raise self.fail(t, f"u has shape {u.shape}, not (4,) (th1dd, th2dd, phi1dd, phi2dd)")
         if not np.isfinite(u).all():
-            raise self._fail(t, f"u is not finite: {u.tolist()}")
+            raise self.fail(t, f"u is not finite: {u.tolist()}")
         signals: dict[str, Any] = {}
         for name, value in dict(command.signals).items():
             try:
                 array = np.array(value, dtype=float)
             except (TypeError, ValueError) as exc:
-                raise self._fail(t, f"signal {name!r} is not numeric: {exc}") from exc
+                raise self.fail(t, f"signal {name!r} is not numeric: {exc}") from exc
             if array.ndim > 1 or not isinstance(name, str) or not name.isidentifier():
-                raise self._fail(
+                raise self.fail(
                     t, f"signal {name!r}: signals are scalars or 1-D arrays named by identifiers"
                 )
             signals[name] = array
@@ -96,7 +97,7 @@ class GuardedController:
         if self.layout is None:
             self.layout = layout
         elif layout != self.layout:
-            raise self._fail(t, f"signals changed from {self.layout} to {layout}")
+            raise self.fail(t, f"signals changed from {self.layout} to {layout}")
         return u, signals
 
 

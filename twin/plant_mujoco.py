@@ -200,13 +200,18 @@ class MujocoPlant:
         scratch = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, scratch)
         mujoco.mj_fullM(self.model, scratch, mass)
-        self._inertia = np.array(
+        #: The drives' inertias at the reference pose (roll 1, roll 2, steer 1, steer 2).
+        self.inertia = np.array(
             [mass[n.roll_dof, n.roll_dof] for n in self.ids.nips]
             + [mass[n.steer_dof, n.steer_dof] for n in self.ids.nips]
         )
-        self._feedforward = np.zeros(4)
+        #: The state the plant carries between periods, which a backend that steps it (the
+        #: compiled one, `twin.fast_twin`) advances in place: the feedforward torques I u of
+        #: the command held, and the servo targets (th1d_ref, th2d_ref, phi1_ref, phi2_ref,
+        #: phi1d_ref, phi2d_ref).
+        self.feedforward = np.zeros(4)
         self._forces = NipForces(np.zeros(2), np.zeros(2), np.zeros(2))
-        self._targets = np.zeros(6)  # th1d_ref, th2d_ref, phi1_ref, phi2_ref, phi1d_ref, phi2d_ref
+        self.targets = np.zeros(6)
         self.reset()
 
     # ---------------------------------------------------------------------------- state
@@ -234,8 +239,8 @@ class MujocoPlant:
             b = self.scenario.mechanism.nip_half_span_m
             top = self.sheet.top_at(np.array([(-b, b)[k], 0.0, 0.0]))
             d.qpos[nip.carriage_qpos] = top - self.scenario.sheet.thickness_m
-        self._targets[:] = 0.0
-        self._feedforward[:] = 0.0
+        self.targets[:] = 0.0
+        self.feedforward[:] = 0.0
         self._write_targets()
         # At rest a nip below its cone does not creep (creep is a rolling phenomenon), but
         # MuJoCo's soft friction would (~0.4 mm/s at 1.4 N and impratio 1): held stiff here.
@@ -249,7 +254,7 @@ class MujocoPlant:
         held = self._settle()
         m.opt.impratio = impratio
         m.geom_friction[wheels, 0] = friction
-        self._check_health()
+        self.check_health()
         self._check_start(held)
         speed = self.scenario.initial.speed_m_s
         w0 = speed / self.scenario.mechanism.wheel_radius_m
@@ -260,7 +265,7 @@ class MujocoPlant:
         toe = self._equilibrium_toe_in(held)
         for k, nip in enumerate(ids.nips):
             d.qpos[nip.steer_qpos] = toe[k]
-        self._targets[:] = [w0, w0, toe[0], toe[1], 0.0, 0.0]
+        self.targets[:] = [w0, w0, toe[0], toe[1], 0.0, 0.0]
         self._write_targets()
         d.time = 0.0
         # The patches start loaded with the traction that holds the settled sheet.
@@ -275,7 +280,8 @@ class MujocoPlant:
         self.side = SideBySide(
             self.scenario.model(sim.controller_convention), self.measure(), sim.control_period_s
         )
-        self._fresh = True  # at t = 0, not stepped since
+        #: At t = 0, not stepped since (`start` resets a plant that has been stepped).
+        self.fresh = True
 
     def _equilibrium_toe_in(self, held: NipForces) -> FloatArray:
         """(2,) steering angles at t = 0: unsteered (the paper's start), or with `[contact]
@@ -377,7 +383,7 @@ class MujocoPlant:
         }
 
     def _write_targets(self) -> None:
-        d, tg, ff = self.data, self._targets, self._feedforward
+        d, tg, ff = self.data, self.targets, self.feedforward
         for k, nip in enumerate(self.ids.nips):
             d.ctrl[nip.drive] = tg[k]
             d.ctrl[nip.steer] = tg[2 + k]
@@ -390,10 +396,10 @@ class MujocoPlant:
         that hold the wheels still relative to the sheet (the traction rig, `twin.traction`);
         a following `step` with u = 0 holds them. A manoeuvre is a controller
         (`controllers.manoeuvre`), not this."""
-        self._targets[:2] = roll_rate_rad_s
-        self._targets[2:4] = steer_rad
-        self._targets[4:] = 0.0
-        self._feedforward[:] = 0.0
+        self.targets[:2] = roll_rate_rad_s
+        self.targets[2:4] = steer_rad
+        self.targets[4:] = 0.0
+        self.feedforward[:] = 0.0
         self._write_targets()
 
     @property
@@ -410,9 +416,9 @@ class MujocoPlant:
         (mj_step leaves those of the step's start); the nip contact forces are read right
         after the last mj_step2, as the forces that acted over the last step.
         """
-        m, d, tg = self.model, self.data, self._targets
+        m, d, tg = self.model, self.data, self.targets
         h = m.opt.timestep
-        self._feedforward[:] = self._inertia * u
+        self.feedforward[:] = self.inertia * u
         roll, velocity, where = np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2))
         for _ in range(self.n_substeps):
             advance_targets(tg, u, h)
@@ -422,7 +428,7 @@ class MujocoPlant:
             # An unstable step resets MuJoCo's data (and its constraint rows): the warning is
             # reported before the rows are read.
             if d.warning.number.any():
-                self._check_health()
+                self.check_health()
             self._forces = self.nips.after_solve(d)
             mujoco.mj_step1(m, d)
             self.nips.update(d)
@@ -432,8 +438,8 @@ class MujocoPlant:
             where += points[:, :2]
         n = self.n_substeps
         self.period_mean = PeriodMean(roll / n, velocity / n, where / n)
-        self._check_health()
-        self._fresh = False
+        self.check_health()
+        self.fresh = False
         meas = self.measure()
         self.side.advance(meas, self.period_mean)
         return meas
@@ -441,7 +447,7 @@ class MujocoPlant:
     # ------------------------------------------------------------------ the loop's Plant
     def start(self) -> Measurement:
         """The measurement at t = 0 (reset, settling again, only if the plant has moved)."""
-        if not self._fresh:
+        if not self.fresh:
             self.reset()
         return self.measure()
 
@@ -518,7 +524,9 @@ class MujocoPlant:
         if drag > 0.0:
             self.sheet.apply_drag(drag)
 
-    def _check_health(self) -> None:
+    def check_health(self) -> None:
+        """Raise the `SimulationError` that names what MuJoCo warned of, or the non-finite
+        state, if either happened since the last step."""
         d = self.data
         counts = d.warning.number  # (mjNWARNING,) one numpy read, not a Python loop
         if counts.any():

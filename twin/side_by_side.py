@@ -30,17 +30,17 @@ class SideBySide:
         self.model, self.period_s = model, period_s
         self.analytic = meas.p[:4].copy()
         self.reconstruction = meas.p[:4].copy()
-        self._steer = meas.p[6:8].copy()
+        self.steer = meas.p[6:8].copy()
 
     def advance(self, meas: Any, rates: Any) -> None:
         """Integrate both over the sample interval that ends at `meas`, with the interval's
         mean rates (`MujocoPlant.period_mean`)."""
         m, dt, steer = self.model, self.period_s, meas.p[6:8]
-        self.analytic = kinematics_step(m, self.analytic, self._steer, steer, rates, dt, False)
+        self.analytic = kinematics_step(m, self.analytic, self.steer, steer, rates, dt, False)
         self.reconstruction = kinematics_step(
-            m, self.reconstruction, self._steer, steer, rates, dt, True
+            m, self.reconstruction, self.steer, steer, rates, dt, True
         )
-        self._steer = steer.copy()
+        self.steer = steer.copy()
 
 
 def kinematics_step(model: NipModel, q: FloatArray, steer_start: FloatArray,

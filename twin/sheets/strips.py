@@ -48,11 +48,11 @@ class StripSheet:
         body, geom = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM
         self.bodies = np.array([resolve_id(model, body, strip_body(i)) for i in range(self.n)])
         geoms = [resolve_id(model, geom, strip_geom(i)) for i in range(self.n)]
-        self._is_sheet_geom = np.zeros(model.ngeom, dtype=bool)
-        self._is_sheet_geom[geoms] = True
+        self.is_sheet_geom = np.zeros(model.ngeom, dtype=bool)
+        self.is_sheet_geom[geoms] = True
         joint = resolve_id(model, mujoco.mjtObj.mjOBJ_JOINT, SHEET_JOINT)
         self.root_dof = int(model.jnt_dofadr[joint])
-        self._c_local = reference_point_local(scenario)
+        self.c_local = reference_point_local(scenario)
         self._vel6 = np.zeros(6)
         self._hints: dict[float, int] = {}  # nip x -> the strip found under it last
 
@@ -69,7 +69,7 @@ class StripSheet:
     def pose(self) -> tuple[FloatArray, float, FloatArray, float]:
         """(C in world, phi, C's velocity, phidot) from the root strip."""
         d, root = self.data, self.bodies[0]
-        m, (c0, c1, c2) = d.xmat[root], self._c_local.tolist()
+        m, (c0, c1, c2) = d.xmat[root], self.c_local.tolist()
         # R c_local written out (not BLAS's order: `twin.fast_twin` agrees to the bit).
         c = d.xpos[root] + np.array([m[0] * c0 + m[1] * c1 + m[2] * c2,
                                      m[3] * c0 + m[4] * c1 + m[5] * c2,
@@ -126,7 +126,7 @@ class StripSheet:
 
     def touches(self, contact: mujoco.MjContact) -> NDArray[np.bool_]:
         """(ncon,) which of the data's contacts involve a strip's box."""
-        return np.asarray(self._is_sheet_geom[contact.geom].any(axis=1))
+        return np.asarray(self.is_sheet_geom[contact.geom].any(axis=1))
 
     def section(self) -> FloatArray:
         """(n + 1, 3) the sheet's cross-section along the nip line (world y = 0): each strip's
