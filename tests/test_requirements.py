@@ -262,3 +262,19 @@ def test_a_requirement_on_a_run_that_did_not_complete_fails(paper_text: str) -> 
     assert verdicts and not any(v.passed for v in verdicts)
     assert all("did not complete" in v.reason and "0.0034 s" in v.reason for v in verdicts)
     assert all(v.passed for v in run_summary(done).requirements)
+
+
+def test_a_studys_derived_figures_are_judged_by_the_same_bounds() -> None:
+    """`meets` (a study's figures from several runs, the no-slip tolerance on an extrapolated
+    divergence) applies each bound as `judge` does on a summary, edges included."""
+    from twin.requirements import Requirement, broken_bound, meets
+    from twin.studies.noslip_cases import NO_SLIP_HOLDS
+
+    req = Requirement(name="r", metric="model_divergence.x_m", max=1e-5, min=0.0)
+    assert broken_bound(req, 1e-5) == "" and broken_bound(req, 0.0) == ""
+    assert broken_bound(req, 1.1e-5) == "breaks max 1e-05"
+    assert broken_bound(req, -1e-9) == "breaks min 0.0"
+    values = {r.metric: 0.0 for r in NO_SLIP_HOLDS}
+    assert meets(NO_SLIP_HOLDS, values)
+    assert not meets(NO_SLIP_HOLDS, {**values, "model_divergence.phi_rad": 1.01e-4})
+    assert meets(NO_SLIP_HOLDS, {**values, "model_divergence.phi_rad": 0.99e-4})

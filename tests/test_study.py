@@ -109,6 +109,7 @@ def test_the_study_resumes_through_the_sweep_engine(tmp_path: Path) -> None:
     again = noslip_study(tmp_path, quick=True, workers=1, families=["traction"],
                          progress=lambda i, n, name: calls.append(name))  # fmt: skip
     assert calls == [] and [r["name"] for r in again] == [r["name"] for r in first]
+    assert again == first  # a fresh row reads as a resumed one (the sweeps' one journal)
     assert (tmp_path / "report.md").is_file() and len(
         (tmp_path / "cases.jsonl").read_text().splitlines()
     ) == 5

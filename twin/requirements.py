@@ -109,6 +109,30 @@ def check_plant(requirements: tuple[Requirement, ...], plant: str) -> None:
             )
 
 
+#: Each bound a requirement can state, as a test of a value.
+_BOUND_HOLDS = {
+    "max": lambda v, b: v <= b,
+    "min": lambda v, b: v >= b,
+    "abs_max": lambda v, b: abs(v) <= b,
+    "equals": lambda v, b: v == b,
+}
+
+
+def broken_bound(req: Requirement, value: bool | float) -> str:
+    """The first of the requirement's bounds `value` breaks ("breaks max 1e-05"), or ""."""
+    for op, bound in req.bounds().items():
+        if not _BOUND_HOLDS[op](value, bound):
+            return f"breaks {op} {bound!r}"
+    return ""
+
+
+def meets(requirements: tuple[Requirement, ...], values: dict[str, float]) -> bool:
+    """Whether every requirement holds of `values` (metric -> value): the same bounds, judged
+    by the same rule as `judge`, on figures a study derives from several runs (the no-slip
+    study's divergence extrapolated to h -> 0) rather than one run's summary."""
+    return all(not broken_bound(req, values[req.metric]) for req in requirements)
+
+
 def judge(requirements: tuple[Requirement, ...], summary: Summary) -> tuple[Verdict, ...]:
     """Each requirement against the summary. On a run that did not complete every requirement
     fails: its figures describe only the part that ran (a run stopped at 3 ms still "holds the
@@ -123,16 +147,7 @@ def judge(requirements: tuple[Requirement, ...], summary: Summary) -> tuple[Verd
         elif value is None or (isinstance(value, float) and math.isnan(value)):
             reason = f"{req.metric} has no value in this run (null)"
         else:
-            for op, bound in req.bounds().items():
-                ok = {
-                    "max": lambda v, b: v <= b,
-                    "min": lambda v, b: v >= b,
-                    "abs_max": lambda v, b: abs(v) <= b,
-                    "equals": lambda v, b: v == b,
-                }[op](value, bound)
-                if not ok:
-                    reason = f"breaks {op} {bound!r}"
-                    break
+            reason = broken_bound(req, value)
         out.append(
             Verdict(
                 name=req.name,

@@ -21,7 +21,7 @@ import math
 import multiprocessing
 import time
 import tomllib
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -399,6 +399,38 @@ def _ray(fn: Callable[[Any], dict[str, Any]], tasks: list[Any],
             ray.shutdown()
 
 
+def _keyed(task: tuple[Callable[[Any], dict[str, Any]], str, Any]) -> dict[str, Any]:
+    fn, key, arg = task
+    return {**fn(arg), "key": key}
+
+
+def journalled(
+    journal: Path,
+    tasks: dict[str, Any],
+    fn: Callable[[Any], dict[str, Any]],
+    *,
+    workers: int = 2,
+    ray_address: str | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """The one journal of sweeps and studies: every task (key -> `fn`'s argument; the key a
+    hash of all its result depends on) run once. Rows the journal (`journal`, JSON lines)
+    holds are read back; the rest run through `map_tasks` and are appended as they finish,
+    each flushed, NaN written as null and read back as a resumed row reads (so a resumed
+    table equals a fresh one). Returns key -> row (each with its "key")."""
+    done = {row["key"]: row for row in read_journal(journal) if "key" in row}
+    todo = [(fn, key, arg) for key, arg in tasks.items() if key not in done]
+    with journal.open("a") as f:
+        for i, row in enumerate(map_tasks(_keyed, todo, workers, ray_address), start=1):
+            line = json_text(row, indent=None)  # NaN as null, as every JSON the twin writes
+            f.write(line + "\n")
+            f.flush()
+            done[row["key"]] = json.loads(line)
+            if progress:
+                progress(i, len(todo), str(row.get("name", row["key"])))
+    return done
+
+
 def execute(
     spec: SweepSpec,
     params_list: list[dict[str, float]],
@@ -409,24 +441,16 @@ def execute(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run what the journal does not hold yet; return every row of `params_list` in order."""
-    journal = out_dir / "runs.jsonl"
-    done = {row["key"]: row for row in read_journal(journal) if "key" in row}
     keys = [run_key(spec, p) for p in params_list]
-    todo = [
-        (k, spec.plant, spec.requirements, p, spec.base_text)
-        for k, p in zip(keys, params_list, strict=True)
-        if k not in done
-    ]
-    todo = list({t[0]: t for t in todo}.values())  # the same run once
-    source: Iterable[dict[str, Any]] = map_tasks(run_one, todo, workers, ray_address)
-    with journal.open("a") as f:
-        for i, row in enumerate(source, start=1):
-            line = json_text(row, indent=None)  # NaN as null, as every JSON the twin writes
-            f.write(line + "\n")
-            f.flush()
-            done[row["key"]] = json.loads(line)  # a fresh row as a resumed one reads
-            if progress:
-                progress(i, len(todo))
+    tasks = {k: (k, spec.plant, spec.requirements, p, spec.base_text)
+             for k, p in zip(keys, params_list, strict=True)}  # fmt: skip
+
+    def counted(done: int, total: int, _: str) -> None:
+        if progress is not None:
+            progress(done, total)
+
+    done = journalled(out_dir / "runs.jsonl", tasks, run_one, workers=workers,
+                      ray_address=ray_address, progress=counted)  # fmt: skip
     return [done[k] for k in keys]
 
 

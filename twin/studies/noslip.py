@@ -39,11 +39,10 @@ import numpy as np
 
 from twin.config import Scenario
 from twin.errors import SimulationError, TwinError
-from twin.outdir import OutputDir, read_journal
+from twin.outdir import OutputDir
 from twin.schema import json_text, to_builtins
 from twin.studies.noslip_cases import (
-    DIVERGENCE_TOL_M,
-    DIVERGENCE_TOL_RAD,
+    NO_SLIP_HOLDS,
     Case,
     cases,
     scenario_for,
@@ -182,12 +181,14 @@ def _xyzd(v: np.ndarray) -> dict[str, float]:
 
 
 def _holds(div: np.ndarray) -> bool:
-    return bool(
-        div[0] < DIVERGENCE_TOL_M
-        and div[1] < DIVERGENCE_TOL_M
-        and div[2] < DIVERGENCE_TOL_RAD
-        and div[3] < DIVERGENCE_TOL_M
-    )
+    """`NO_SLIP_HOLDS` on a divergence (x, y, phi, delta)."""
+    from twin.requirements import meets
+
+    values = {f"model_divergence.{q}": float(v) for q, v in zip(_QUANTITIES, div, strict=True)}
+    return meets(NO_SLIP_HOLDS, values)
+
+
+_QUANTITIES = ("x_m", "y_m", "phi_rad", "delta_m")
 
 
 def _extrapolated(coarse: dict[str, float], fine: dict[str, float]) -> dict[str, float]:
@@ -300,26 +301,16 @@ def _run_cases(
     ray_address: str | None,
     progress: Callable[[int, int, str], None] | None,
 ) -> list[dict[str, Any]]:
-    """The cases the journal lacks, journalled as they finish; every wanted row, in order."""
-    from twin.sweep import map_tasks
+    """The cases the journal lacks, journalled as they finish (`twin.sweep.journalled`, the
+    sweeps' journal; a row counts only for the same case on the same scenario and code, its
+    key); every wanted row, in the catalogue's order, however they finished."""
+    from twin.sweep import journalled
 
-    out_dir = out.path
-    journal = out_dir / "cases.jsonl"
-    done = {row["name"]: row for row in read_journal(journal) if "name" in row}
     keys = {c.name: case_key(c) for c in wanted}
-    # A journalled row counts only for the same case on the same scenario (its key).
-    done = {name: row for name, row in done.items() if row.get("key") == keys.get(name)}
-    todo = [c for c in wanted if c.name not in done]
-    with journal.open("a") as f:
-        results = map_tasks(_work, [(c, out_dir) for c in todo], workers, ray_address)
-        for i, row in enumerate(results, start=1):
-            row["key"] = keys[row["name"]]
-            f.write(json_text(row, indent=None) + "\n")
-            f.flush()
-            done[row["name"]] = row
-            if progress is not None:
-                progress(i, len(todo), row["name"])
-    return [done[c.name] for c in wanted]  # in the catalogue's order, however they finished
+    tasks = {keys[c.name]: (c, out.path) for c in wanted}
+    done = journalled(out.path / "cases.jsonl", tasks, _work, workers=workers,
+                      ray_address=ray_address, progress=progress)  # fmt: skip
+    return [done[keys[c.name]] for c in wanted]
 
 
 def noslip_headline(rows: list[dict[str, Any]]) -> str:

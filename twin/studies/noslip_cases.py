@@ -12,10 +12,18 @@ import msgspec
 
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.config.scenario import ZIGZAG_STEP_LIMIT
+from twin.requirements import Requirement
 
-#: Tolerances of "the no-slip assumption holds" over a pass.
+#: "The no-slip assumption holds" over a run: the twin within these of the no-slip
+#: kinematics driven by its own wheels (`[[requirements]]` on summary.json's
+#: `model_divergence`, judged by `twin.requirements` as every pass/fail is).
 DIVERGENCE_TOL_M = 10e-6
 DIVERGENCE_TOL_RAD = 1e-4
+NO_SLIP_HOLDS = tuple(
+    Requirement(name=f"no-slip kinematics hold in {q}", metric=f"model_divergence.{q}", max=tol)
+    for q, tol in (("x_m", DIVERGENCE_TOL_M), ("y_m", DIVERGENCE_TOL_M),
+                   ("phi_rad", DIVERGENCE_TOL_RAD), ("delta_m", DIVERGENCE_TOL_M))
+)  # fmt: skip
 OPEN_LOOP_S = 0.08
 #: The paper scenario's peak steering rate (analytic run: wheel 2, about 10 rad/s).
 PEAK_STEER_RATE_RAD_S = 10.0
