@@ -6,6 +6,23 @@
        rescaled from the scenario by twin/mjcf.py. -->
   <compiler angle="radian" autolimits="true"/>
 
+  <!-- Settings chosen by measurement (models/README.md): elliptic cones (the nips' creep law
+       is realised in their friction rows, twin/nip_law.py, which also opens the cone there);
+       impratio 1 (the law writes the nips' friction rows itself; 100 for MuJoCo's own soft
+       friction, set by twin/mjcf.py); Newton solves the small, stiff problem in a few
+       iterations; Euler integrates what the solve assumed (the wheels' servo damping
+       explicitly: implicitfast integrates it after the solve, and the nips' along-heading law
+       then ran 10-15 % off while the traction changed; MuJoCo 4's discrete integrator
+       recomputes the rows in mj_step2). The Jacobian is dense (twin/mjcf.py, for the strips:
+       the law rotates the nips' rows in it). Islands are off: with them MuJoCo keeps a
+       transposed copy of the Jacobian that Python cannot update. The midphase is off: a
+       handful of geoms, so the bounding-volume tree costs more than it saves (the physics
+       step 12 % faster, results bitwise equal; models/README.md). -->
+  <option timestep="1e-4" integrator="Euler" cone="elliptic" impratio="1" solver="Newton"
+          iterations="50" tolerance="1e-10" gravity="0 0 -9.81">
+    <flag island="disable" midphase="disable"/>
+  </option>
+
   <asset>
     <material name="steel" rgba="0.55 0.55 0.6 1"/>
     <material name="fork" rgba="0.3 0.3 0.35 1"/>
@@ -23,16 +40,17 @@
               material="steel"/>
       </default>
       <default class="steer">
-        <!-- Axis -z: steering angles are clockwise (ERRATA, conventions), so a positive steer
-             turns the rolling direction from +y towards +x. Armature stands in for the
-             steering motor's rotor inertia. -->
+        <!-- Axis -z: steering angles are clockwise (docs/model.md, "Wheel frame"), so a
+             positive steer turns the rolling direction from +y towards +x. Armature stands in
+             for the steering motor's rotor inertia. -->
         <joint type="hinge" axis="0 0 -1" armature="2e-6" damping="0"/>
         <geom type="cylinder" size="0.004 0.008" mass="0.02" contype="0" conaffinity="0"
               material="fork"/>
       </default>
       <default class="roll">
         <!-- Axle along the steered frame's x (i_k): a positive rolling rate moves the wheel's
-             bottom along +j_k, carrying the sheet with it (eqs 3-4 with erratum 1). -->
+             bottom along +j_k, carrying the sheet with it (eqs 3-4 with docs/model.md's
+             correction 1). -->
         <joint type="hinge" axis="1 0 0" armature="2e-6" damping="0"/>
       </default>
       <default class="wheel">

@@ -1,26 +1,10 @@
 <mujoco model="steerable_nips_scene">
-  <!-- The mechanism (nips.xml) over a platen, with lights and cameras. The sheet is generated
-       from the scenario's paper parameters and added by twin/mjcf.py. -->
+  <!-- The mechanism (nips.xml, with its physics options) over a platen, with lights and
+       cameras. The sheet is generated from the scenario's paper parameters and added by
+       twin/mjcf.py. -->
   <include file="nips.xml"/>
 
   <compiler angle="radian" autolimits="true"/>
-  <!-- Settings chosen by measurement (models/README.md): elliptic cones (the nips' creep law
-       is realised in their friction rows, twin/nip_law.py, which also opens the cone there);
-       impratio 1 (the law writes the nips' friction rows itself; 100 for MuJoCo's own soft
-       friction, set by twin/mjcf.py); Newton solves the small, stiff problem in a few
-       iterations; Euler integrates what the solve assumed (the wheels' servo damping
-       explicitly: implicitfast integrates it after the solve, and the nips' along-heading law
-       then ran 10-15 % off while the traction changed; MuJoCo 4's discrete integrator
-       recomputes the rows in mj_step2). The Jacobian is dense (twin/mjcf.py, for the strips:
-       the law rotates the nips' rows in it). Islands are off: with them MuJoCo keeps a
-       transposed copy of the Jacobian that Python cannot update. The midphase is off: a
-       handful of geoms, so the bounding-volume tree costs more than it saves (the physics
-       step 12 % faster, results bitwise equal; models/README.md). -->
-  <option timestep="1e-4" integrator="Euler" cone="elliptic" impratio="1" solver="Newton"
-          iterations="50" tolerance="1e-10" gravity="0 0 -9.81">
-    <flag island="disable" midphase="disable"/>
-  </option>
-
   <visual>
     <global offwidth="1280" offheight="720"/>
   </visual>

@@ -170,9 +170,9 @@ def test_model_export(tmp_path: Path) -> None:
             mujoco.mj_step(m, d)
     np.testing.assert_allclose(datas[0].qpos, datas[1].qpos, rtol=0, atol=5e-6)
     np.testing.assert_allclose(datas[0].qvel, datas[1].qvel, rtol=0, atol=0.05)
-    # Reset to its keyframe "start", the exported model feeds the sheet at about V = 0.5 m/s.
+    # Reset to its keyframe "home", the exported model feeds the sheet at about V = 0.5 m/s.
     d = mujoco.MjData(exported)
-    mujoco.mj_resetDataKeyframe(exported, d, exported.key("start").id)
+    mujoco.mj_resetDataKeyframe(exported, d, exported.key("home").id)
     mujoco.mj_forward(exported, d)
     from twin.names import SHEET_ROOT
 

@@ -92,14 +92,17 @@ def test_exported_model_loads_alone(paper: Scenario, tmp_path: Path) -> None:
 
 
 def test_mjcf_servo_gains_are_the_documented_ones() -> None:
-    """models/nips.xml on its own carries the servo gains of models/README.md item 11 and of
-    `[actuation]`, in its default classes (it once said drive kv = 0.01 while both said 0.05);
-    every geom is coloured by a named material."""
+    """models/nips.xml on its own carries the servo gains of models/README.md item 11 in its
+    default classes, and they are what `[actuation]` means when it states none (read without
+    MuJoCo, `twin.model_files`); every geom is coloured by a named material."""
+    from types import SimpleNamespace
+
     from twin.config import ActuationConfig
-    from twin.mjcf import MODELS_DIR
+    from twin.model_files import MODELS_DIR
 
     model = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "nips.xml"))
-    defaults = ActuationConfig()
+    defaults = SimpleNamespace(**ActuationConfig().gains())
+    assert vars(defaults) == {"drive_kv": 0.05, "steer_kp": 20.0, "steer_kv": 0.02}
     for side in ("left", "right"):
         drive, steer, rate = (
             model.actuator(f"{side}_{n}") for n in ("drive", "steer", "steer_rate")

@@ -17,35 +17,14 @@ platen touches: far fewer contacts than a box's four corners per strip).
 from __future__ import annotations
 
 from collections.abc import Callable
-from importlib import resources
-from pathlib import Path
 
 import mujoco
 
 from twin.config import CreepMode, Scenario, SheetKind
 from twin.errors import ConfigError, ModelError
+from twin.model_files import BOX_BITS, SCENE_XML
 from twin.names import SIDES
 from twin.sheets import sheet_model
-from twin.sheets.layout import BOX_BITS
-
-
-def _models_dir() -> Path:
-    """The MJCF folder: `twin.models`, the package data an installed wheel carries
-    (pyproject.toml maps it onto the repository's top-level models/), else models/ of the
-    source checkout this module sits in (run without installing)."""
-    try:
-        # A namespace package (models/ has no __init__.py): files() is a MultiplexedPath,
-        # whose children are real paths.
-        scene = resources.files("twin.models") / "scene.xml"
-        if scene.is_file():
-            return Path(str(scene)).parent
-    except ModuleNotFoundError:
-        pass
-    return Path(__file__).resolve().parents[1] / "models"
-
-
-MODELS_DIR = _models_dir()
-SCENE_XML = MODELS_DIR / "scene.xml"
 
 #: MuJoCo's warning texts of this process, the latest last (at most `WARNING_TEXTS_KEPT`).
 #: Handled here, not by MuJoCo's default handler, which would append them to MUJOCO_LOG.TXT in
@@ -103,12 +82,16 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
             pos=[sign * b, 0.0, -ri], contype=0, conaffinity=BOX_BITS, condim=1, priority=2,
             friction=[0, 0, 0], solref=solref, solimp=list(NIP_SOLIMP), rgba=[0.6, 0.6, 0.6, 1],
         )  # fmt: skip
-        spec.actuator(f"{side}_drive").gainprm[0] = act.drive_kv
-        spec.actuator(f"{side}_drive").biasprm[2] = -act.drive_kv
-        spec.actuator(f"{side}_steer").gainprm[0] = act.steer_kp
-        spec.actuator(f"{side}_steer").biasprm[1] = -act.steer_kp
-        spec.actuator(f"{side}_steer_rate").gainprm[0] = act.steer_kv
-        spec.actuator(f"{side}_steer_rate").biasprm[2] = -act.steer_kv
+        # The servo gains are nips.xml's (its default classes) unless [actuation] states one.
+        if act.drive_kv is not None:
+            spec.actuator(f"{side}_drive").gainprm[0] = act.drive_kv
+            spec.actuator(f"{side}_drive").biasprm[2] = -act.drive_kv
+        if act.steer_kp is not None:
+            spec.actuator(f"{side}_steer").gainprm[0] = act.steer_kp
+            spec.actuator(f"{side}_steer").biasprm[1] = -act.steer_kp
+        if act.steer_kv is not None:
+            spec.actuator(f"{side}_steer_rate").gainprm[0] = act.steer_kv
+            spec.actuator(f"{side}_steer_rate").biasprm[2] = -act.steer_kv
         # The actuator carries the nip load less the assembly's weight (~1 N): for a load
         # lighter than the assembly it must lift, so its range spans both signs.
         nip = spec.actuator(f"{side}_nip_force")

@@ -167,7 +167,7 @@ class CreepLaw:
             sigma_across_m=sigma_across,
             ruck_mass_coefficient=ruck_mass * scenario.analytic.ruck_mass_factor,
             ruck_damping_coefficient=damping,
-            drive_compliance=1.0 / scenario.actuation.drive_kv,
+            drive_compliance=1.0 / scenario.actuation.gains()["drive_kv"],
             wheel_radius_m=scenario.mechanism.wheel_radius_m,
         )
 

@@ -629,16 +629,22 @@ class MujocoPlant:
 
 def export_xml(scenario: Scenario, path: Path) -> Path:
     """Write the composed model as one self-contained MJCF file (loads in MuJoCo alone), with
-    the keyframe "start": the state the twin starts its runs from (nips loaded, the sheet
+    the keyframe "home": the state the twin starts its runs from (nips loaded, the sheet
     settled in its ruck, the wheels rolling at V / r, the servo targets in ctrl), so that the
     exported model, reset to it, feeds the sheet in a viewer. Outside the twin its nips run
-    on MuJoCo's own friction: the creep law is applied by `twin.nips` every step."""
+    on MuJoCo's own friction: the creep law is applied by `twin.nips` every step. The paper
+    scenario's is committed as models/paper.xml (tested to be what a fresh export writes)."""
     plant = MujocoPlant(scenario)  # reset to t = 0 on construction
     spec = build_spec(scenario)
     d = plant.data
-    spec.add_key(name="start", time=0.0, qpos=d.qpos.tolist(), qvel=d.qvel.tolist(),
+    spec.add_key(name="home", time=0.0, qpos=d.qpos.tolist(), qvel=d.qvel.tolist(),
                  ctrl=d.ctrl.tolist())  # fmt: skip
     spec.compile()
+    xml = spec.to_xml()
+    head, sep, body = xml.partition("\n")
+    note = (f"<!-- The composed model of scenario {scenario.name!r} with its home keyframe, "
+            f"written by `twin model export {scenario.name} FILE`. -->")  # fmt: skip
+    text = f"{head}{sep}{note}\n{body}" if head.startswith("<mujoco") else f"{note}\n{xml}"
     with writing(path):
-        path.write_text(spec.to_xml(), encoding="utf-8")
+        path.write_text(text, encoding="utf-8")
     return path

@@ -267,11 +267,20 @@ class SimulationConfig(Table, frozen=True):
 
 
 class ActuationConfig(Table, frozen=True):
-    """Servo gains mapping the paper's inputs onto MuJoCo actuators (optional `[actuation]`)."""
+    """Servo gains mapping the paper's inputs onto MuJoCo actuators (optional `[actuation]`).
+    A key not stated is the model's own (models/nips.xml's default classes, the source of
+    truth: 0.05, 20 and 0.02); `gains` gives the gains a run uses."""
 
-    drive_kv: Positive = 0.05  # N m s/rad: rolling-rate servo (time constant ~0.14 ms)
-    steer_kp: Positive = 20.0  # N m/rad: steering position servo (natural frequency ~1.7 krad/s)
-    steer_kv: Positive = 0.02  # N m s/rad: steering rate servo (damping ratio ~0.85)
+    drive_kv: Positive | None = None  # N m s/rad: rolling-rate servo (time constant ~0.14 ms)
+    steer_kp: Positive | None = None  # N m/rad: steering position servo (~1.7 krad/s)
+    steer_kv: Positive | None = None  # N m s/rad: steering rate servo (damping ratio ~0.85)
+
+    def gains(self) -> dict[str, float]:
+        """Every gain as the run uses it: the stated ones, the model's for the rest."""
+        from twin.model_files import mechanism_gains
+
+        return {key: value if (value := getattr(self, key)) is not None else model
+                for key, model in mechanism_gains().items()}  # fmt: skip
 
 
 class SummaryConfig(Table, frozen=True):

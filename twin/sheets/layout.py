@@ -16,10 +16,6 @@ from twin.config import HINGE_ARMATURE_FACTOR, Scenario
 from twin.errors import ConfigError, SimulationError
 
 FloatArray = NDArray[np.float64]
-#: Collision bits: wheels and idlers touch the sheet (the strips' boxes, the shell), the
-#: platen the strips' support spheres.
-BOX_BITS = 4
-SUPPORT_BITS = 2
 
 
 def hinge_stiffness(scenario: Scenario) -> float:

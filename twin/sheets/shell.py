@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.config import Scenario
+from twin.model_files import BOX_BITS, SURFACE_BITS
 from twin.sheets.layout import (
-    BOX_BITS,
     arch_height_m,
     missing,
     nip_material_u,
@@ -65,7 +65,7 @@ def _shell_xml(scenario: Scenario) -> str:
     return (
         f'<flexcomp name="sheet" type="direct" dim="2" radius="{sh.thickness_m / 2.0:.9g}" '
         f'mass="{mass:.9g}" rgba="0.96 0.96 0.92 1" point="{point_text}" element="{element_text}">'
-        f'<contact condim="3" selfcollide="none" contype="{BOX_BITS}" conaffinity="1" '
+        f'<contact condim="3" selfcollide="none" contype="{BOX_BITS}" conaffinity="{SURFACE_BITS}" '
         f'friction="1 0 0" solref="{contact.contact_timeconst_s:.9g} 1"/>'
         f'<elasticity young="{sh.youngs_modulus_pa:.9g}" poisson="{sh.poisson_ratio:.9g}" '
         f'thickness="{sh.thickness_m:.9g}" elastic2d="both" damping="{sh.hinge_damping_s:.9g}"/>'

@@ -10,10 +10,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.config import Scenario
+from twin.model_files import BOX_BITS, SUPPORT_BITS
 from twin.names import SHEET_JOINT, resolve_id, strip_body, strip_geom, strip_hinge, strip_support
 from twin.sheets.layout import (
-    BOX_BITS,
-    SUPPORT_BITS,
     arch_angles,
     cross,
     hinge_armature,
