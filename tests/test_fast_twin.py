@@ -59,16 +59,25 @@ def assert_same_run(ref: RunResult, fast: RunResult) -> None:
             assert x == y, f.name
 
 
-def test_the_paper_scenario_is_the_same_to_the_bit(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize(
+    ("duration_s", "samples"),
+    [(0.2, 1001), pytest.param(0.4, 2001, marks=pytest.mark.slow)],
+    ids=["skew-correction", "whole-run"],
+)
+def test_the_paper_scenario_is_the_same_to_the_bit(
+    monkeypatch: pytest.MonkeyPatch, duration_s: float, samples: int
+) -> None:
+    """The reference loop and the compiled one on the paper scenario: through the 10 deg
+    skew's correction (the default suite), and over the whole run (the slow one)."""
     import twin.fast_twin
 
     calls = []
     real = twin.fast_twin.run_fast
     monkeypatch.setattr(twin.fast_twin, "run_fast", lambda *a: calls.append(1) or real(*a))
-    scenario = _scenario()
+    scenario = _scenario(duration_s=duration_s)
     ref, fast = run_mujoco(scenario, fast=False), run_mujoco(scenario, fast=True)
     assert calls == [1]  # the reference never took the fast path, the fast run did
-    assert ref.completed and len(fast.trajectory) == 2001
+    assert ref.completed and len(fast.trajectory) == samples
     assert_same_run(ref, fast)
 
 

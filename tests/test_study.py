@@ -31,13 +31,6 @@ def test_a_driven_roller_creeps_by_the_law(tmp_path: Path) -> None:
     assert not rows[47.0]["holds"] and rows[2000.0]["holds"]
 
 
-def test_mujocos_own_friction_is_no_roller(tmp_path: Path) -> None:
-    """The comparison: MuJoCo's soft friction creeps as if K were ~8e4 N, over 1000 times a
-    rubber roller's, so a twin on it cannot answer the no-slip question."""
-    row = run_case(Case("solver", "traction", "traction-along", "solver", None), tmp_path)
-    assert row["error"] is None and row["equivalent_k_n"] > 1e4
-
-
 @pytest.mark.slow
 def test_the_papers_controller_needs_a_creep_coefficient_no_roller_has(tmp_path: Path) -> None:
     """The headline, converged at (n, h) and (n, h/2): at K = 1000 N the paper's controller
@@ -110,6 +103,10 @@ def test_the_study_resumes_through_the_sweep_engine(tmp_path: Path) -> None:
                          progress=lambda i, n, name: calls.append(name))  # fmt: skip
     assert calls == [] and [r["name"] for r in again] == [r["name"] for r in first]
     assert again == first  # a fresh row reads as a resumed one (the sweeps' one journal)
+    # The comparison: MuJoCo's soft friction creeps as if K were ~8e4 N, over 1000 times a
+    # rubber roller's, so a twin on it cannot answer the no-slip question.
+    solver = next(r for r in first if r["name"] == "traction-along-solver")
+    assert solver["error"] is None and solver["equivalent_k_n"] > 1e4
     assert (tmp_path / "report.md").is_file() and len(
         (tmp_path / "cases.jsonl").read_text().splitlines()
     ) == 5
