@@ -52,6 +52,8 @@ bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.analytic
 	MPLBACKEND=Agg $(BIN)/python -m bench.twin
 	MPLBACKEND=Agg $(BIN)/python -m bench.recording
+	MPLBACKEND=Agg $(BIN)/python -m bench.writer_start
+	MPLBACKEND=Agg $(BIN)/python -m bench.mcap_writers
 	MPLBACKEND=Agg $(BIN)/python -m bench.sweep
 	MPLBACKEND=Agg $(BIN)/python -m bench.ratios
 
