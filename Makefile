@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
-	$(BIN)/python -m twin.warm  # numba's kernels compiled once (~30 s), not in the first run
+	$(BIN)/python -m twin.engine.warm  # numba's kernels compiled once (~30 s), not in the first run
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -39,7 +39,7 @@ wheel-check: $(STAMP)  ## the wheel, installed in a fresh venv outside the check
 	set -e; where=$$(mktemp -d); \
 	$(PYTHON) -m venv $$where/venv; \
 	$$where/venv/bin/python -m pip install --quiet dist/nipstwin-*.whl; \
-	cd $$where && $$where/venv/bin/python -c "import twin.mjcf as m, sys; \
+	cd $$where && $$where/venv/bin/python -c "import twin.plants.mujoco.mjcf as m, sys; \
 	  sys.exit(0 if 'site-packages' in str(m.MODELS_DIR) else f'MJCF read from {m.MODELS_DIR}')"; \
 	$$where/venv/bin/twin run paper --plant mujoco --out $$where/out --quiet || [ $$? -eq 3 ]; \
 	test -s $$where/out/summary.json && test -s $$where/out/paper.mcap; \
@@ -58,7 +58,7 @@ bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m bench.ratios
 
 screenshot: run browser  ## docs/rerun_layout.png: the paper run in Rerun's web viewer, in headless Chromium
-	$(BIN)/python -m twin.screenshot $(OUT)/paper/paper.mcap docs/rerun_layout.png
+	$(BIN)/python -m twin.outputs.screenshot $(OUT)/paper/paper.mcap docs/rerun_layout.png
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

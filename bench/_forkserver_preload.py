@@ -2,6 +2,6 @@
 and its software versions, found once (as the writer server finds them), so that each forked
 writer starts as the server's do."""
 
-from twin.recording import writer
+from twin.outputs.recording import writer
 
 VERSIONS = writer.versions()

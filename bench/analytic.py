@@ -20,14 +20,14 @@ from typing import Any
 from scipy.integrate import solve_ivp
 
 from controllers.paper import PaperController
-from twin.closed_loop import ClosedLoop
 from twin.config import load_scenario, parse_scenario, with_overrides
-from twin.guard import build_controller
-from twin.loop import closed_loop_initial_state, run_analytic, trajectory_from_states
-from twin.plant_analytic import AnalyticPlant
-from twin.schema import to_builtins
-from twin.summary import summarise
-from twin.trajectory import Trajectory
+from twin.core.schema import to_builtins
+from twin.engine.closed_loop import ClosedLoop
+from twin.engine.guard import build_controller
+from twin.engine.loop import closed_loop_initial_state, run_analytic, trajectory_from_states
+from twin.plants.analytic import AnalyticPlant
+from twin.records.summary import summarise
+from twin.records.trajectory import Trajectory
 
 
 def headline(tr: Trajectory) -> dict[str, float]:

@@ -1,5 +1,6 @@
 """Benchmark: writing a recording's messages. The project's chunk writer
-(`twin.recording.chunks.ChunkWriter`: a chunk per block of 200 samples, zstd level 1, message
+(`twin.outputs.recording.chunks.ChunkWriter`: a chunk per block of 200 samples, zstd level 1,
+message
 indexes and CRCs) against foxglove-sdk's MCAP writer with the same custom JSON schemas, on the
 messages of one paper twin run (read from a recording made first): the time per sample, the
 file's size, and that both files hold the same messages. foxglove-sdk is not a dependency:
@@ -34,7 +35,7 @@ def _messages(path: Path) -> tuple[list[tuple[str, int, bytes]], dict[str, Any]]
 
 
 def _ours(messages: list[tuple[str, int, bytes]], schemas: dict[str, Any]) -> bytes:
-    from twin.recording.chunks import ChunkWriter
+    from twin.outputs.recording.chunks import ChunkWriter
 
     buffer = io.BytesIO()
     writer = ChunkWriter(buffer, "bench")
@@ -75,8 +76,8 @@ def bench(repeats: int = 7) -> dict[str, Any] | None:
     except ImportError:
         return None
     from twin.config import load_scenario
-    from twin.loop import run_mujoco
-    from twin.recording import McapRecorder
+    from twin.engine.loop import run_mujoco
+    from twin.outputs.recording import McapRecorder
 
     with tempfile.TemporaryDirectory() as tmp:
         source = Path(tmp) / "paper.mcap"

@@ -75,8 +75,8 @@ def _command(repeats: int, figures: str = "all") -> dict[str, float]:
 
 def _sweep(n: int) -> dict[str, float]:
     from twin.config import load_scenario, scenario_with_overrides
-    from twin.loop import run_analytic
-    from twin.sweep import execute, parse_spec, plan
+    from twin.engine.loop import run_analytic
+    from twin.experiments.sweep import execute, parse_spec, plan
 
     spec = parse_spec(
         'name = "bench"\nbase = "paper"\nseed = 1\n'

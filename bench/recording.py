@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from twin.config import load_scenario
-from twin.loop import run_mujoco
-from twin.recording import McapRecorder, read_recording, server
-from twin.rerun_view import write_rrd
+from twin.engine.loop import run_mujoco
+from twin.outputs.recording import McapRecorder, read_recording, server
+from twin.outputs.rerun_view import write_rrd
 
 
 def _bare(scenario: Any) -> float:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from twin.sweep import execute, parse_spec, plan
+from twin.experiments.sweep import execute, parse_spec, plan
 
 
 def _spec(plant: str, n_phi: int, n_x: int) -> Any:

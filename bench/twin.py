@@ -30,8 +30,8 @@ import numpy as np
 from mujoco import rollout
 
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
-from twin.loop import run_mujoco
-from twin.plant_mujoco import MujocoPlant
+from twin.engine.loop import run_mujoco
+from twin.plants.mujoco.plant import MujocoPlant
 
 
 def _raw_stepping(repeats: int) -> tuple[float, int]:
@@ -54,7 +54,7 @@ def _raw_stepping(repeats: int) -> tuple[float, int]:
 def physics_in_loop(scenario: Scenario) -> tuple[float, float]:
     """(seconds inside MuJoCo's physics calls, the loop's wall time) of one fast-path run:
     what the loop would take with no work of its own, on the trajectory it really follows."""
-    import twin.fast_twin as fast
+    import twin.engine.fast_twin as fast
 
     real, spent = fast.mujoco, [0.0]
     timed = {"mj_step1", "mj_step2", "mj_referenceConstraint"}

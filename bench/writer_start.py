@@ -1,5 +1,5 @@
 """Benchmark: how the recording's writer process starts. The project's writer server
-(`twin.recording.server`: spawned once with posix_spawn, the writer's modules imported once,
+(`twin.outputs.recording.server`: spawned once with posix_spawn, the writer's modules imported once,
 each writer forked from it and handed its descriptors over SCM_RIGHTS) against the standard
 library's equivalent, multiprocessing's forkserver with the writer module preloaded (each
 writer a `Process` whose descriptors travel as `DupFd`s over the same kind of socket).
@@ -38,15 +38,15 @@ def _writer_main(fds: list[Any], request: tuple[Any, ...]) -> None:
     """A forkserver child: the descriptors as the writer server would hand them over, the
     versions found once by the preload (`bench._forkserver_preload`)."""
     from bench._forkserver_preload import VERSIONS
-    from twin.recording import writer
+    from twin.outputs.recording import writer
 
     writer.serve_forked([fd.detach() for fd in fds], request, VERSIONS)
 
 
 def use_forkserver() -> None:
     """Writers started by multiprocessing's forkserver with the writer preloaded, in place of
-    the writer server (`twin.recording.writer.fork_writer`, the one call site)."""
-    from twin.recording import writer
+    the writer server (`twin.outputs.recording.writer.fork_writer`, the one call site)."""
+    from twin.outputs.recording import writer
 
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["bench._forkserver_preload"])
@@ -61,8 +61,8 @@ def use_forkserver() -> None:
 
 def measure(repeats: int) -> dict[str, float]:
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.loop import run_mujoco
-    from twin.recording import McapRecorder
+    from twin.engine.loop import run_mujoco
+    from twin.outputs.recording import McapRecorder
 
     paper = load_scenario("paper")
     short = parse_scenario(with_overrides(paper.source_text, {"duration_s": 0.002}))

@@ -8,6 +8,6 @@ name ("paper", "creep-robust", or "module:Class"); the built-ins are `controller
 """
 
 from controllers.interface import Command, Controller, Observation
-from twin.model import NipModel, Reference
+from twin.core.model import NipModel, Reference
 
 __all__ = ["Command", "Controller", "NipModel", "Observation", "Reference"]

@@ -1,5 +1,6 @@
 """The creep-robust controller: the paper's feedback linearisation + DSC, holding the buckle and
-the sheet's pose on nips that creep through a compliant contact patch (`twin.nip_law`).
+the sheet's pose on nips that creep through a compliant contact patch
+(`twin.plants.mujoco.nip_law`).
 
 **What the paper's law assumes, and what a rubber nip does.** The law linearises the no-slip
 model: steering makes d/dt (G(p) eta) = v, so for the buckle delta'' = v4 with the toe angle
@@ -68,9 +69,9 @@ from numpy.typing import NDArray
 
 from controllers.interface import Observation
 from controllers.paper import PaperController, PaperGains
-from twin.kernel import kernel
-from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, X, Y, g_entries
-from twin.schema import Finite, NonNegative, Positive
+from twin.core.kernel import kernel
+from twin.core.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, X, Y, g_entries
+from twin.core.schema import Finite, NonNegative, Positive
 
 FloatArray = NDArray[np.float64]
 
@@ -110,7 +111,7 @@ def robust_update(params, robust, t, p, pdot, observer, integral, period):
     """One sample of what the creep-robust law adds to v: returns (a1..a4, creep damping gamma,
     acceleration gain k_a, w1..w4) and advances `observer` (`N_OBSERVER`) and `integral` (4)
     in place; `robust` as `N_ROBUST` says. The same arithmetic in Python and compiled
-    (`twin.closed_loop`)."""
+    (`twin.engine.closed_loop`)."""
     w = slip_velocity(params, p, pdot)
     lag = math.exp(-period / robust[4])
     for i in range(4):

@@ -9,12 +9,12 @@ drives (the analytic model or the MuJoCo twin), calls
 
 and holds `command.u` (the four wheel accelerations of eq 14) over the period. An
 `Observation` is what a real paper path's sensors would give: time, the paper's coordinates
-p and their rates pdot, in SI units (`twin.model` names the indices). `Command.signals` are the
+p and their rates pdot, in SI units (`twin.core.model` names the indices). `Command.signals` are the
 controller's own diagnostics, named by it (scalars or 1-D arrays, the same names and sizes
 every step); the loop records them without knowing what they mean.
 
-`model` is the analytic model of the mechanism (`twin.model.NipModel`: nip half-span b, wheel
-radius r, the buckle sign), `reference` the task (`twin.model.Reference`). Nothing here knows
+`model` is the analytic model of the mechanism (`twin.core.model.NipModel`: nip half-span b, wheel
+radius r, the buckle sign), `reference` the task (`twin.core.model.Reference`). Nothing here knows
 a simulator, a plant or a scenario file.
 """
 
@@ -27,7 +27,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from twin.model import TH1
+from twin.core.model import TH1
 
 FloatArray = NDArray[np.float64]
 
@@ -60,7 +60,7 @@ class Command:
 @dataclass(frozen=True)
 class KernelSpec:
     """What a compiled loop needs to run a controller's law without calling it (the twin's
-    fast path and the analytic sampled loop, `twin.closed_loop.law_sample`): the law's name
+    fast path and the analytic sampled loop, `twin.engine.closed_loop.law_sample`): the law's name
     (one the compiled loops implement: "paper", "creep-robust"), its parameter tuples, the
     sizes of the state it advances, and the signals it records, in order, each with its
     width (0: a scalar), named as the controller's own `step` names them. A controller offers

@@ -1,5 +1,6 @@
 """Open-loop manoeuvres as a controller: the wheels follow a fixed programme, whatever the sheet
-does. The no-slip study (`twin.studies.noslip`, family "open loop") runs them on the twin to measure
+does. The no-slip study (`twin.experiments.studies.noslip`, family "open loop") runs them on the
+twin to measure
 how far a creeping nip carries the sheet from the no-slip kinematics of its own wheels.
 
 Every manoeuvre keeps both wheels rolling at the rate they start with (u1 = u2 = 0) and
@@ -27,8 +28,8 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from controllers.interface import Command, Observation
-from twin.model import PHI1, PHI2, NipModel, Reference
-from twin.schema import Finite, Positive, Table, convert
+from twin.core.model import PHI1, PHI2, NipModel, Reference
+from twin.core.schema import Finite, Positive, Table, convert
 
 
 class ManoeuvreParameters(Table, frozen=True):

@@ -38,9 +38,9 @@ from msgspec import Meta
 from numpy.typing import ArrayLike, NDArray
 
 from controllers.interface import Command, KernelSpec, Observation
-from twin.errors import ConfigError, SimulationError, SingularControlError
-from twin.kernel import kernel
-from twin.model import (
+from twin.core.errors import ConfigError, SimulationError, SingularControlError
+from twin.core.kernel import kernel
+from twin.core.model import (
     DELTA,
     PHI,
     PHI1,
@@ -56,7 +56,7 @@ from twin.model import (
     m_entries,
     n_inverse_entries,
 )  # fmt: skip
-from twin.schema import Positive, Table, convert
+from twin.core.schema import Positive, Table, convert
 
 FloatArray = NDArray[np.float64]
 
@@ -125,7 +125,7 @@ def paper_law(params: Sequence[float], t: Num, p: Any, pdot: Any,
               z1: Num, z2: Num, c1: Num, s1: Num, c2: Num, s2: Num,
               a1: Num = 0.0, a2: Num = 0.0, a3: Num = 0.0,
               a4: Num = 0.0) -> tuple[Num, ...]:  # fmt: skip
-    """The control law as a kernel on floats or arrays (see `twin.model`); no checks.
+    """The control law as a kernel on floats or arrays (see `twin.core.model`); no checks.
 
     params: `PaperController.params`; p, pdot: the 8 coordinates and rates; z1, z2: the DSC
     filter state; c_k, s_k: cos and sin of the steering angles; a1..a4: accelerations added

@@ -19,8 +19,8 @@ from types import ModuleType
 from typing import Any
 
 from controllers.interface import Controller
-from twin.errors import USER_FAILURES, ConfigError, describe_failure
-from twin.model import NipModel, Reference
+from twin.core.errors import USER_FAILURES, ConfigError, describe_failure
+from twin.core.model import NipModel, Reference
 
 #: The built-in controllers: name -> "module:Class".
 BUILTIN = {

@@ -1,19 +1,19 @@
 <mujoco model="steerable_nips">
   <!-- The mechanism only: two steerable, driven nip wheels, each on a vertical carriage loaded
        by a nip-force actuator. The sheet, platen, lights and cameras live in scene.xml and in
-       the generated sheet (twin/mjcf.py). Frame: x lateral, y along travel, z up (the paper's
+       the generated sheet (twin/plants/mujoco/mjcf.py). Frame: x lateral, y along travel, z up (the paper's
        i_f, j_f, k_f). Wheel 1 (left) at x = -b, wheel 2 (right) at x = +b; b = 0.1 m here and
-       rescaled from the scenario by twin/mjcf.py. -->
+       rescaled from the scenario by twin/plants/mujoco/mjcf.py. -->
   <compiler angle="radian" autolimits="true"/>
 
   <!-- Settings chosen by measurement (models/README.md): elliptic cones (the nips' creep law
-       is realised in their friction rows, twin/nip_law.py, which also opens the cone there);
+       is realised in their friction rows, twin/plants/mujoco/nip_law.py, which also opens the cone there);
        impratio 1 (the law writes the nips' friction rows itself; 100 for MuJoCo's own soft
-       friction, set by twin/mjcf.py); Newton solves the small, stiff problem in a few
+       friction, set by twin/plants/mujoco/mjcf.py); Newton solves the small, stiff problem in a few
        iterations; Euler integrates what the solve assumed (the wheels' servo damping
        explicitly: implicitfast integrates it after the solve, and the nips' along-heading law
        then ran 10-15 % off while the traction changed; MuJoCo 4's discrete integrator
-       recomputes the rows in mj_step2). The Jacobian is dense (twin/mjcf.py, for the strips:
+       recomputes the rows in mj_step2). The Jacobian is dense (twin/plants/mujoco/mjcf.py, for the strips:
        the law rotates the nips' rows in it). Islands are off: with them MuJoCo keeps a
        transposed copy of the Jacobian that Python cannot update. The midphase is off: a
        handful of geoms, so the bounding-volume tree costs more than it saves (the physics
@@ -63,7 +63,7 @@
       </default>
     </default>
     <!-- Actuator gains (models/README.md item 11; the scenario's [actuation] rescales them,
-         twin/mjcf.py). Nip force: ctrl in N, negative pushes down (range set from the load). -->
+         twin/plants/mujoco/mjcf.py). Nip force: ctrl in N, negative pushes down (range set from the load). -->
     <default class="nip_force">
       <motor ctrlrange="-20 5"/>
     </default>
@@ -128,5 +128,5 @@
     <position name="right_steer" class="steer_position" joint="right_steer_joint"/>
     <velocity name="right_steer_rate" class="steer_rate" joint="right_steer_joint"/>
   </actuator>
-  <!-- No sensors: the twin measures from the simulation's state (twin/plant_mujoco.py). -->
+  <!-- No sensors: the twin measures from the simulation's state (twin/plants/mujoco/plant.py). -->
 </mujoco>

@@ -2,7 +2,7 @@
 <!-- The composed model of scenario 'paper' with its home keyframe, written by `twin model export paper FILE`. -->
   <!-- The mechanism (nips.xml, with its physics options) over a platen, with lights and
        cameras. The sheet is generated from the scenario's paper parameters and added by
-       twin/mjcf.py. -->
+       twin/plants/mujoco/mjcf.py. -->
   <compiler angle="radian"/>
 
   <option timestep="5e-05" tolerance="1e-10" cone="elliptic" jacobian="dense" iterations="50">

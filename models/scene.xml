@@ -1,7 +1,7 @@
 <mujoco model="steerable_nips_scene">
   <!-- The mechanism (nips.xml, with its physics options) over a platen, with lights and
        cameras. The sheet is generated from the scenario's paper parameters and added by
-       twin/mjcf.py. -->
+       twin/plants/mujoco/mjcf.py. -->
   <include file="nips.xml"/>
 
   <compiler angle="radian" autolimits="true"/>

@@ -7,9 +7,9 @@ import pytest
 
 from controllers.paper import PaperController
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
-from twin.guard import build_controller
-from twin.model import BuckleConvention, NipModel
-from twin.trajectory import RunResult
+from twin.core.model import BuckleConvention, NipModel
+from twin.engine.guard import build_controller
+from twin.records.trajectory import RunResult
 
 
 @pytest.fixture(scope="session")
@@ -85,8 +85,8 @@ def solver_creep(scenario: Scenario, **overrides: object) -> Scenario:
 
 def failed_requirements(result: RunResult) -> list[str]:
     """The names of the scenario's `[[requirements]]` a run fails, as `twin run` judges them."""
-    from twin.report import run_summary
-    from twin.requirements import judge
+    from twin.outputs.report import run_summary
+    from twin.records.requirements import judge
 
     verdicts = judge(result.scenario.requirements, run_summary(result))
     return [v.name for v in verdicts if not v.passed]

@@ -50,7 +50,7 @@ def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert summary["valid"] is True and summary["warnings"] == []
     assert summary["wall_time_s"] > 0
     assert summary["buckle"]["peak_m"] < 6e-6 and summary["buckle"]["stretched"] is False
-    from twin.trajectory import Trajectory
+    from twin.records.trajectory import Trajectory
 
     back = Trajectory.load_npz(tmp_path / "trajectory.npz")  # the record reads back whole
     # Sampled every control period (2e-4 s) over 0.4 s: 2001 samples, signals included.
@@ -142,7 +142,7 @@ def test_model_export(tmp_path: Path) -> None:
     path = tmp_path / "paper.xml"
     assert main(["model", "export", "paper", str(path)]) == 0
     from twin.config import load_scenario
-    from twin.mjcf import compile_model
+    from twin.plants.mujoco.mjcf import compile_model
 
     exported, built = mujoco.MjModel.from_xml_path(str(path)), compile_model(load_scenario("paper"))
     # Option by option, size by size, actuator by actuator ...
@@ -174,7 +174,7 @@ def test_model_export(tmp_path: Path) -> None:
     d = mujoco.MjData(exported)
     mujoco.mj_resetDataKeyframe(exported, d, exported.key("home").id)
     mujoco.mj_forward(exported, d)
-    from twin.names import SHEET_ROOT
+    from twin.plants.mujoco.names import SHEET_ROOT
 
     sheet = exported.body(SHEET_ROOT).id
     y0 = float(d.xpos[sheet, 1])

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from tests.conftest import variant, with_changes
-from twin.closed_loop import ClosedLoop
 from twin.config import Scenario, load_scenario
-from twin.errors import ConfigError, SimulationError
-from twin.guard import build_controller
-from twin.loop import closed_loop_initial_state, run_analytic
-from twin.model import DELTA, BuckleConvention
-from twin.plant_analytic import AnalyticPlant
-from twin.summary import STRETCH_THRESHOLD_M, summarise
+from twin.core.errors import ConfigError, SimulationError
+from twin.core.model import DELTA, BuckleConvention
+from twin.engine.closed_loop import ClosedLoop
+from twin.engine.guard import build_controller
+from twin.engine.loop import closed_loop_initial_state, run_analytic
+from twin.plants.analytic import AnalyticPlant
+from twin.records.summary import STRETCH_THRESHOLD_M, summarise
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +100,7 @@ def test_agrees_with_bdf_reference(continuous: Scenario) -> None:
     """An independent integrator (scipy's BDF, rtol 1e-10) on the same right-hand side gives
     the same headline figures to 1e-5 relative."""
     solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
-    from twin.loop import trajectory_from_states
+    from twin.engine.loop import trajectory_from_states
 
     ctl = build_controller(continuous)
     plant = AnalyticPlant(continuous.model())

@@ -10,8 +10,8 @@ import pytest
 
 from tests.conftest import with_changes
 from twin.config import load_scenario, parse_scenario, shipped_scenarios, with_overrides
-from twin.errors import ConfigError
-from twin.guard import build_controller
+from twin.core.errors import ConfigError
+from twin.engine.guard import build_controller
 
 
 def test_shipped_scenarios() -> None:

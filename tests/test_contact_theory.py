@@ -1,4 +1,4 @@
-"""The closed-form nip creep and ruck theory of `twin.contact_theory` (no MuJoCo)."""
+"""The closed-form nip creep and ruck theory of `twin.core.contact_theory` (no MuJoCo)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from twin.contact_theory import (
+from twin.core.contact_theory import (
     DEFAULT_NIP_FORCE_N,
     RUCK_DAMPING_COEFF,
     RUCK_EXCESS_COEFF,
@@ -35,7 +35,7 @@ from twin.contact_theory import (
     ruck_mass_kg,
     ruck_shape,
 )
-from twin.errors import ConfigError
+from twin.core.errors import ConfigError
 
 R = 0.020  # roller radius, m
 PAPER_D = 4e9 * 1e-4**3 / (12 * (1 - 0.3**2))  # office paper, N m

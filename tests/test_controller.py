@@ -11,12 +11,12 @@ from controllers import Observation, Reference
 from controllers.paper import PaperController, PaperGains
 from tests.conftest import random_states
 from twin.config import Scenario
-from twin.errors import ConfigError, SingularControlError
-from twin.guard import build_controller
-from twin.loop import closed_loop_initial_state
-from twin.model import NipModel
-from twin.plant_analytic import AnalyticPlant
-from twin.schema import convert
+from twin.core.errors import ConfigError, SingularControlError
+from twin.core.model import NipModel
+from twin.core.schema import convert
+from twin.engine.guard import build_controller
+from twin.engine.loop import closed_loop_initial_state
+from twin.plants.analytic import AnalyticPlant
 
 
 def test_first_command_against_hand_computation(paper: Scenario) -> None:

@@ -19,11 +19,11 @@ from controllers.creep_robust import CreepRobustController
 from controllers.paper import PaperController
 from tests.conftest import failed_requirements, variant
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
-from twin.errors import ConfigError
-from twin.guard import build_controller
-from twin.loop import run_analytic, run_mujoco
-from twin.model import PHI1, PHI2, TH1, TH2, NipModel
-from twin.recording import read_recording
+from twin.core.errors import ConfigError
+from twin.core.model import PHI1, PHI2, TH1, TH2, NipModel
+from twin.engine.guard import build_controller
+from twin.engine.loop import run_analytic, run_mujoco
+from twin.outputs.recording import read_recording
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "docs" / "examples"
@@ -274,7 +274,7 @@ def test_the_paper_controller_loses_the_buckle_where_creep_robust_holds_it(paper
         "never stretched",
         "the nips do not slide",
     ]
-    assert twin.trajectory.p[-1, 3] < 1e-6
+    assert twin.records.trajectory.p[-1, 3] < 1e-6
     analytic = run_analytic(variant(paper, **CREEP))
     assert {"holds the buckle", "the nips do not slide"} <= set(failed_requirements(analytic))
 
@@ -343,7 +343,7 @@ def test_a_subclass_that_changes_the_law_is_called_not_compiled(paper: Scenario)
     `KernelSpec`, which only the class that declares `compiled_law` itself offers: for a
     subclass `compiled_law` is None, so both call it, and its own `step` runs (its halved
     command is in the record)."""
-    from twin.closed_loop import compiled_law
+    from twin.engine.closed_loop import compiled_law
 
     short = variant(paper, duration_s=0.01)
     model, reference = short.model(), short.reference.trajectory()
@@ -352,8 +352,8 @@ def test_a_subclass_that_changes_the_law_is_called_not_compiled(paper: Scenario)
     assert compiled_law(tuned) is None
     spec = compiled_law(PaperController(model, reference, **short.controller_params))
     assert spec is not None and spec.spec.law == "paper" and spec.signal_width == 12
-    from twin.loop import run_loop
-    from twin.plant_analytic import SampledPlant
+    from twin.engine.loop import run_loop
+    from twin.plants.analytic import SampledPlant
 
     ours = run_loop(short, SampledPlant(short), _Tuned(model, reference, **short.controller_params))
     theirs = run_analytic(short)
@@ -362,7 +362,7 @@ def test_a_subclass_that_changes_the_law_is_called_not_compiled(paper: Scenario)
 
 def test_a_kernel_spec_the_compiled_loops_do_not_implement_is_named() -> None:
     from controllers.interface import KernelSpec
-    from twin.closed_loop import compiled_law
+    from twin.engine.closed_loop import compiled_law
 
     class Offers:
         def kernel(self) -> KernelSpec:

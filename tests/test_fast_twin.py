@@ -1,4 +1,5 @@
-"""The twin's fast path (`twin.fast_twin`) against the reference (`run_loop` on `MujocoPlant`):
+"""The twin's fast path (`twin.engine.fast_twin`) against the reference (`run_loop` on
+`MujocoPlant`):
 the same run to the bit on every recorded field, the same errors, the same recording.
 
 The stated tolerance is zero: both paths do the same floating-point operations in the same
@@ -20,14 +21,14 @@ import pytest
 
 from controllers.interface import Command, Observation
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
-from twin.errors import SimulationError
-from twin.fast_twin import run_fast
-from twin.guard import build_controller
-from twin.loop import run_loop, run_mujoco
-from twin.plant_mujoco import MujocoPlant
-from twin.recording import McapRecorder
-from twin.recording.blocks import BLOCK_SAMPLES, TAIL_SAMPLES, block_samples
-from twin.trajectory import RunResult
+from twin.core.errors import SimulationError
+from twin.engine.blocks import BLOCK_SAMPLES, TAIL_SAMPLES, block_samples
+from twin.engine.fast_twin import run_fast
+from twin.engine.guard import build_controller
+from twin.engine.loop import run_loop, run_mujoco
+from twin.outputs.recording import McapRecorder
+from twin.plants.mujoco.plant import MujocoPlant
+from twin.records.trajectory import RunResult
 
 
 def _scenario(name: str = "paper", **overrides: Any) -> Scenario:
@@ -69,11 +70,11 @@ def test_the_paper_scenario_is_the_same_to_the_bit(
 ) -> None:
     """The reference loop and the compiled one on the paper scenario: through the 10 deg
     skew's correction (the default suite), and over the whole run (the slow one)."""
-    import twin.fast_twin
+    import twin.engine.fast_twin
 
     calls = []
-    real = twin.fast_twin.run_fast
-    monkeypatch.setattr(twin.fast_twin, "run_fast", lambda *a: calls.append(1) or real(*a))
+    real = twin.engine.fast_twin.run_fast
+    monkeypatch.setattr(twin.engine.fast_twin, "run_fast", lambda *a: calls.append(1) or real(*a))
     scenario = _scenario(duration_s=duration_s)
     ref, fast = run_mujoco(scenario, fast=False), run_mujoco(scenario, fast=True)
     assert calls == [1]  # the reference never took the fast path, the fast run did
@@ -202,7 +203,7 @@ def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.Monk
     """What the recorder writes from the fast path's blocks is byte-identical to what it
     writes from the reference's rows, and to what it writes without a writer process (in a
     daemonic pool worker, whose pool already uses every core)."""
-    import twin.recording.writer as writer
+    import twin.outputs.recording.writer as writer
 
     scenario = _scenario(duration_s=0.05)
     files = []
@@ -221,8 +222,8 @@ def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.Monk
 
 @pytest.mark.slow  # the shell settles for 12 s
 def test_the_shell_sheet_runs_on_the_reference_path() -> None:
-    from twin.errors import ModelError
-    from twin.fast_twin import FastTwin
+    from twin.core.errors import ModelError
+    from twin.engine.fast_twin import FastTwin
 
     scenario = _scenario(
         duration_s=0.002,

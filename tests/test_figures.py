@@ -16,10 +16,10 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
-from twin.figures import PAPER_FIGURES, draw_buckle, draw_fig8, draw_slip, series
-from twin.loop import run_analytic, run_mujoco
-from twin.trajectory import RunResult
-from twin.units import scaled, scaled_together, si
+from twin.core.units import scaled, scaled_together, si
+from twin.engine.loop import run_analytic, run_mujoco
+from twin.outputs.figures import PAPER_FIGURES, draw_buckle, draw_fig8, draw_slip, series
+from twin.records.trajectory import RunResult
 
 UNIT = re.compile(r"\[([^\]]+)\]$")
 #: Units an axis may carry: SI prefixes on m, rad, m/s, rad/s, N; deg for the paper's angles.
@@ -136,7 +136,7 @@ def test_compare_draws_the_skew_apart_from_the_wheel_angles(tmp_path: object) ->
     from pathlib import Path
 
     import twin
-    from twin.compare import draw_figure, load_run
+    from twin.outputs.compare import draw_figure, load_run
 
     out = Path(str(tmp_path))
     twin.run("paper", out=out / "a", figures="none")
@@ -152,7 +152,7 @@ def test_compare_draws_the_skew_apart_from_the_wheel_angles(tmp_path: object) ->
 def test_the_sweep_figures_read_at_a_glance() -> None:
     """The envelope's legend beside the map, its boundaries named by the axis they were
     bisected along; the histograms count whole runs."""
-    from twin.sweep import draw_envelope, draw_histograms, parse_spec
+    from twin.experiments.sweep import draw_envelope, draw_histograms, parse_spec
 
     spec = parse_spec(
         'name = "e"\nbase = "paper"\nplant = "analytic"\n'

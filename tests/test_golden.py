@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 
 from twin.config import shipped_scenarios
-from twin.schema import json_text, to_builtins
+from twin.core.schema import json_text, to_builtins
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 RTOL = 1e-9

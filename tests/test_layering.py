@@ -108,6 +108,53 @@ def test_the_circle_finder_sees_a_circle_through_three_modules() -> None:
     assert _circles({"a": {"b"}, "b": set()}) == []
 
 
+#: The folders of `twin/` in the order data flows through them, lowest first (docs/architecture.md):
+#: the equations and tables, what a run produces (declared), the scenario, the plants, what runs a
+#: controller on a plant, what a run leaves, the library API, many runs, the command line.
+LAYERS = (
+    "twin.core", "twin.records", "twin.config", "twin.plants", "twin.engine", "twin.outputs",
+    "twin.pipeline", "twin.experiments", "twin.cli",
+)  # fmt: skip
+#: Data packages (files only), by the layer that reads them.
+DATA_LAYERS = {"twin.models": "twin.core", "twin.scenarios": "twin.config",
+               "twin.sweeps": "twin.config"}  # fmt: skip
+
+
+def layer_of(module: str) -> int | None:
+    """The index in `LAYERS` of a module of `twin` (None for the facade `twin` itself)."""
+    module = DATA_LAYERS.get(module, module)
+    for i, prefix in enumerate(LAYERS):
+        if module == prefix or module.startswith(prefix + "."):
+            return i
+    return None
+
+
+def test_every_module_sits_in_a_folder_of_the_flow() -> None:
+    homeless = [m for m in GRAPH if m.startswith("twin.") and layer_of(m) is None]
+    assert homeless == []
+
+
+def test_imports_go_down_the_folders_never_up() -> None:
+    """A module imports only from its own folder or a lower one (deferred imports included):
+    the core knows no scenario, the config no plant, a plant no loop, the loop no output, the
+    outputs no experiment."""
+    upward = []
+    for module, names in GRAPH.items():
+        here = layer_of(module)
+        if here is None:
+            continue
+        for name in names:
+            there = layer_of(name)
+            if there is not None and there > here:
+                upward.append(f"{module} ({LAYERS[here]}) imports {name} ({LAYERS[there]})")
+    assert upward == []
+
+
+def test_the_folder_rule_sees_an_upward_import() -> None:
+    assert layer_of("twin.core.model") < layer_of("twin.plants.mujoco.plant")  # type: ignore[operator]
+    assert layer_of("twin.scenarios") == layer_of("twin.config") and layer_of("twin") is None
+
+
 def test_controllers_never_reach_mujoco() -> None:
     for module in [m for m in GRAPH if m.startswith("controllers")]:
         reached = _reachable(GRAPH, module)
@@ -117,7 +164,13 @@ def test_controllers_never_reach_mujoco() -> None:
 #: Of the twin package, what a controller may reach (directly or through other modules).
 #: The model (and its kernel marker), the errors, and the typed tables a controller declares
 #: its parameters with.
-CONTROLLER_MAY_REACH = {"twin", "twin.model", "twin.kernel", "twin.errors", "twin.schema"}
+CONTROLLER_MAY_REACH = {
+    "twin",
+    "twin.core.model",
+    "twin.core.kernel",
+    "twin.core.errors",
+    "twin.core.schema",
+}
 
 
 def test_controllers_reach_only_the_model_the_errors_and_the_schema() -> None:
@@ -130,7 +183,13 @@ def test_controllers_reach_only_the_model_the_errors_and_the_schema() -> None:
 
 def test_plants_and_sinks_never_reach_a_controller() -> None:
     """Transitively: a plant or a sink that imports a module that imports a controller fails."""
-    sinks = ("twin.summary", "twin.figures", "twin.report", "twin.recording", "twin.rerun_view")
+    sinks = (
+        "twin.records.summary",
+        "twin.outputs.figures",
+        "twin.outputs.report",
+        "twin.outputs.recording",
+        "twin.outputs.rerun_view",
+    )
     modules = [m for m in GRAPH if m.startswith("twin.plant") or m in sinks] + ["twin.config"]
     for module in modules:
         reached = _reachable(GRAPH, module)
@@ -144,7 +203,7 @@ def test_the_walk_sees_through_intermediate_modules() -> None:
 
 
 def test_model_is_free_of_simulators_and_sinks() -> None:
-    reached = _reachable(GRAPH, "twin.model")
+    reached = _reachable(GRAPH, "twin.core.model")
     for banned in ("mujoco", "matplotlib", "rerun", "mcap", "controllers"):
         assert not any(n.split(".")[0] == banned for n in reached), banned
 
@@ -152,14 +211,16 @@ def test_model_is_free_of_simulators_and_sinks() -> None:
 def test_sinks_only_consume_records() -> None:
     """Summary, figures, reports and recorders read records, never a plant or the loop."""
     for module in (
-        "twin.summary",
-        "twin.figures",
-        "twin.report",
-        "twin.recording",
-        "twin.rerun_view",
+        "twin.records.summary",
+        "twin.outputs.figures",
+        "twin.outputs.report",
+        "twin.outputs.recording",
+        "twin.outputs.rerun_view",
     ):
         reached = _reachable(GRAPH, module)
-        assert not any(n.startswith(("twin.plant", "twin.loop", "mujoco")) for n in reached), (
+        assert not any(
+            n.startswith(("twin.plant", "twin.engine.loop", "mujoco")) for n in reached
+        ), (
             module,
             reached,
         )
@@ -190,23 +251,23 @@ def test_the_wheel_lists_every_package() -> None:
 
 def test_the_command_line_and_the_plant_do_not_load_numba() -> None:
     """numba (0.4 s of start-up) is loaded by the compiled paths only (the analytic loops, the
-    twin's fast path `twin.fast_twin`), when a run needs them: the command line (`twin
+    twin's fast path `twin.engine.fast_twin`), when a run needs them: the command line (`twin
     scenarios`, bad input, `info`) and the reference plant load none of it."""
     import subprocess
     import sys
 
     code = (
-        "import sys, twin.cli, twin.plant_mujoco\n"
-        "from twin.loop import run_mujoco\n"
+        "import sys, twin.cli, twin.plants.mujoco.plant\n"
+        "from twin.engine.loop import run_mujoco\n"
         "assert 'numba' not in sys.modules, sorted(m for m in sys.modules if 'numba' in m)[:5]\n"
-        "import twin.closed_loop\n"
+        "import twin.engine.closed_loop\n"
         "assert 'numba' in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_importing_the_package_loads_no_simulator() -> None:
-    """`import twin` (for `twin.run`, or for `controllers` reaching `twin.model`) loads neither
+    """`import twin` (for `twin.run`, or for `controllers` reaching `twin.core.model`) loads neither
     mujoco, numba nor matplotlib: `twin.run` imports the pipeline when it is called."""
     import subprocess
     import sys

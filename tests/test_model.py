@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import random_states
-from twin.model import DELTA, PHI, TH1, TH2, BuckleConvention, NipModel, X, Y
+from twin.core.model import DELTA, PHI, TH1, TH2, BuckleConvention, NipModel, X, Y
 
 
 def test_constraints_annihilate_kinematics(model: NipModel) -> None:
@@ -184,7 +184,7 @@ def test_batched_equals_single(model: NipModel) -> None:
 
 
 def test_bad_geometry_is_rejected() -> None:
-    from twin.errors import ConfigError
+    from twin.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="wheel_radius_m"):
         NipModel(0.1, 0.0)

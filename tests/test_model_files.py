@@ -12,9 +12,8 @@ import mujoco
 import pytest
 
 from twin.config import load_scenario, parse_scenario, with_overrides
-from twin.errors import ModelError
-from twin.mjcf import compile_model
-from twin.model_files import (
+from twin.core.errors import ModelError
+from twin.core.model_files import (
     BOX_BITS,
     MECHANISM_XML,
     MODELS_DIR,
@@ -23,6 +22,7 @@ from twin.model_files import (
     SURFACE_BITS,
     mechanism_gains,
 )
+from twin.plants.mujoco.mjcf import compile_model
 
 
 def _geoms(path: str) -> dict[str, ET.Element]:
@@ -89,7 +89,7 @@ def test_actuation_overrides_only_the_gains_it_states() -> None:
 
 
 def test_a_model_without_a_gain_says_which(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from twin import model_files
+    from twin.core import model_files
 
     broken = tmp_path / "nips.xml"
     broken.write_text(MECHANISM_XML.read_text().replace('<velocity kv="0.05"/>', "<velocity/>"))

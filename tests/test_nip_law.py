@@ -1,4 +1,5 @@
-"""The nip law's kernels (`twin.nip_law`) against closed forms, on one contact whose rows obey
+"""The nip law's kernels (`twin.plants.mujoco.nip_law`) against closed forms, on one contact whose
+rows obey
 the solver's equation a = aref - R f: the relaxation law's step response and its own lag, the
 steady creep law on a free mass, stability at any stiffness, and the Coulomb cone's return
 mapping (slide past mu N, in the trial's direction; stick again when the trial is inside)."""
@@ -10,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from twin import nip_law
+from twin.plants.mujoco import nip_law
 
 H = 1e-4
 

@@ -9,10 +9,10 @@ import pytest
 
 from tests.conftest import random_states, variant
 from twin.config import Scenario
-from twin.contact_theory import bending_rigidity_n_m, ruck
-from twin.model import DELTA, NipModel, sheet_rates
-from twin.nip_law import rolling_equilibrium_sin
-from twin.plant_mujoco import MujocoPlant
+from twin.core.contact_theory import bending_rigidity_n_m, ruck
+from twin.core.model import DELTA, NipModel, sheet_rates
+from twin.plants.mujoco.nip_law import rolling_equilibrium_sin
+from twin.plants.mujoco.plant import MujocoPlant
 
 
 def test_sheet_rates_at_the_nominal_nips_are_the_papers_kinematics(model: NipModel) -> None:
@@ -135,7 +135,8 @@ def test_a_rolling_equilibrium_start_holds_the_ruck_against_creep(paper: Scenari
 
 
 def test_the_buffers_the_law_writes_have_the_layout_it_assumes(paper: Scenario) -> None:
-    """The law rotates and rewrites MuJoCo's constraint rows in place (`twin.nip_law`): a dense
+    """The law rotates and rewrites MuJoCo's constraint rows in place
+    (`twin.plants.mujoco.nip_law`): a dense
     Jacobian of nefc x nv, and per wheel-sheet contact an elliptic condim-3 block (the normal
     row, then the two friction rows) at `efc_address`, with R, D, aref, vel and force one value
     a row. A MuJoCo that changes this layout must fail here, loudly, not run a wrong law; the

@@ -11,7 +11,7 @@ import pytest
 
 import twin
 from twin.cli import main
-from twin.errors import ConfigError
+from twin.core.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Fields of summary.json that measure the machine, not the run.

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from tests.conftest import random_states, variant
-from twin.closed_loop import ClosedLoop
 from twin.config import Scenario
-from twin.errors import ConfigError, SimulationError
-from twin.guard import build_controller
-from twin.loop import closed_loop_initial_state, run_analytic, trajectory_from_states
-from twin.model import BuckleConvention, NipModel
-from twin.plant_analytic import AnalyticPlant
-from twin.summary import summarise
+from twin.core.errors import ConfigError, SimulationError
+from twin.core.model import BuckleConvention, NipModel
+from twin.engine.closed_loop import ClosedLoop
+from twin.engine.guard import build_controller
+from twin.engine.loop import closed_loop_initial_state, run_analytic, trajectory_from_states
+from twin.plants.analytic import AnalyticPlant
+from twin.records.summary import summarise
 
 
 def test_compiled_rhs_equals_array_composition(paper: Scenario) -> None:
@@ -78,7 +78,7 @@ def test_creep_slip_is_traction_over_k_for_a_held_ruck(paper: Scenario) -> None:
     """Unsteered wheels rolling straight, no command, no drag: the nips hold only the ruck's
     push P (equal and opposite, across), so each creeps outwards at V P / K_across and the
     buckle drains at 2 V P / K_across (the material balance)."""
-    from twin.plant_analytic import SampledPlant
+    from twin.plants.analytic import SampledPlant
 
     sc = variant(paper, **CREEP, **{"initial.x_m": 0.0, "initial.phi_deg": 0.0,
                                     "contact.start": "unsteered"})  # fmt: skip
@@ -97,7 +97,7 @@ def test_creep_slip_is_traction_over_k_for_a_held_ruck(paper: Scenario) -> None:
 def test_rolling_equilibrium_start_holds_the_buckle(paper: Scenario) -> None:
     """Toed in by asin(P / K) (isotropic K), each wheel's lateral speed cancels its creep:
     the buckle's rate at t = 0 is zero to round-off."""
-    from twin.plant_analytic import SampledPlant
+    from twin.plants.analytic import SampledPlant
 
     sc = variant(
         paper, **CREEP, **{"initial.x_m": 0.0, "initial.phi_deg": 0.0,
@@ -127,7 +127,7 @@ def test_stiff_creep_is_the_no_slip_plant(paper: Scenario) -> None:
 
 
 def test_the_creep_plant_refuses_what_it_cannot_model(paper: Scenario) -> None:
-    from twin.plant_analytic import SampledPlant
+    from twin.plants.analytic import SampledPlant
 
     with pytest.raises(ConfigError, match=r"needs analytic\.buckle_convention = 'material'"):
         SampledPlant(variant(paper, **{"analytic.creep": "linear"}))
@@ -143,9 +143,9 @@ def test_a_nip_past_its_cone_slides_on_it(paper: Scenario) -> None:
     cone. Each patch's force then stays on the cone (the return mapping, as the twin's law), the
     plant says it slides, the run goes on, and the summary's sliding fraction is the larger
     nip's share of sliding samples; the compiled loop and the Python loop agree on all of it."""
-    from twin.loop import run_loop
-    from twin.plant_analytic import SampledPlant
-    from twin.report import run_summary
+    from twin.engine.loop import run_loop
+    from twin.outputs.report import run_summary
+    from twin.plants.analytic import SampledPlant
 
     sc = variant(load_paper_robust(), **CREEP, **{"contact.nip_force_n": 1.5})
     plant = SampledPlant(sc)

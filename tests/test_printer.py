@@ -9,8 +9,8 @@ import pytest
 
 from tests.conftest import failed_requirements, variant
 from twin.config import Scenario, load_scenario
-from twin.contact_theory import TYPICAL_ROLLER, bending_rigidity_n_m, operating_point
-from twin.loop import run_analytic, run_mujoco
+from twin.core.contact_theory import TYPICAL_ROLLER, bending_rigidity_n_m, operating_point
+from twin.engine.loop import run_analytic, run_mujoco
 
 CREEP = {"analytic.creep": "linear", "analytic.buckle_convention": "material"}
 

@@ -18,8 +18,8 @@ import pytest
 
 from twin.cli import main
 from twin.config import with_overrides
-from twin.recording import RecordingError, read_recording
-from twin.recording.blocks import rows_block
+from twin.engine.blocks import rows_block
+from twin.outputs.recording import RecordingError, read_recording
 
 RERUN = Path(sys.executable).with_name("rerun")
 
@@ -80,7 +80,7 @@ def test_twin_recording_has_every_channel_and_is_deterministic(
                                                  "right_wheel"}  # fmt: skip
     # Every field the scene and frames send is declared in their schema (Foxglove reads the
     # schema; the hand-written one once omitted five entity fields).
-    from twin.recording import FOXGLOVE_SCHEMAS
+    from twin.outputs.recording import FOXGLOVE_SCHEMAS
 
     entity = FOXGLOVE_SCHEMAS["foxglove.SceneUpdate"]["entities"]["items"]["properties"]
     for message in rec.messages["/scene"]:
@@ -90,7 +90,7 @@ def test_twin_recording_has_every_channel_and_is_deterministic(
     transform = FOXGLOVE_SCHEMAS["foxglove.FrameTransforms"]["transforms"]["items"]["properties"]
     assert all(set(t) <= set(transform) for t in tf)
     # The twin's replay and the analytic one of the same scenario are different recordings.
-    from twin.rerun_view import _recording_id
+    from twin.outputs.rerun_view import _recording_id
 
     assert _run(["run", str(path), "--plant", "analytic", "--out", str(tmp_path / "c")]) == 0
     analytic = read_recording(tmp_path / "c" / "paper.mcap")
@@ -102,8 +102,8 @@ def test_non_finite_values_are_written_as_json_null(tmp_path: Path, paper_text: 
     """JSON has no NaN: a non-finite signal is written as null (a strict parser reads every
     message) and read back as NaN."""
     from twin.config import parse_scenario
-    from twin.loop import analytic_rows, run_analytic
-    from twin.recording import McapRecorder
+    from twin.engine.loop import analytic_rows, run_analytic
+    from twin.outputs.recording import McapRecorder
 
     scenario = parse_scenario(with_overrides(paper_text, {"duration_s": 0.002}))
     rows = list(analytic_rows(run_analytic(scenario)))
@@ -190,7 +190,7 @@ def _start_twin_run(out: Path) -> subprocess.Popen[bytes]:
 
 
 def _staged(out: Path, proc: subprocess.Popen[bytes]) -> Path:
-    """Where a running `twin run` writes its recording (`twin.outdir`, `McapRecorder`)."""
+    """Where a running `twin run` writes its recording (`twin.outputs.outdir`, `McapRecorder`)."""
     return out / f".staging-{proc.pid}" / "paper.mcap.partial"
 
 
@@ -253,8 +253,8 @@ def test_the_recorders_own_copy_equals_the_file_read_back(
     recorder's copy must be exactly what `read_recording` decodes, non-finite values (null)
     included."""
     from twin.config import parse_scenario
-    from twin.loop import analytic_rows, run_analytic, run_mujoco
-    from twin.recording import McapRecorder
+    from twin.engine.loop import analytic_rows, run_analytic, run_mujoco
+    from twin.outputs.recording import McapRecorder
 
     scenario = parse_scenario(with_overrides(paper_text_free, {"duration_s": 0.004}))
     path = tmp_path / "copy.mcap"
@@ -279,8 +279,8 @@ _KILLED_AT_A_BLOCK = """
 import os, signal, sys
 from pathlib import Path
 from twin.config import load_scenario
-from twin.loop import run_mujoco
-from twin.recording import McapRecorder
+from twin.engine.loop import run_mujoco
+from twin.outputs.recording import McapRecorder
 
 who, path = sys.argv[1], Path(sys.argv[2])
 
@@ -312,8 +312,8 @@ def test_a_killed_twin_leaves_its_writer_to_close_everything_it_was_sent(tmp_pat
     incomplete and says why."""
     from mcap.reader import make_reader
 
-    from twin.recording.blocks import BLOCK_SAMPLES
-    from twin.recording.writer import ORPHANED
+    from twin.engine.blocks import BLOCK_SAMPLES
+    from twin.outputs.recording.writer import ORPHANED
 
     partial = _kill_at_the_third_block(tmp_path, "twin")
     deadline = time.monotonic() + 30
@@ -332,7 +332,7 @@ def test_a_killed_twin_leaves_its_writer_to_close_everything_it_was_sent(tmp_pat
 def test_a_kill_of_twin_and_writer_loses_at_most_two_blocks(tmp_path: Path) -> None:
     """SIGKILL of both processes at the third block: the two blocks before it were on disk
     (one block in flight at most), so a torn file still holds at least them."""
-    from twin.recording.blocks import BLOCK_SAMPLES
+    from twin.engine.blocks import BLOCK_SAMPLES
 
     partial = _kill_at_the_third_block(tmp_path, "group")
     rec = read_recording(partial)
@@ -348,8 +348,8 @@ def test_a_failing_writer_process_is_reported_in_the_twin_process(tmp_path: Path
     import errno
 
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.loop import run_mujoco
-    from twin.recording import McapRecorder
+    from twin.engine.loop import run_mujoco
+    from twin.outputs.recording import McapRecorder
 
     (tmp_path / "full.mcap.partial").symlink_to("/dev/full")
     scenario = load_scenario("paper")
@@ -369,8 +369,8 @@ def test_the_writer_process_shares_no_memory_with_the_twin_process(tmp_path: Pat
     the twin would share every page of it, and the loop would copy each page it writes
     first (1.2-3.7 % of the loop, measured against an idle fork)."""
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.loop import run_mujoco
-    from twin.recording import McapRecorder
+    from twin.engine.loop import run_mujoco
+    from twin.outputs.recording import McapRecorder
 
     seen: dict[str, str] = {}
 
@@ -395,7 +395,7 @@ def test_the_writer_process_shares_no_memory_with_the_twin_process(tmp_path: Pat
 
 def _writer_servers(parent: int) -> list[int]:
     """The processes `parent` started that run the writer server, as /proc shows them (its
-    children whose command line starts `twin.recording.server`)."""
+    children whose command line starts `twin.outputs.recording.server`)."""
     found = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -405,15 +405,18 @@ def _writer_servers(parent: int) -> list[int]:
             cmdline = (entry / "cmdline").read_bytes()
         except OSError:  # it ended while we looked
             continue
-        if f"PPid:\t{parent}\n" in status and b"from twin.recording.server import main" in cmdline:
+        if (
+            f"PPid:\t{parent}\n" in status
+            and b"from twin.outputs.recording.server import main" in cmdline
+        ):
             found.append(int(entry.name))
     return found
 
 
 def _record_briefly(path: Path) -> None:
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.loop import analytic_blocks, run_analytic
-    from twin.recording import McapRecorder
+    from twin.engine.loop import analytic_blocks, run_analytic
+    from twin.outputs.recording import McapRecorder
 
     scenario = load_scenario("paper")
     scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
@@ -473,9 +476,9 @@ def test_samples_after_the_close_are_refused(tmp_path: Path) -> None:
     """A sample written to a closed recorder is an error that names the file, not a
     sample lost in silence."""
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.loop import analytic_rows, run_analytic
-    from twin.recording import McapRecorder, RecordingError
-    from twin.recording.blocks import rows_block
+    from twin.engine.blocks import rows_block
+    from twin.engine.loop import analytic_rows, run_analytic
+    from twin.outputs.recording import McapRecorder, RecordingError
 
     scenario = load_scenario("paper")
     scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
@@ -490,7 +493,7 @@ def test_samples_after_the_close_are_refused(tmp_path: Path) -> None:
 def test_the_writer_server_keeps_no_descriptor_of_the_twin(tmp_path: Path) -> None:
     """A descriptor the twin process left inheritable (a library's, say; a lock would be the
     harm) is closed in the server: it holds stdio and its socket only."""
-    from twin.recording import server
+    from twin.outputs.recording import server
 
     leaked = os.open(tmp_path / "lock", os.O_CREAT | os.O_RDWR)
     os.set_inheritable(leaked, True)

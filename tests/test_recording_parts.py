@@ -13,9 +13,9 @@ import pytest
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
-from twin.recording.blocks import pack, unpack
-from twin.recording.chunks import ChunkWriter
-from twin.recording.writer import _JSON, frames
+from twin.engine.blocks import pack, unpack
+from twin.outputs.recording.chunks import ChunkWriter
+from twin.outputs.recording.writer import _JSON, frames
 
 
 def _file(chunks: list[list[tuple[int, int, bytes]]]) -> bytes:

@@ -245,10 +245,10 @@ def test_a_requirement_on_a_run_that_did_not_complete_fails(paper_text: str) -> 
     """A run stopped at 3.4 ms holds its buckle and was never stretched, so far: each of its
     requirements fails all the same, naming where it stopped."""
     from twin.config import parse_scenario
-    from twin.errors import SimulationError
-    from twin.loop import run_analytic
-    from twin.report import run_summary
-    from twin.trajectory import RunResult
+    from twin.core.errors import SimulationError
+    from twin.engine.loop import run_analytic
+    from twin.outputs.report import run_summary
+    from twin.records.trajectory import RunResult
 
     scenario = parse_scenario(paper_text)
     done = run_analytic(scenario)
@@ -267,8 +267,8 @@ def test_a_requirement_on_a_run_that_did_not_complete_fails(paper_text: str) -> 
 def test_a_studys_derived_figures_are_judged_by_the_same_bounds() -> None:
     """`meets` (a study's figures from several runs, the no-slip tolerance on an extrapolated
     divergence) applies each bound as `judge` does on a summary, edges included."""
-    from twin.requirements import Requirement, broken_bound, meets
-    from twin.studies.noslip_cases import NO_SLIP_HOLDS
+    from twin.experiments.studies.noslip_cases import NO_SLIP_HOLDS
+    from twin.records.requirements import Requirement, broken_bound, meets
 
     req = Requirement(name="r", metric="model_divergence.x_m", max=1e-5, min=0.0)
     assert broken_bound(req, 1e-5) == "" and broken_bound(req, 0.0) == ""

@@ -19,7 +19,7 @@ import pytest
 
 from twin.cli import main
 from twin.config import with_overrides
-from twin.outdir import LOCK, MARKER, read_journal
+from twin.outputs.outdir import LOCK, MARKER, read_journal
 
 
 def cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
@@ -109,7 +109,7 @@ def test_a_second_process_into_the_same_directory_fails_at_once(
     out.mkdir()
     holder = subprocess.Popen(
         [sys.executable, "-c",
-         "import sys, time; from twin.outdir import OutputDir\n"
+         "import sys, time; from twin.outputs.outdir import OutputDir\n"
          f"with OutputDir({str(out)!r}, 'run'):\n    print('held', flush=True); time.sleep(30)"],
         stdout=subprocess.PIPE,
     )  # fmt: skip
@@ -282,8 +282,8 @@ def test_workers_beyond_the_cores_are_capped_with_a_warning(
 # ------------------------------------------------------------------------ the verdict
 def test_a_stretched_sheet_is_not_valid(tmp_path: Path, paper_text: str) -> None:
     from twin.config import parse_scenario
-    from twin.loop import run_analytic
-    from twin.report import ignored_keys, run_summary
+    from twin.engine.loop import run_analytic
+    from twin.outputs.report import ignored_keys, run_summary
 
     scenario = parse_scenario(with_overrides(paper_text, {"reference.delta_m": -1e-6}))
     summary = run_summary(run_analytic(scenario))
@@ -413,7 +413,7 @@ def test_spawn_finds_the_viewer_the_package_installed() -> None:
     bin/ need not be on PATH): it is there, and it is Rerun's, at the SDK's version."""
     import rerun
 
-    from twin.rerun_view import viewer_executable
+    from twin.outputs.rerun_view import viewer_executable
 
     viewer = viewer_executable()
     assert viewer is not None and Path(viewer).parent == Path(sys.executable).parent
@@ -483,9 +483,9 @@ def test_figures_are_drawn_by_workers_and_a_failure_names_its_group(
     all there when it returns, and a figure that fails stops the run's publishing with a
     message naming the figures (exit 1), not a worker's traceback."""
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.errors import TwinError
-    from twin.loop import run_mujoco
-    from twin.report import FigureDrawing
+    from twin.core.errors import TwinError
+    from twin.engine.loop import run_mujoco
+    from twin.outputs.report import FigureDrawing
 
     scenario = load_scenario("paper")
     scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
@@ -496,12 +496,12 @@ def test_figures_are_drawn_by_workers_and_a_failure_names_its_group(
     names = {p.name for p in tmp_path.glob("*.png")}
     assert names == {"fig5.png", "fig6.png", "fig7.png", "fig8.png", "slip.png", "buckle.png"}
 
-    import twin.figures
+    import twin.outputs.figures
 
     def broken(*args: object) -> None:
         raise ValueError("no ink")
 
-    monkeypatch.setattr(twin.figures, "twin_figures", broken)  # the workers are forked
+    monkeypatch.setattr(twin.outputs.figures, "twin_figures", broken)  # the workers are forked
     (tmp_path / "again").mkdir()
     with pytest.raises(
         TwinError, match=r"drawing the figures failed: twin figures: ValueError: no ink$"
@@ -516,7 +516,7 @@ def test_a_forked_helper_leaves_what_it_inherited_to_the_twin(tmp_path: Path) ->
     garbage collections do not write to, and so copy, every page it shares with its parent."""
     import gc
 
-    from twin.outdir import release_inherited
+    from twin.outputs.outdir import release_inherited
 
     kept = os.open(tmp_path / "kept", os.O_CREAT | os.O_RDWR)
     dropped = os.open(tmp_path / "lock", os.O_CREAT | os.O_RDWR)

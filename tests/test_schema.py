@@ -1,4 +1,4 @@
-"""The typed tables (`twin.schema`): one declaration checks every table, errors name the key
+"""The typed tables (`twin.core.schema`): one declaration checks every table, errors name the key
 and the value, types are kept, and the summary survives JSON (NaN as null) both ways."""
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ import pytest
 from msgspec import Meta
 
 from twin.config import Scenario
-from twin.errors import ConfigError
-from twin.loop import run_analytic
-from twin.report import run_summary
-from twin.schema import Finite, Positive, Table, convert, json_text, nulls_as_nan
-from twin.summary import Summary
+from twin.core.errors import ConfigError
+from twin.core.schema import Finite, Positive, Table, convert, json_text, nulls_as_nan
+from twin.engine.loop import run_analytic
+from twin.outputs.report import run_summary
+from twin.records.summary import Summary
 
 
 class Inner(Table, frozen=True):

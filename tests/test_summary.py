@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from twin.summary import (
+from twin.records.summary import (
     TWIN_STRETCH_THRESHOLD_M,
     _cubic,
     _refine_root,
@@ -16,7 +16,7 @@ from twin.summary import (
     settling_time,
     summarise,
 )
-from twin.trajectory import Trajectory
+from twin.records.trajectory import Trajectory
 
 
 def test_a_settling_time_is_the_crossing_of_the_band() -> None:

@@ -12,8 +12,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from twin.cli import main
-from twin.errors import ConfigError
-from twin.sweep import parse_spec, plan, run_key, sweep
+from twin.core.errors import ConfigError
+from twin.experiments.sweep import parse_spec, plan, run_key, sweep
 
 SMALL = """
 name = "small"

@@ -13,7 +13,7 @@ import pytest
 
 from twin.cli import main
 from twin.config import Scenario, parse_scenario, with_overrides
-from twin.traction import traction_curve
+from twin.experiments.traction import traction_curve
 
 
 def _scenario(paper: Scenario, k_n: float, speed: float, h: float) -> Scenario:
@@ -82,7 +82,7 @@ def test_a_step_in_creepage_builds_up_over_the_relaxation_length(
     """The issue's acceptance: the response time within 10 % of sigma / V for K 20-1000 N and
     V 0.25-1 m/s, both directions (sigma the roller's 3.2 / 2.5 mm); the steady traction is
     K x creepage within 1 %."""
-    from twin.traction import step_response
+    from twin.experiments.traction import step_response
 
     r = step_response(_scenario(paper, k_n, speed, 1e-4), direction)
     assert r.response_time_s == pytest.approx(r.expected_response_time_s, rel=0.10)
@@ -94,7 +94,7 @@ def test_a_step_in_creepage_builds_up_over_the_relaxation_length(
 def test_the_step_does_not_move_with_impratio_or_the_timestep(paper: Scenario) -> None:
     """For a fixed sigma the response is the same at impratio 1 and 5 (to the bit: the law
     writes the rows impratio would set) and at h / 2 within the lag's own change (h / 4)."""
-    from twin.traction import step_response
+    from twin.experiments.traction import step_response
 
     base = _scenario(paper, 47.0, 0.5, 1e-4)
     runs = [

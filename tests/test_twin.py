@@ -13,14 +13,14 @@ import pytest
 
 from tests.conftest import failed_requirements, solver_creep, variant, with_changes
 from twin.config import Scenario
-from twin.errors import ConfigError, ModelError
-from twin.loop import run_mujoco
-from twin.mjcf import compile_model
-from twin.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, BuckleConvention, NipModel, X, Y
-from twin.names import ModelIds
-from twin.plant_mujoco import MujocoPlant, export_xml
-from twin.sheets import StripSheet
-from twin.summary import summarise, summarise_twin
+from twin.core.errors import ConfigError, ModelError
+from twin.core.model import DELTA, PHI, PHI1, PHI2, TH1, TH2, BuckleConvention, NipModel, X, Y
+from twin.engine.loop import run_mujoco
+from twin.plants.mujoco.mjcf import compile_model
+from twin.plants.mujoco.names import ModelIds
+from twin.plants.mujoco.plant import MujocoPlant, export_xml
+from twin.plants.mujoco.sheets import StripSheet
+from twin.records.summary import summarise, summarise_twin
 
 R, W = 0.020, 25.0  # wheel radius and the scenario's rolling rate V / r
 
@@ -94,11 +94,11 @@ def test_exported_model_loads_alone(paper: Scenario, tmp_path: Path) -> None:
 def test_mjcf_servo_gains_are_the_documented_ones() -> None:
     """models/nips.xml on its own carries the servo gains of models/README.md item 11 in its
     default classes, and they are what `[actuation]` means when it states none (read without
-    MuJoCo, `twin.model_files`); every geom is coloured by a named material."""
+    MuJoCo, `twin.core.model_files`); every geom is coloured by a named material."""
     from types import SimpleNamespace
 
     from twin.config import ActuationConfig
-    from twin.model_files import MODELS_DIR
+    from twin.core.model_files import MODELS_DIR
 
     model = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "nips.xml"))
     defaults = SimpleNamespace(**ActuationConfig().gains())
@@ -315,9 +315,9 @@ def test_shell_validates_the_strips_on_the_paper_scenario(paper: Scenario, paper
 def test_the_midphase_flag_changes_nothing(paper: Scenario) -> None:
     """The model ships with the collision midphase off (a speed choice, models/README.md):
     the twin with it on again gives bitwise the same run."""
-    from twin.guard import build_controller
-    from twin.loop import run_loop
-    from twin.plant_mujoco import MujocoPlant
+    from twin.engine.guard import build_controller
+    from twin.engine.loop import run_loop
+    from twin.plants.mujoco.plant import MujocoPlant
 
     short = msgspec.structs.replace(paper, duration_s=0.02)
     runs = []
@@ -400,11 +400,12 @@ def test_an_unstable_step_leaves_no_log_in_the_working_directory(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """MuJoCo's default handler appends each warning to MUJOCO_LOG.TXT in the working
-    directory; the twin handles them itself (`twin.mjcf.WARNING_TEXTS`), and its error names
+    directory; the twin handles them itself (`twin.plants.mujoco.mjcf.WARNING_TEXTS`), and its
+    error names
     the warning's text."""
     import mujoco
 
-    import twin.mjcf as mjcf
+    import twin.plants.mujoco.mjcf as mjcf
 
     monkeypatch.chdir(tmp_path)
     model = mujoco.MjModel.from_xml_string(

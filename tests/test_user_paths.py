@@ -24,7 +24,7 @@ import pytest
 from tests.test_safety import cli
 from twin.cli import main
 from twin.config import with_overrides
-from twin.recording import read_recording
+from twin.outputs.recording import read_recording
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -549,7 +549,7 @@ def test_sigterm_after_the_loop_still_publishes_the_run(
 ) -> None:
     """A SIGTERM while the replay is built (after the loop, before the publish) is noted: the
     finished run is published whole, not stranded in its staging folder."""
-    import twin.rerun_view as rerun_view
+    import twin.outputs.rerun_view as rerun_view
 
     write = rerun_view.write_rrd
 
@@ -568,8 +568,8 @@ def test_sigterm_after_the_loop_still_publishes_the_run(
 
 def test_a_signal_before_the_first_sample_keeps_the_measured_start() -> None:
     from twin.config import load_scenario
-    from twin.loop import run_analytic
-    from twin.stop import stop_on_signals
+    from twin.engine.loop import run_analytic
+    from twin.engine.stop import stop_on_signals
 
     scenario = load_scenario("paper")
     with stop_on_signals():

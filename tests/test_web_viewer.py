@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.screenshot import DRAWN_PIXELS, chromium, shoot
+from twin.outputs.screenshot import DRAWN_PIXELS, chromium, shoot
 
 ROOT = Path(__file__).resolve().parents[1]
 

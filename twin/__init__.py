@@ -1,10 +1,12 @@
 """nipstwin: a digital twin of a steerable-nips sheet transport.
 
-Subpackages and modules: `twin.model` (the paper's equations), `twin.config` (scenarios),
-`twin.plant_analytic` (eq 17 as a plant), `twin.loop` (runs), `twin.pipeline` (one run from a
-scenario to its outputs: `twin.run`), `twin.summary`, `twin.figures`, `twin.report` (outputs)
+Subpackages and modules: `twin.core.model` (the paper's equations), `twin.config` (scenarios),
+`twin.plants.analytic` (eq 17 as a plant), `twin.engine.loop` (runs), `twin.pipeline` (one run from
+a
+scenario to its outputs: `twin.run`), `twin.records.summary`, `twin.outputs.figures`,
+`twin.outputs.report` (outputs)
 and `twin.cli`. This file imports nothing heavy, so that
-`controllers` can use `twin.model` without pulling in a simulator or plotting.
+`controllers` can use `twin.core.model` without pulling in a simulator or plotting.
 """
 
 from __future__ import annotations

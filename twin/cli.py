@@ -18,18 +18,21 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from twin.budget import BUDGET_GIB, MAX_RUNS, MAX_STEPS
-from twin.compare import ATOL_M, ATOL_RAD, ATOL_RATE
 from twin.config import (
     Scenario,
     load_scenario,
     shipped_scenarios,
 )
-from twin.errors import ConfigError, TwinError, elided
-from twin.outdir import check_output_file
-from twin.progress import Bar
-from twin.report import FIGURES
-from twin.requirements import (
+from twin.core.errors import ConfigError, TwinError, elided
+from twin.core.schema import read_text
+from twin.core.units import si
+from twin.engine.budget import BUDGET_GIB, MAX_RUNS, MAX_STEPS
+from twin.experiments.studies import STUDIES
+from twin.outputs.compare import ATOL_M, ATOL_RAD, ATOL_RATE
+from twin.outputs.outdir import check_output_file
+from twin.outputs.progress import Bar
+from twin.outputs.report import FIGURES
+from twin.records.requirements import (
     VALIDITY,
     check_plant,
     judge,
@@ -38,10 +41,7 @@ from twin.requirements import (
     with_validity,
     write_junit,
 )
-from twin.schema import read_text
-from twin.studies import STUDIES
-from twin.summary import Summary, Verdict
-from twin.units import si
+from twin.records.summary import Summary, Verdict
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_REQUIREMENT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -288,7 +288,7 @@ def _failed(exc: TwinError, what: str) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from twin.pipeline import scenario_for
-    from twin.plant_mujoco import export_xml
+    from twin.plants.mujoco.plant import export_xml
 
     scenario, path = scenario_for(args.scenario), args.file
     try:
@@ -323,8 +323,8 @@ def _twin_rows(summary: Summary) -> list[tuple[str, str]]:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from twin.recording import RecordingError, read_recording
-    from twin.rerun_view import serve, write_rrd
+    from twin.outputs.recording import RecordingError, read_recording
+    from twin.outputs.rerun_view import serve, write_rrd
 
     if args.save is not None:
         check_output_file(args.save, "--save", inputs=[args.file], force=args.force)
@@ -393,7 +393,7 @@ def _study(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from twin.sweep import parse_spec, sweep
+    from twin.experiments.sweep import parse_spec, sweep
 
     shipped = Path(__file__).resolve().parent / "sweeps" / f"{args.spec}.toml"
     if not args.spec.is_file() and shipped.is_file():
@@ -443,7 +443,7 @@ def _sweep_exit(rows: list[dict[str, Any]], fail_on: str) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
-    from twin.recording import RecordingError, read_recording
+    from twin.outputs.recording import RecordingError, read_recording
 
     path = args.file
     try:
@@ -476,9 +476,9 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _traction(args: argparse.Namespace) -> int:
-    """The rig into --out, claimed as `twin run` claims its directory (`twin.outdir`)."""
-    from twin.errors import writing
-    from twin.outdir import OutputDir
+    """The rig into --out, claimed as `twin run` claims its directory (`twin.outputs.outdir`)."""
+    from twin.core.errors import writing
+    from twin.outputs.outdir import OutputDir
     from twin.pipeline import scenario_for
 
     scenario = scenario_for(args.scenario)
@@ -489,7 +489,7 @@ def _traction(args: argparse.Namespace) -> int:
 
 def _traction_rig(scenario: Scenario, direction: str, staging: Path, step: bool,
                   out: Path) -> int:  # fmt: skip
-    from twin.traction import write_step, write_traction
+    from twin.experiments.traction import write_step, write_traction
 
     if step:
         try:
@@ -525,7 +525,7 @@ def _traction_rig(scenario: Scenario, direction: str, staging: Path, step: bool,
 
 
 def _creep_coefficient(args: argparse.Namespace) -> int:
-    from twin.contact_theory import Roller
+    from twin.core.contact_theory import Roller
 
     try:
         roller = Roller(args.radius_m, args.modulus_pa, args.poisson, args.width_m)
@@ -626,7 +626,7 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from twin import compare
+    from twin.outputs import compare
 
     figure = args.figure
     if figure is None and args.junit is not None:

@@ -22,12 +22,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from twin.budget import BUDGET_GIB, MAX_STEPS, Estimate, check_run
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
-from twin.errors import ConfigError
-from twin.outdir import OutputDir, check_output_file, inside
-from twin.summary import Summary
-from twin.trajectory import RunResult, Trajectory, TwinRecord
+from twin.core.errors import ConfigError
+from twin.engine.budget import BUDGET_GIB, MAX_STEPS, Estimate, check_run
+from twin.outputs.outdir import OutputDir, check_output_file, inside
+from twin.records.summary import Summary
+from twin.records.trajectory import RunResult, Trajectory, TwinRecord
 
 PLANTS = ("analytic", "mujoco")
 
@@ -62,7 +62,7 @@ class Run:
     def passed(self) -> bool:
         """The run completed, is valid and met every requirement of its scenario (the
         verdicts of `twin run`'s exit code)."""
-        from twin.requirements import with_validity
+        from twin.records.requirements import with_validity
 
         return all(v.passed for v in with_validity(self.summary.requirements, self.summary))
 
@@ -89,8 +89,8 @@ def prepare(scenario: Scenario, plant: str, budget_gib: float = BUDGET_GIB,
     """Everything checked before a run: the plant's name, the controller's parameters (it is
     built once), the run's size against its budget, the requirements against the plant.
     Returns the estimate; bad input is a `ConfigError`."""
-    from twin.guard import build_controller
-    from twin.requirements import check_plant
+    from twin.engine.guard import build_controller
+    from twin.records.requirements import check_plant
 
     if plant not in PLANTS:
         raise ConfigError(f"plant must be one of {list(PLANTS)}, got {plant!r}")
@@ -135,7 +135,7 @@ def run(
 
 
 def check_report(junit: Path, out: Path | None, force: bool) -> None:
-    """A JUnit path a run may write (`twin.outdir.check_output_file`); inside the run's own
+    """A JUnit path a run may write (`twin.outputs.outdir.check_output_file`); inside the run's own
     directory an .xml name, which no other output of a run has."""
     check_output_file(junit, "--junit", owned=out, force=force)
     if inside(junit, out) and junit.suffix != ".xml":
@@ -147,7 +147,7 @@ def check_report(junit: Path, out: Path | None, force: bool) -> None:
 
 def write_report(done: Run, path: Path) -> None:
     """The run's verdicts (its requirements and its validity) as JUnit XML at `path`."""
-    from twin.requirements import with_validity, write_junit
+    from twin.records.requirements import with_validity, write_junit
 
     summary = done.summary
     suite = f"{summary.scenario} ({summary.plant} plant)"
@@ -157,8 +157,8 @@ def write_report(done: Run, path: Path) -> None:
 
 def _simulate(scenario: Scenario, plant: str, estimate: Estimate, progress: bool,
               sinks: list[Any]) -> RunResult:  # fmt: skip
-    from twin.loop import analytic_blocks, run_analytic, run_mujoco
-    from twin.progress import Progress, ProgressSink
+    from twin.engine.loop import analytic_blocks, run_analytic, run_mujoco
+    from twin.outputs.progress import Progress, ProgressSink
 
     if plant == "analytic":
         result = run_analytic(scenario)
@@ -173,7 +173,7 @@ def _simulate(scenario: Scenario, plant: str, estimate: Estimate, progress: bool
 
 
 def _in_memory(scenario: Scenario, plant: str, estimate: Estimate, progress: bool) -> Run:
-    from twin.report import run_summary
+    from twin.outputs.report import run_summary
 
     result = _simulate(scenario, plant, estimate, progress, [])
     return Run(result, run_summary(result), None)
@@ -182,11 +182,11 @@ def _in_memory(scenario: Scenario, plant: str, estimate: Estimate, progress: boo
 def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
                   figures: str, force: bool, progress: bool,
                   report: Path | None) -> Run:  # fmt: skip
-    from twin.errors import published_name, writing
-    from twin.recording import McapRecorder, server
-    from twin.report import FigureDrawing, write_records
-    from twin.rerun_view import write_rrd
-    from twin.stop import stop_on_signals
+    from twin.core.errors import published_name, writing
+    from twin.engine.stop import stop_on_signals
+    from twin.outputs.recording import McapRecorder, server
+    from twin.outputs.report import FigureDrawing, write_records
+    from twin.outputs.rerun_view import write_rrd
 
     server.start()  # the recording's writer server boots while the rest is imported
     # SIGINT and SIGTERM are noted from the claim to the publish: the loop ends at the next

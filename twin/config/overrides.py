@@ -10,7 +10,7 @@ from typing import Any
 
 import tomli_w
 
-from twin.errors import ConfigError
+from twin.core.errors import ConfigError
 
 
 @dataclass(frozen=True)

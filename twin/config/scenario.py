@@ -1,8 +1,8 @@
 """Scenarios: TOML files checked into typed, frozen tables, one per concern.
 
-Each section of a scenario is declared once below, as a `twin.schema.Table`: its keys, their
+Each section of a scenario is declared once below, as a `twin.core.schema.Table`: its keys, their
 types and bounds, and their defaults. `parse_scenario` checks the whole file against the
-declarations (`twin.schema.convert`: unknown keys, missing keys, wrong types and out-of-range
+declarations (`twin.core.schema.convert`: unknown keys, missing keys, wrong types and out-of-range
 values raise `ConfigError` naming the key and the value), then the rules that tie keys of
 different sections together (`_cross_checks`). Degrees appear only here (``phi_deg``);
 everything past this module reads SI (`InitialState.phi_rad`, `ReferenceSection.trajectory()`).
@@ -22,10 +22,9 @@ import msgspec
 from msgspec import Meta
 
 from twin.config.overrides import apply_overrides, dump_toml
-from twin.errors import ConfigError, elided
-from twin.model import BuckleConvention, NipModel, Reference
-from twin.requirements import Requirement, check_requirements
-from twin.schema import (
+from twin.core.errors import ConfigError, elided
+from twin.core.model import BuckleConvention, NipModel, Reference
+from twin.core.schema import (
     AngleDeg,
     Finite,
     NonNegative,
@@ -36,6 +35,7 @@ from twin.schema import (
     parse_toml,
     read_text,
 )
+from twin.records.requirements import Requirement, check_requirements
 
 #: Scenarios shipped with the package, loadable by name.
 SCENARIO_PACKAGE = "twin.scenarios"
@@ -92,7 +92,7 @@ class AnalyticSettings(Table, frozen=True):
     #: law inside the ODE with its DSC filter (only `controller.kind = "paper"`).
     loop: Literal["sampled", "continuous"] = "sampled"
     #: "none": the paper's no-slip model; "linear": each nip creeps by the twin's law (the
-    #: first-order law of rolling contact inside the cone mu N, `twin.plant_analytic`), the
+    #: first-order law of rolling contact inside the cone mu N, `twin.plants.analytic`), the
     #: sheet a rigid body and its buckle a mode of its own; sampled loop only.
     creep: Literal["none", "linear"] = "none"
     #: The buckle mode's mass and damping against the ruck theory's (`ruck_mass_kg`, the ruck
@@ -114,7 +114,7 @@ class CreepMode(enum.Enum):
 
 
 class SheetKind(enum.Enum):
-    STRIPS = "strips"  # rigid strips hinged along the travel direction (twin/sheets/strips.py)
+    STRIPS = "strips"  # rigid strips hinged along travel (twin/plants/mujoco/sheets/strips.py)
     SHELL = "shell"  # a flexcomp dim=2 shell, elastic2d bending and stretching (sheets/shell.py)
 
 
@@ -192,12 +192,13 @@ class ContactConfig(Table, frozen=True):
     #: Soft-contact time constant of the nips and the platen; MuJoCo needs >= 2 timesteps.
     contact_timeconst_s: Positive = 2e-4
     #: How a nip creeps: "physical", the first-order law of rolling contact, (sigma / V) dF/dt
-    #: + F = K x creepage up to the cone mu N (`twin.nip_law`, realised in MuJoCo's friction
+    #: + F = K x creepage up to the cone mu N (`twin.plants.mujoco.nip_law`, realised in MuJoCo's
+    #: friction
     #: rows); "solver", MuJoCo's own soft friction, kept as the comparison (models/README.md,
     #: "Nip creep").
     creep: CreepMode = CreepMode.PHYSICAL
     #: K of one nip, N per unit creepage, along and across the wheel's heading. None: a typical
-    #: rubber roller (twin.contact_theory.TYPICAL_ROLLER) at this scenario's nip_force_n.
+    #: rubber roller (twin.core.contact_theory.TYPICAL_ROLLER) at this scenario's nip_force_n.
     creep_coefficient_along_n: Positive | None = None
     creep_coefficient_across_n: Positive | None = None
     #: sigma of one nip, m: the distance rolled while the traction builds up to 1 - 1/e of a
@@ -219,7 +220,7 @@ class ContactConfig(Table, frozen=True):
 
     def creep_coefficients_n(self) -> tuple[float, float]:
         """(K_along, K_across) of one nip: the scenario's, or the typical roller's at its load."""
-        from twin.contact_theory import TYPICAL_ROLLER
+        from twin.core.contact_theory import TYPICAL_ROLLER
 
         along, across = TYPICAL_ROLLER.creep_coefficients_n(self.nip_force_n)
         return (
@@ -230,7 +231,7 @@ class ContactConfig(Table, frozen=True):
     def relaxation_lengths_m(self) -> tuple[float, float]:
         """(sigma_along, sigma_across) of one nip: the scenario's, or the typical roller's at
         its load."""
-        from twin.contact_theory import TYPICAL_ROLLER
+        from twin.core.contact_theory import TYPICAL_ROLLER
 
         along, across = TYPICAL_ROLLER.relaxation_lengths_m(self.nip_force_n)
         return (
@@ -253,7 +254,8 @@ class SimulationConfig(Table, frozen=True):
     cone: Literal["elliptic", "pyramidal"] = "elliptic"
     #: None: 100 for solver creep (keeps its creep small), 1 for physical creep. Physical creep
     #: does not depend on it: the nip law sets its friction rows' regularisation itself
-    #: (`twin.nip_law`); it then only affects contacts with friction other than the nips (none).
+    #: (`twin.plants.mujoco.nip_law`); it then only affects contacts with friction other than the
+    #: nips (none).
     impratio: Annotated[float, Meta(ge=1.0, le=1.7976931348623157e308)] | None = None
     solver: Literal["Newton", "CG", "PGS"] = "Newton"
     iterations: Annotated[int, Meta(ge=1, le=10000)] = 50
@@ -277,7 +279,7 @@ class ActuationConfig(Table, frozen=True):
 
     def gains(self) -> dict[str, float]:
         """Every gain as the run uses it: the stated ones, the model's for the rest."""
-        from twin.model_files import mechanism_gains
+        from twin.core.model_files import mechanism_gains
 
         return {key: value if (value := getattr(self, key)) is not None else model
                 for key, model in mechanism_gains().items()}  # fmt: skip
@@ -345,7 +347,8 @@ class Scenario(Table, frozen=True):
 
 
 #: Integrators under which MuJoCo solves with the friction rows' regularisation and reference
-#: that the physical creep law writes after `mj_step1` (`twin.nip_law`; MuJoCo 4's "discrete"
+#: that the physical creep law writes after `mj_step1` (`twin.plants.mujoco.nip_law`; MuJoCo 4's
+#: "discrete"
 #: recomputes them inside `mj_step2`).
 PHYSICAL_CREEP_INTEGRATORS = ("implicitfast", "Euler")
 #: Solvers that read the rows the law writes (PGS solves on J M^-1 J' + R, assembled inside
@@ -398,7 +401,7 @@ def _cross_checks(s: Scenario) -> None:
             f"sheet.kind = 'shell' needs contact.creep = 'solver' and simulation.integrator = "
             f"'discrete' (got {contact.creep.value!r}, {sim.integrator!r}): MuJoCo 4 integrates "
             f"flex elasticity only under 'discrete' (or explicitly), and the shell's sparse "
-            f"constraint Jacobian cannot carry the physical creep law (twin/nips.py)"
+            f"constraint Jacobian cannot carry the physical creep law (twin/plants/mujoco/nips.py)"
         )
     if contact.creep is CreepMode.PHYSICAL:
         if sim.integrator not in PHYSICAL_CREEP_INTEGRATORS:

@@ -1,0 +1,382 @@
+"""The analytic closed loop, compiled: eq 17 driven by the paper's law, plus its DSC filter.
+
+State ``X = [p (0:8), pdot (8:16), z (16:18)]`` (z: the DSC filter state, eq 24). The
+right-hand side is composed of the model's and the controller's kernels, which numba compiles
+into one function (`register_jitable`); the RK4 loop over it is compiled too, so a 0.4 s run
+of 1600 steps costs about a millisecond instead of the ~60 ms of the same arithmetic
+interpreted by CPython.
+
+The plant's geometry and buckle convention (`plant`) are passed apart from the controller's
+parameters (`PaperController.params`), so a controller built on one convention can drive a
+plant with the other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+from numba.extending import register_jitable
+from numpy.typing import NDArray
+
+from controllers.creep_robust import N_OBSERVER, N_ROBUST, robust_start, robust_update
+from controllers.interface import KernelSpec
+from controllers.paper import (
+    MIN_ROLLING_SPEED_M_S,
+    PaperController,
+    paper_law,
+    sampled_law,
+    singular_error,
+)
+from twin.core.errors import ConfigError, SimulationError
+from twin.core.kernel import use_source_keyed_cache
+from twin.core.model import DELTA, PHI1, PHI2, TH1, TH2, NipModel, eq17_top
+
+# Importing the analytic plant tells numba of every kernel defined so far (`twin.core.kernel`).
+from twin.plants.analytic import N_SLIP, sampled_advance, sampled_rates
+
+use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
+
+FloatArray = NDArray[np.float64]
+N_CLOSED_LOOP = 18
+# The compiled functions below carry no annotations: numba infers their types from the call.
+
+#: Status codes of the compiled functions.
+OK, WHEEL1_SINGULAR, WHEEL2_SINGULAR, NON_FINITE, COLLAPSED = 0, 1, 2, 3, 4
+
+
+@register_jitable
+def closed_loop_derivative(plant, params, t, s, out):
+    """Write dX/dt at (t, s) into out; return a status (OK, or which wheel stopped rolling).
+
+    plant = (b, r, sigma) of the plant; params = `PaperController.params`; s: the 18 states
+    (a list of floats from Python, an array in compiled code).
+    """
+    p, pdot = s[0:8], s[8:16]
+    r_ctl = params[1]
+    if not r_ctl * abs(pdot[TH1]) >= MIN_ROLLING_SPEED_M_S:  # also catches nan
+        return WHEEL1_SINGULAR
+    if not r_ctl * abs(pdot[TH2]) >= MIN_ROLLING_SPEED_M_S:
+        return WHEEL2_SINGULAR
+    if not 2.0 * plant[0] + p[DELTA] > 0.0:  # the paper between the nips has zero length
+        return COLLAPSED
+    c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
+    c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
+    law = paper_law(params, t, p, pdot, s[16], s[17], c1, s1, c2, s2, 0.0, 0.0, 0.0, 0.0)
+    top = eq17_top(plant[0], plant[1], plant[2], p, pdot, law[0], law[1], c1, s1, c2, s2)
+    for i in range(8):
+        out[i] = pdot[i]
+    for i in range(4):
+        out[8 + i] = top[i]
+        out[12 + i] = law[i]  # J eta_dot = u (eq 14)
+    out[16] = law[10]  # the filter's rate (eq 24)
+    out[17] = law[11]
+    return OK
+
+
+@numba.njit(cache=True)
+def _derivative(plant, params, t, x):
+    out = np.empty(N_CLOSED_LOOP)
+    status = closed_loop_derivative(plant, params, t, x, out)
+    return out, status
+
+
+@numba.njit(cache=True)
+def _crossed_zero(x, stage):
+    """Which wheel's rolling speed changed sign between the step's start and a stage (0: none).
+
+    N is singular at zero speed; RK4 would step across that infinity unnoticed.
+    """
+    for k in range(2):
+        if x[8 + TH1 + k] * stage[8 + TH1 + k] <= 0.0:
+            return WHEEL1_SINGULAR + k
+    return OK
+
+
+@numba.njit(cache=True)
+def _rk4(plant, params, x0, n_steps, h):
+    """Fixed-step RK4; returns (states (n_steps + 1, 18), status, steps done, t and X of the
+    offending stage).
+
+    On a non-OK status the states are valid up to the last completed step (rows
+    0..steps done) and the offending stage is reported for the error message.
+    """
+    n = x0.shape[0]
+    states = np.empty((n_steps + 1, n))
+    states[0] = x0
+    k = np.empty((4, n))
+    stage = np.empty(n)
+    x = x0.copy()
+    offsets = (0.0, 0.5, 0.5, 1.0)  # c_i of the classical tableau; a_i,i-1 = c_i
+    for i in range(n_steps):
+        t = i * h
+        for s in range(4):
+            if s == 0:
+                stage[:] = x
+            else:
+                for j in range(n):
+                    stage[j] = x[j] + offsets[s] * h * k[s - 1, j]
+                crossed = _crossed_zero(x, stage)
+                if crossed != OK:
+                    return states, crossed, i, t + offsets[s] * h, stage.copy()
+            status = closed_loop_derivative(plant, params, t + offsets[s] * h, stage, k[s])
+            if status != OK:
+                return states, status, i, t + offsets[s] * h, stage.copy()
+        finite = True
+        for j in range(n):
+            x[j] += h / 6.0 * (k[0, j] + 2.0 * (k[1, j] + k[2, j]) + k[3, j])
+            finite = finite and math.isfinite(x[j])
+        if not finite:
+            return states, NON_FINITE, i, t + h, x.copy()
+        crossed = _crossed_zero(states[i], x)
+        if crossed != OK:
+            return states, crossed, i, t + h, x.copy()
+        states[i + 1] = x
+    return states, OK, n_steps, n_steps * h, x.copy()
+
+
+class ClosedLoop:
+    """The paper's controller on the analytic plant `plant_model` (by default its own)."""
+
+    def __init__(self, controller: PaperController, plant_model: NipModel | None = None) -> None:
+        md = controller.model if plant_model is None else plant_model
+        self.controller = controller
+        # Arrays, not tuples: numba checks a tuple argument's type element by element at every
+        # call from Python (~100 us for 20 floats), an array's in well under a microsecond.
+        self.plant = np.array([md.nip_half_span_m, md.wheel_radius_m, md.sigma])
+        self.params = np.array(controller.params)
+
+    def rhs(self, t: float, x: FloatArray) -> FloatArray:
+        """dX/dt (compiled), for other integrators (e.g. scipy's solve_ivp)."""
+        out, status = _derivative(self.plant, self.params, t, x)
+        if status != OK:
+            self._raise(status, float(t), np.asarray(x, dtype=float))
+        return out
+
+    def _raise(self, status: int, t: float, x: FloatArray) -> None:
+        if status in (WHEEL1_SINGULAR, WHEEL2_SINGULAR):
+            wheel = 1 if status == WHEEL1_SINGULAR else 2
+            speed = float(x[8 + TH1 + wheel - 1])
+            raise singular_error(wheel, f"th{wheel}dot reached zero (then {speed:.3g} rad/s)", t)
+        if status == COLLAPSED:
+            raise SimulationError(
+                f"delta = {x[DELTA]:.4g} m reached -2b: the sheet between the nips has no "
+                f"length left (eqs 9-12 divide by 2b + delta)",
+                time_s=t,
+            )
+        raise SimulationError("the closed-loop state became non-finite", time_s=t)
+
+    def integrate_rk4(self, x0: FloatArray, n_steps: int, step_s: float) -> FloatArray:
+        """States at i * step_s, i = 0..n_steps, shape (n_steps + 1, 18).
+
+        A wheel that stops rolling raises `SingularControlError`; a non-finite state or
+        delta <= -2b raises `SimulationError`; either carries the states up to the last good step as
+        ``exc.partial_states``.
+        """
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        states, status, n_done, t_fail, x_fail = _rk4(
+            self.plant, self.params, x0, int(n_steps), float(step_s)
+        )
+        if status == OK:
+            return states
+        try:
+            self._raise(int(status), float(t_fail), x_fail)
+        except SimulationError as exc:
+            exc.partial_states = states[: n_done + 1].copy()  # type: ignore[attr-defined]
+            raise
+        raise AssertionError("unreachable")  # _raise always raises
+
+
+# ------------------------------------------------------------------- the sampled fast path
+#: Built-in laws the compiled sampled loop runs.
+LAW_PAPER, LAW_CREEP_ROBUST = 0, 1
+#: Signals the compiled loop records per sample: the paper's 12, then the creep-robust 14.
+N_PAPER_SIGNALS, N_ROBUST_SIGNALS = 12, 14
+
+
+@register_jitable
+def law_sample(
+    law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral, u, sig
+):
+    """One sample of a built-in law, compiled: exactly the arithmetic of its Python
+    controller's `step` (`controllers.paper.sampled_law`, `controllers.creep_robust.
+    robust_update`), with its checks. Sample i at time t of the measured (p, pdot): writes the
+    command into u (4) and the signals into sig (the `law_signal_names` layout); z (2, the DSC
+    filter), observer and integral (`N_OBSERVER` and 4: the creep-robust law's) and last_rates
+    (2, the rolling rates of the last sample) are the law's state, advanced in place. Returns OK,
+    WHEEL1_SINGULAR or WHEEL2_SINGULAR (the caller checks that u is finite)."""
+    r = params[1]
+    if not r * abs(pdot[TH1]) >= MIN_ROLLING_SPEED_M_S:
+        return WHEEL1_SINGULAR
+    if not r * abs(pdot[TH2]) >= MIN_ROLLING_SPEED_M_S:
+        return WHEEL2_SINGULAR
+    if i > 0:  # a sign change between samples crossed N's singularity
+        if pdot[TH1] * last_rates[0] <= 0.0:
+            return WHEEL1_SINGULAR
+        if pdot[TH2] * last_rates[1] <= 0.0:
+            return WHEEL2_SINGULAR
+    last_rates[0], last_rates[1] = pdot[TH1], pdot[TH2]
+    if i == 0:  # reset: docs/model.md, correction 16, and the observer starts on w(0)
+        c1, s1 = math.cos(p[PHI1]), math.sin(p[PHI1])
+        c2, s2 = math.cos(p[PHI2]), math.sin(p[PHI2])
+        start = paper_law(params, t, p, pdot, 0.0, 0.0, c1, s1, c2, s2, 0.0, 0.0, 0.0, 0.0)
+        z[0], z[1] = start[8], start[9]
+        robust_start(params, p, pdot, observer, integral)
+    a = (0.0, 0.0, 0.0, 0.0)
+    if law == LAW_CREEP_ROBUST:
+        extra = robust_update(params, robust, t, p, pdot, observer, integral, period)
+        a = (extra[0], extra[1], extra[2], extra[3])
+        for j in range(4):
+            sig[12 + j] = extra[6 + j]  # w
+            sig[16 + j] = observer[j]  # w, low-passed
+        sig[20] = extra[4]  # gamma
+        sig[21] = extra[5]  # k_a
+        sig[22:26] = integral
+    out = sampled_law(params, t, p, pdot, z[0], z[1], period, a[0], a[1], a[2], a[3])
+    for j in range(4):
+        u[j] = out[j]
+    for j in range(4):
+        sig[j] = out[6 + j]  # v
+    sig[4], sig[5] = out[10], out[11]  # phibar_dot
+    sig[6], sig[7] = z[0], z[1]  # z before the update
+    sig[8], sig[9] = out[12], out[13]  # the filter's rate over the period
+    sig[10], sig[11] = out[14], out[15]  # S
+    z[0], z[1] = out[4], out[5]
+    return OK
+
+
+@numba.njit(cache=True)
+def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
+    """A built-in law on the sampled analytic plant, compiled: exactly the arithmetic of
+    `twin.engine.loop.run_loop` with the Python controller (`law_sample`,
+    `twin.plants.analytic.sampled_advance`).
+
+    Returns (p (n+1, 8), pdot (n+1, 8), u (n+1, 4), signals (n+1, k), sliding (n+1, 2),
+    status, samples done, time of the failure)."""
+    n_sig = N_PAPER_SIGNALS + (N_ROBUST_SIGNALS if law == LAW_CREEP_ROBUST else 0)
+    ps = np.empty((n_steps + 1, 8))
+    pdots = np.empty((n_steps + 1, 8))
+    us = np.empty((n_steps + 1, 4))
+    sig = np.empty((n_steps + 1, n_sig))
+    slides = np.zeros((n_steps + 1, 2), dtype=np.bool_)
+    s = s0.copy()
+    u = np.zeros(4)
+    rates = np.empty(s.shape[0])
+    slip = np.empty(N_SLIP)
+    z = np.zeros(2)
+    last_rates = np.zeros(2)
+    observer = np.zeros(N_OBSERVER)
+    integral = np.zeros(4)
+    for i in range(n_steps + 1):
+        t = i * period
+        status = sampled_rates(plant, s, u, rates, slip)
+        if status != OK:
+            return ps, pdots, us, sig, slides, PLANT_STATUS + status, i, t
+        p = s[0:8]
+        pdot = np.empty(8)
+        pdot[0:4] = rates[0:4]
+        pdot[4:8] = rates[4:8]  # the wheels as they turn (`sampled_rates`)
+        status = law_sample(
+            law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral, u, sig[i]
+        )
+        if status != OK:
+            return ps, pdots, us, sig, slides, status, i, t
+        ps[i] = p
+        slides[i, 0], slides[i, 1] = slip[4] > 0.0, slip[5] > 0.0
+        pdots[i] = pdot
+        us[i] = u
+        if i == n_steps:
+            break
+        status, sub = sampled_advance(plant, s, u, period, n_sub)
+        if status != OK:
+            return (
+                ps,
+                pdots,
+                us,
+                sig,
+                slides,
+                PLANT_STATUS + status,
+                i + 1,
+                t + period * sub / n_sub,
+            )
+    return ps, pdots, us, sig, slides, OK, n_steps + 1, n_steps * period
+
+
+#: Plant statuses are reported offset by this, apart from the controller's.
+PLANT_STATUS = 10
+
+
+def sampled_fast(controller: Any, plant_params: FloatArray, s0: FloatArray,
+                 n_steps: int, period_s: float, n_sub: int) -> tuple[Any, ...]:  # fmt: skip
+    """Run `_sampled_loop` for a built-in controller; returns (p, pdot, u, signals dict,
+    sliding (n, 2), status, failure time)."""
+    compiled = compiled_law(controller)
+    assert compiled is not None, "sampled_fast runs a controller with a compiled law"
+    ps, pdots, us, sig, slides, status, done, t_fail = _sampled_loop(
+        compiled.law, compiled.params, compiled.extra, plant_params,
+        np.ascontiguousarray(s0, dtype=float), int(n_steps), float(period_s), int(n_sub),
+    )  # fmt: skip
+    signals = compiled.signals(sig[:done])
+    if done < len(ps):  # a failed run: its rows so far, not views of the whole tables
+        ps, pdots, us = ps[:done].copy(), pdots[:done].copy(), us[:done].copy()
+        slides = slides[:done].copy()
+    return ps, pdots, us, signals, slides, int(status), t_fail
+
+
+#: The laws `law_sample` implements, by `KernelSpec.law`, with the signal width each writes.
+LAWS = {"paper": (LAW_PAPER, N_PAPER_SIGNALS),
+        "creep-robust": (LAW_CREEP_ROBUST, N_PAPER_SIGNALS + N_ROBUST_SIGNALS)}  # fmt: skip
+#: The state `law_sample` advances, and its sizes (`KernelSpec.state_sizes` may omit a part
+#: its law does not use).
+LAW_STATE = {"z": 2, "last_rates": 2, "observer": N_OBSERVER, "integral": 4}
+
+
+@dataclass(frozen=True)
+class CompiledLaw:
+    """A controller's `KernelSpec` as the compiled loops take it: the law's number and its
+    parameters as arrays, checked against what `law_sample` implements."""
+
+    spec: KernelSpec
+    law: int
+    params: FloatArray
+    extra: FloatArray
+
+    @property
+    def signal_width(self) -> int:
+        return self.spec.signal_width
+
+    def signals(self, sig: FloatArray) -> dict[str, FloatArray]:
+        """The named signals of `law_sample`'s rows (n, width), as the controller's own
+        `step` names and shapes them."""
+        out: dict[str, FloatArray] = {}
+        start = 0
+        for name, width in self.spec.signals:
+            stop = start + max(width, 1)
+            out[name] = sig[:, start].copy() if width == 0 else sig[:, start:stop].copy()
+            start = stop
+        return out
+
+
+def compiled_law(controller: Any) -> CompiledLaw | None:
+    """The controller's law for the compiled loops (`kernel()`, `KernelSpec`); None for a
+    controller that offers none (it is called every period). A spec the compiled loops do
+    not implement is a `ConfigError` that names it."""
+    kernel = getattr(controller, "kernel", None)
+    spec = kernel() if callable(kernel) else None
+    if spec is None:
+        return None
+    if spec.law not in LAWS:
+        raise ConfigError(f"compiled law {spec.law!r} is not one the compiled loops implement "
+                          f"({list(LAWS)})")  # fmt: skip
+    law, width = LAWS[spec.law]
+    sizes = {**LAW_STATE, **spec.state_sizes}
+    if sizes != LAW_STATE or spec.signal_width != width:
+        raise ConfigError(
+            f"compiled law {spec.law!r}: state {dict(spec.state_sizes)} and {spec.signal_width} "
+            f"signal values, but the compiled law advances {LAW_STATE} and writes {width}"
+        )
+    return CompiledLaw(spec, law, np.array(spec.params, dtype=float),
+                       np.array(spec.extra or (0.0,) * N_ROBUST, dtype=float))  # fmt: skip

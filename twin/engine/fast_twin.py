@@ -1,0 +1,759 @@
+"""The MuJoCo twin's fast path: the per-period work of `twin.plants.mujoco.plant.MujocoPlant` (servo
+targets, the nip rows and their creep law, the nip forces, the contact velocities, the health
+check, the measurement of the sheet, the side-by-side kinematics and the row of every sample)
+compiled by numba over the MjData arrays, with the built-in controllers' laws compiled too
+(`twin.engine.closed_loop.law_sample`). Python only orders the calls: per physics step `mj_step2`,
+`mj_step1` and `mj_referenceConstraint`, and two kernels.
+
+`MujocoPlant` stays the reference: it sets the run up (settling, the creep law's impratio,
+the side-by-side's start) and is what this path is tested equal to on every recorded field
+(`tests/test_fast_twin.py`, to 1e-9). Its Python is the specification; each kernel here says
+which method it follows, in the same order of arithmetic.
+
+Scope: the strip sheet (the shell sheet's flex measurement runs on the reference path). A
+controller that is not built in runs through the same loop in Python (`GuardedController`):
+only its own step is then Python.
+
+Samples go into a preallocated table (`SampleTable`); the sinks receive it in blocks
+(`write_block`; `twin.engine.blocks.block_samples`), so that recording happens off the
+per-period path.
+"""
+
+from __future__ import annotations
+
+import copy
+import enum
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers.creep_robust import N_OBSERVER
+from controllers.interface import Controller, Observation
+from twin.config import Scenario
+from twin.core.errors import ModelError, SimulationError
+from twin.core.kernel import use_source_keyed_cache
+from twin.core.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
+from twin.engine.blocks import block_samples
+from twin.engine.closed_loop import OK as LAW_OK
+from twin.engine.closed_loop import (
+    WHEEL1_SINGULAR,
+    CompiledLaw,
+    compiled_law,
+    law_sample,
+)
+from twin.engine.guard import GuardedController, n_steps_for
+from twin.engine.stop import check_stop, step_budget
+from twin.plants.mujoco import nip_law
+from twin.plants.mujoco.nips import LOST_CONTACT_FRACTION, MAX_ROWS, SLIDING_FRACTION
+from twin.plants.mujoco.plant import MujocoPlant, advance_targets
+from twin.plants.mujoco.sheets import StripSheet
+from twin.plants.mujoco.sheets.layout import missing
+from twin.records.trajectory import RunResult, Trajectory
+
+use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
+
+FloatArray = NDArray[np.float64]
+
+
+class Status(enum.IntEnum):
+    """What a kernel reports (a compiled kernel cannot raise); `FastTwin._raise` turns each
+    into the error the reference plant raises."""
+
+    OK = 0
+    BAD_CONDIM = 1  # a wheel-sheet contact with condim != 3
+    TOO_MANY_ROWS = 2  # more wheel-sheet contacts than `twin.plants.mujoco.nips.MAX_ROWS`
+    NO_SHEET_AT_NIP1 = 3  # no strip under the nip's point
+    NO_SHEET_AT_NIP2 = 4
+    WARNING = 5  # MuJoCo reported a warning (an unstable step)
+    NON_FINITE_STATE = 6
+
+
+# idx rows (two columns, nip 1 and nip 2): the model's ids the kernels index with.
+(I_WHEEL_GEOM, I_STEER_QPOS, I_ROLL_QPOS, I_ROLL_DOF, I_STEER_DOF, I_WHEEL_BODY, I_DRIVE,
+ I_STEER, I_STEER_RATE, I_DRIVE_TORQUE, I_STEER_TORQUE) = range(11)  # fmt: skip
+# prm: the run's constants.
+(P_H, P_R, P_MU, P_NIP_FORCE, P_K_ALONG, P_K_ACROSS, P_B, P_DRAG, P_PHYSICAL, P_WIDTH,
+ P_HALF_LENGTH, P_THICKNESS, P_SIGMA, P_PERIOD, P_C_LOCAL) = range(15)  # fmt: skip
+N_PRM = P_C_LOCAL + 3
+# ist: the integer state: the strip last found under each nip (`StripSheet._locate`'s hint).
+S_HINT = 0
+#: The twin's columns of a table row, declared once, in order: `MujocoPlant.sample`'s fields,
+#: then p, pdot and time (name, width); `TWIN_COLUMNS` gives each its (start, stop).
+_LAYOUT = (
+    ("normal_force_n", 2), ("slip_along_m_s", 2), ("slip_across_m_s", 2), ("slip_ratio", 2),
+    ("sliding", 2), ("friction_force_n", 2), ("traction_along_n", 2), ("traction_across_n", 2),
+    ("lost_contact", 2), ("buckle_height_m", 1), ("constraint_residual", 4),
+    ("analytic_p", 4), ("reconstruction_p", 4), ("p", 8), ("pdot", 8), ("time_s", 1),
+)  # fmt: skip
+_STARTS = [sum(width for _, width in _LAYOUT[:i]) for i in range(len(_LAYOUT) + 1)]
+TWIN_COLUMNS: dict[str, tuple[int, int]] = {
+    name: (_STARTS[i], _STARTS[i + 1]) for i, (name, _) in enumerate(_LAYOUT)
+}
+N_COLUMNS = _STARTS[-1]
+# Each column's start, as the kernels index a row (compile-time constants for numba).
+C_NORMAL = TWIN_COLUMNS["normal_force_n"][0]
+C_SLIP_ALONG = TWIN_COLUMNS["slip_along_m_s"][0]
+C_SLIP_ACROSS = TWIN_COLUMNS["slip_across_m_s"][0]
+C_SLIP_RATIO = TWIN_COLUMNS["slip_ratio"][0]
+C_SLIDING = TWIN_COLUMNS["sliding"][0]
+C_FRICTION = TWIN_COLUMNS["friction_force_n"][0]
+C_TRACTION_ALONG = TWIN_COLUMNS["traction_along_n"][0]
+C_TRACTION_ACROSS = TWIN_COLUMNS["traction_across_n"][0]
+C_LOST = TWIN_COLUMNS["lost_contact"][0]
+C_HEIGHT = TWIN_COLUMNS["buckle_height_m"][0]
+C_RESIDUAL = TWIN_COLUMNS["constraint_residual"][0]
+C_ANALYTIC = TWIN_COLUMNS["analytic_p"][0]
+C_RECONSTRUCTION = TWIN_COLUMNS["reconstruction_p"][0]
+C_P = TWIN_COLUMNS["p"][0]
+C_PDOT = TWIN_COLUMNS["pdot"][0]
+C_TIME = TWIN_COLUMNS["time_s"][0]
+_SCALARS = ("buckle_height_m", "time_s")
+_BOOLS = ("sliding", "lost_contact")
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+# ------------------------------------------------------------------------ small helpers
+@_jit
+def _body_velocity(cvel, xpos, subtree_com, rootid, body, out):
+    """`mj_objectVelocity(mjOBJ_BODY, body, flg_local=0)`: (angular, linear at xpos)."""
+    root = rootid[body]
+    dx = xpos[body, 0] - subtree_com[root, 0]
+    dy = xpos[body, 1] - subtree_com[root, 1]
+    dz = xpos[body, 2] - subtree_com[root, 2]
+    wx, wy, wz = cvel[body, 0], cvel[body, 1], cvel[body, 2]
+    out[0], out[1], out[2] = wx, wy, wz
+    out[3] = cvel[body, 3] - (dy * wz - dz * wy)
+    out[4] = cvel[body, 4] - (dz * wx - dx * wz)
+    out[5] = cvel[body, 5] - (dx * wy - dy * wx)
+
+
+@_jit
+def _point_velocity(cvel, xpos, subtree_com, rootid, body, px, py, pz, vel6, out):
+    """`StripSheet.point_velocity`: the body's velocity at a world point, (3,) into out."""
+    _body_velocity(cvel, xpos, subtree_com, rootid, body, vel6)
+    rx, ry, rz = px - xpos[body, 0], py - xpos[body, 1], pz - xpos[body, 2]
+    out[0] = vel6[3] + (vel6[1] * rz - vel6[2] * ry)
+    out[1] = vel6[4] + (vel6[2] * rx - vel6[0] * rz)
+    out[2] = vel6[5] + (vel6[0] * ry - vel6[1] * rx)
+
+
+@_jit
+def _inside(xpos, xmat, body, px, py, pz, width, half_length, local):
+    """`StripSheet._inside`: the point in the strip's frame, and whether it lies over it."""
+    rx, ry, rz = px - xpos[body, 0], py - xpos[body, 1], pz - xpos[body, 2]
+    m = xmat[body]
+    local[0] = m[0] * rx + m[3] * ry + m[6] * rz
+    local[1] = m[1] * rx + m[4] * ry + m[7] * rz
+    local[2] = m[2] * rx + m[5] * ry + m[8] * rz
+    return abs(local[0]) <= width / 2.0 and abs(local[1]) <= half_length
+
+
+@_jit
+def _locate(xpos, xmat, bodies, prm, ist, k, px, py, pz, local):
+    """`StripSheet._locate`: the strip under the point (nip k's hint first), -1 if none."""
+    width, half = prm[P_WIDTH], prm[P_HALF_LENGTH]
+    n = bodies.shape[0]
+    hint = ist[S_HINT + k]
+    if hint >= 0:
+        for i in (hint, hint - 1, hint + 1):
+            if 0 <= i < n and _inside(xpos, xmat, bodies[i], px, py, pz, width, half, local):
+                ist[S_HINT + k] = i
+                return i
+    for i in range(n):
+        if _inside(xpos, xmat, bodies[i], px, py, pz, width, half, local):
+            ist[S_HINT + k] = i
+            return i
+    return -1
+
+
+# ---------------------------------------------------------------------- per physics step
+@_jit
+def before_step(u, tg, ff, ctrl, idx, prm, bodies, cvel, xpos, subtree_com, rootid, xfrc,
+                vel6):  # fmt: skip
+    """`MujocoPlant.step` before each `mj_step2`: the servo targets advanced by one step of
+    u held, written with the feedforward torques, and the platen drag (`StripSheet.
+    apply_drag`)."""
+    advance_targets(tg, u, prm[P_H])
+    for k in range(2):
+        ctrl[idx[I_DRIVE, k]] = tg[k]
+        ctrl[idx[I_STEER, k]] = tg[2 + k]
+        ctrl[idx[I_STEER_RATE, k]] = tg[4 + k]
+        ctrl[idx[I_DRIVE_TORQUE, k]] = ff[k]
+        ctrl[idx[I_STEER_TORQUE, k]] = ff[2 + k]
+    drag = prm[P_DRAG]
+    if drag > 0.0:
+        n = bodies.shape[0]
+        for body in bodies:
+            _body_velocity(cvel, xpos, subtree_com, rootid, body, vel6)
+            speed = math.sqrt(vel6[3] * vel6[3] + vel6[4] * vel6[4])
+            for j in range(6):
+                xfrc[body, j] = 0.0
+            if speed > 1e-9:
+                xfrc[body, 0] = -drag / n * vel6[3] / speed
+                xfrc[body, 1] = -drag / n * vel6[4] / speed
+
+
+@_jit
+def step_solved(warnings, efc_force, count, rows_k, rows_a, rows_rot, qvel, roll_dof, law,
+                state, forces):  # fmt: skip
+    """`MujocoPlant.step` after each `mj_step2`, once MuJoCo reported no warning (an unstable
+    step resets its data and its rows): the nips' forces and law state (`nip_law.after_solve`)."""
+    for w in warnings:
+        if w:
+            return Status.WARNING
+    nip_law.after_solve(efc_force, count, rows_k, rows_a, rows_rot, qvel, roll_dof, law, state,
+                        forces)  # fmt: skip
+    return Status.OK
+
+
+@_jit
+def step_rows(geom, dim, efc_address, frame, dist, cpos, friction, mu, is_sheet, wheel_geom,
+              steer_qpos, roll_dof, qpos, qvel, efc_j, nv, efc_vel, efc_aref, efc_r, efc_d, law,
+              state, count, rows_c, rows_k, rows_a, rows_rot, rows_depth, rows_pos):  # fmt: skip
+    """`NipRows.update` after each `mj_step1`: the wheel-sheet rows found and rotated onto the
+    headings (`nip_law.find_rows`), then set to the law's step (`nip_law.apply_law`)."""
+    on_sheet = np.zeros(geom.shape[0], dtype=np.bool_)
+    for c in range(geom.shape[0]):
+        on_sheet[c] = is_sheet[geom[c, 0]] or is_sheet[geom[c, 1]]
+    status = nip_law.find_rows(geom, on_sheet, dim, efc_address, frame, dist, cpos, wheel_geom,
+                               steer_qpos, qpos, True, efc_j, nv, efc_vel, efc_aref, rows_c,
+                               rows_k, rows_a, rows_rot, rows_depth, rows_pos, count)  # fmt: skip
+    if status != nip_law.OK:
+        return Status.BAD_CONDIM if status == nip_law.BAD_CONDIM else Status.TOO_MANY_ROWS
+    if law[nip_law.L_PHYSICAL] > 0.0:
+        nip_law.apply_law(count, rows_c, rows_k, rows_a, rows_rot, rows_depth, qvel, roll_dof,
+                          law, state, efc_vel, efc_aref, efc_r, efc_d, friction, mu)  # fmt: skip
+    return Status.OK
+
+
+@_jit
+def after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodies, efc_vel,
+               ist, count, rows_k, rows_a, rows_rot, rows_depth, rows_pos, acc):  # fmt: skip
+    """`MujocoPlant.step` after each `nips.update`: the rolling rates, each nip's contact
+    point and the sheet's velocity there as the wheel side sees it (`MujocoPlant.
+    _contact_velocities`) added to the period's sums acc = (roll 2, velocity 2 x 2, point
+    2 x 2). Returns NO_SHEET_AT_NIP1 or 2 when a lifted wheel has no sheet under it."""
+    r = prm[P_R]
+    along, across, depth = np.zeros(2), np.zeros(2), np.zeros(2)
+    nip_law.nip_slip(count, rows_k, rows_a, rows_rot, rows_depth, efc_vel, along, across, depth)
+    points, weight = np.zeros((2, 3)), np.zeros(2)
+    counts = np.zeros(2, dtype=np.int64)
+    for c in range(count[0]):
+        k, w = rows_k[c], rows_depth[c]
+        for j in range(3):
+            points[k, j] += w * rows_pos[c, j]
+        weight[k] += w
+        counts[k] += 1
+    vel6, local, v = np.empty(6), np.empty(3), np.empty(3)
+    for k in range(2):
+        body = idx[I_WHEEL_BODY, k]
+        acc[k] += qvel[idx[I_ROLL_DOF, k]]
+        lx, ly, lz = xpos[body, 0], xpos[body, 1], xpos[body, 2] - r
+        if weight[k] > 0.0:
+            for j in range(3):
+                points[k, j] /= weight[k]
+        else:
+            points[k, 0], points[k, 1], points[k, 2] = lx, ly, lz
+        if counts[k] == 0:
+            i = _locate(xpos, xmat, bodies, prm, ist, k, lx, ly, lz, local)
+            if i < 0:
+                return Status.NO_SHEET_AT_NIP1 if k == 0 else Status.NO_SHEET_AT_NIP2
+            _point_velocity(cvel, xpos, subtree_com, rootid, bodies[i], lx, ly, lz, vel6, v)
+            vx, vy = v[0], v[1]
+        else:
+            _body_velocity(cvel, xpos, subtree_com, rootid, body, vel6)
+            l0 = points[k, 0] - xpos[body, 0]
+            l1 = points[k, 1] - xpos[body, 1]
+            l2 = points[k, 2] - xpos[body, 2]
+            wx = vel6[3] + (vel6[1] * l2 - vel6[2] * l1)
+            wy = vel6[4] + (vel6[2] * l0 - vel6[0] * l2)
+            psi = qpos[idx[I_STEER_QPOS, k]]
+            sn, cs = math.sin(psi), math.cos(psi)
+            vx = wx + along[k] * sn + across[k] * cs
+            vy = wy + along[k] * cs + across[k] * -sn
+        acc[2 + 2 * k] += vx
+        acc[3 + 2 * k] += vy
+        acc[6 + 2 * k] += points[k, 0]
+        acc[7 + 2 * k] += points[k, 1]
+    return Status.OK
+
+
+# ------------------------------------------------------------------------ per period
+@_jit
+def _sheet_rates_at(sg, q, x1, y1, x2, v, out):
+    rates = sheet_rates(sg, q[0], q[1], q[3], x1, y1, x2, v[0], v[1], v[2], v[3])
+    for j in range(4):
+        out[j] = rates[j]
+
+
+@_jit
+def _rolling_velocities(b, speed, steer_start, steer_end, f, v):
+    for k in range(2):
+        a = (1.0 - f) * steer_start[k] + f * steer_end[k]
+        v[2 * k], v[2 * k + 1] = speed[k] * math.sin(a), speed[k] * math.cos(a)
+
+
+@_jit
+def _kinematics_step(prm, q, steer_start, steer_end, mean, with_slip, out):
+    """`twin.plants.mujoco.side_by_side.kinematics_step`: one RK4 step of (x, y, phi, delta)."""
+    b, r, sg, dt = prm[P_B], prm[P_R], prm[P_SIGMA], prm[P_PERIOD]
+    ks = np.empty((4, 4))
+    stage = np.empty(4)
+    v = np.empty(4)
+    speed = np.empty(2)
+    speed[0], speed[1] = r * mean[0], r * mean[1]
+    x1, y1, x2 = -b, 0.0, b
+    if with_slip:
+        x1, y1, x2 = mean[6], mean[7], mean[8]
+        for j in range(4):
+            v[j] = mean[2 + j]
+    for s_i in range(4):
+        if s_i == 0:
+            frac, scale = 0.0, 0.0
+        elif s_i == 3:
+            frac, scale = 1.0, dt
+        else:
+            frac, scale = 0.5, 0.5 * dt
+        for j in range(4):
+            stage[j] = q[j] + scale * ks[s_i - 1, j] if s_i > 0 else q[j]
+        if not with_slip:
+            _rolling_velocities(b, speed, steer_start, steer_end, (frac * dt) / dt, v)
+        _sheet_rates_at(sg, stage, x1, y1, x2, v, ks[s_i])
+    for j in range(4):
+        out[j] = q[j] + (dt / 6.0) * (ks[0, j] + 2.0 * (ks[1, j] + ks[2, j]) + ks[3, j])
+
+
+@_jit
+def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cvel,
+                subtree_com, rootid, bodies, efc_vel, warnings, ist, count, rows_k, rows_a,
+                rows_rot, rows_depth, forces, state, acc, n_sub, side, table,
+                section):  # fmt: skip
+    """The period's end: `MujocoPlant.check_health`, `measure`, `side.advance` (when
+    `advance`) and `sample` into table row i (`TWIN_COLUMNS`), and the sheet's section
+    (`StripSheet.section`) when `section` has rows. acc (the period's sums) is reset."""
+    for w in warnings:
+        if w:
+            return Status.WARNING
+    for j in range(qpos.shape[0]):
+        if not math.isfinite(qpos[j]):
+            return Status.NON_FINITE_STATE
+    for j in range(qvel.shape[0]):
+        if not math.isfinite(qvel[j]):
+            return Status.NON_FINITE_STATE
+    r, mu = prm[P_R], prm[P_MU]
+    row = table[i]
+    vel6, local, v = np.empty(6), np.empty(3), np.empty(3)
+    # The sheet's pose (`StripSheet.pose`), from the root strip.
+    root = bodies[0]
+    m = xmat[root]
+    cl = prm[P_C_LOCAL : P_C_LOCAL + 3]
+    cx = xpos[root, 0] + (m[0] * cl[0] + m[1] * cl[1] + m[2] * cl[2])
+    cy = xpos[root, 1] + (m[3] * cl[0] + m[4] * cl[1] + m[5] * cl[2])
+    cz = xpos[root, 2] + (m[6] * cl[0] + m[7] * cl[1] + m[8] * cl[2])
+    _point_velocity(cvel, xpos, subtree_com, rootid, root, cx, cy, cz, vel6, v)
+    vcx, vcy, omega_z = v[0], v[1], vel6[2]
+    qw, qx, qy, qz = xquat[root, 0], xquat[root, 1], xquat[root, 2], xquat[root, 3]
+    phi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    # The nips.
+    along, across, depth = np.zeros(2), np.zeros(2), np.zeros(2)
+    nip_law.nip_slip(count, rows_k, rows_a, rows_rot, rows_depth, efc_vel, along, across, depth)
+    points = np.empty((2, 3))
+    material = np.empty((2, 2))
+    v_mat = np.empty((2, 3))
+    for k in range(2):
+        body = idx[I_WHEEL_BODY, k]
+        points[k, 0], points[k, 1], points[k, 2] = xpos[body, 0], xpos[body, 1], xpos[body, 2] - r
+        s = _locate(xpos, xmat, bodies, prm, ist, k, points[k, 0], points[k, 1], points[k, 2],
+                    local)  # fmt: skip
+        if s < 0:
+            return (
+                Status.NO_SHEET_AT_NIP1 if k == 0 else Status.NO_SHEET_AT_NIP2
+            )  # the caller names the point
+        material[k, 0] = (s + 0.5) * prm[P_WIDTH] + local[0]
+        material[k, 1] = local[1]
+        _point_velocity(cvel, xpos, subtree_com, rootid, bodies[s], points[k, 0], points[k, 1],
+                        points[k, 2], vel6, v)  # fmt: skip
+        v_mat[k, 0], v_mat[k, 1], v_mat[k, 2] = v[0], v[1], v[2]
+        normal = forces[k]
+        friction = math.sqrt(forces[2 + k] * forces[2 + k] + forces[4 + k] * forces[4 + k])
+        row[C_NORMAL + k] = normal
+        row[C_SLIP_ALONG + k] = along[k]
+        row[C_SLIP_ACROSS + k] = across[k]
+        row[C_SLIP_RATIO + k] = math.sqrt(along[k] * along[k] + across[k] * across[k]) / max(
+            r * abs(qvel[idx[I_ROLL_DOF, k]]), 1e-12
+        )
+        if prm[P_PHYSICAL] > 0.0:
+            row[C_SLIDING + k] = state[k, nip_law.SLIDING]
+        else:
+            row[C_SLIDING + k] = (
+                1.0 if (normal > 0.0 and friction >= SLIDING_FRACTION * mu * normal) else 0.0
+            )
+        row[C_FRICTION + k] = friction
+        row[C_TRACTION_ALONG + k] = forces[2 + k]
+        row[C_TRACTION_ACROSS + k] = forces[4 + k]
+        row[C_LOST + k] = 1.0 if normal < LOST_CONTACT_FRACTION * prm[P_NIP_FORCE] else 0.0
+    ch0, ch1 = points[1, 0] - points[0, 0], points[1, 1] - points[0, 1]
+    ch2 = points[1, 2] - points[0, 2]
+    distance = math.sqrt(ch0 * ch0 + ch1 * ch1 + ch2 * ch2)
+    du, dv = material[1, 0] - material[0, 0], material[1, 1] - material[0, 1]
+    delta = math.sqrt(du * du + dv * dv) - distance
+    delta_dot = ((v_mat[0, 0] - v_mat[1, 0]) * ch0 + (v_mat[0, 1] - v_mat[1, 1]) * ch1
+                 + (v_mat[0, 2] - v_mat[1, 2]) * ch2) / distance  # fmt: skip
+    p, pdot = row[C_P : C_P + 8], row[C_PDOT : C_PDOT + 8]
+    p[X], p[Y], p[PHI], p[DELTA] = cx, cy, phi, delta
+    pdot[X], pdot[Y], pdot[PHI], pdot[DELTA] = vcx, vcy, omega_z, delta_dot
+    for k in range(2):
+        p[TH1 + k] = qpos[idx[I_ROLL_QPOS, k]]
+        pdot[TH1 + k] = qvel[idx[I_ROLL_DOF, k]]
+        p[PHI1 + k] = qpos[idx[I_STEER_QPOS, k]]
+        pdot[PHI1 + k] = qvel[idx[I_STEER_DOF, k]]
+    row[C_TIME] = time_s
+    # The buckle height (`StripSheet.buckle_height`).
+    top, found = 0.0, False
+    for body in bodies:
+        if abs(xpos[body, 0]) < prm[P_B]:
+            z = xpos[body, 2] - prm[P_THICKNESS] / 2.0
+            if not found or z > top:
+                top, found = z, True
+    row[C_HEIGHT] = top if found else 0.0
+    # The side-by-side (`SideBySide.advance` with the period's means), then its columns.
+    if advance:
+        mean = np.empty(10)
+        for j in range(10):
+            mean[j] = acc[j] / n_sub
+        steer_start, steer_end = side[8:10].copy(), p[6:8].copy()
+        out = np.empty(4)
+        _kinematics_step(prm, side[0:4], steer_start, steer_end, mean, False, out)
+        side[0:4] = out
+        _kinematics_step(prm, side[4:8], steer_start, steer_end, mean, True, out)
+        side[4:8] = out
+        side[8:10] = steer_end
+    acc[:] = 0.0
+    row[C_ANALYTIC : C_ANALYTIC + 4] = side[0:4]
+    row[C_RECONSTRUCTION : C_RECONSTRUCTION + 4] = side[4:8]
+    res = constraint_residual(prm[P_B], prm[P_R], prm[P_SIGMA], p, pdot)
+    for j in range(4):
+        row[C_RESIDUAL + j] = res[j]
+    if section.shape[0] > 0:
+        _section(xpos, xmat, bodies, prm[P_WIDTH], section[i])
+    return Status.OK
+
+
+@_jit
+def _section(xpos, xmat, bodies, width, out):
+    """`StripSheet.section`: (n + 1, 3), each strip's edges where it crosses world y = 0."""
+    n = bodies.shape[0]
+    for i in range(n):
+        body = bodies[i]
+        m = xmat[body]
+        s = -xpos[body, 1] / m[4]
+        for j in range(3):
+            centre = xpos[body, j] + m[3 * j + 1] * s
+            half = m[3 * j] * (width / 2.0)
+            if i == 0:
+                out[0, j] = centre - half
+            out[i + 1, j] = centre + half
+
+
+@_jit
+def law_row(law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral,
+            u, sig, ff, inertia):  # fmt: skip
+    """A built-in law's sample (`law_sample`) and the feedforward torques of its command
+    (`MujocoPlant.step`); returns the law's status, or -1 when u is not finite."""
+    status = law_sample(law, params, robust, period, i, t, p, pdot, last_rates, z, observer,
+                        integral, u, sig)  # fmt: skip
+    if status != LAW_OK:
+        return status
+    for j in range(4):
+        if not math.isfinite(u[j]):
+            return -1
+        ff[j] = inertia[j] * u[j]
+    return LAW_OK
+
+
+# --------------------------------------------------------------------------- the table
+class SampleTable:
+    """Every sample of a run, preallocated: the twin's columns (`TWIN_COLUMNS`), the command,
+    the controller's signals and (for a 3-D scene) the sheet's section."""
+
+    def __init__(self, n_samples: int, n_strips: int, scene: bool) -> None:
+        self.twin = np.zeros((n_samples, N_COLUMNS))
+        self.u = np.zeros((n_samples, 4))
+        self.section = np.zeros((n_samples if scene else 0, n_strips + 1, 3))
+        self.filled = 0
+
+    def column(self, name: str, stop: int | None = None, start: int = 0) -> FloatArray:
+        a, b = TWIN_COLUMNS[name]
+        block = self.twin[start : self.filled if stop is None else stop, a:b]
+        if name in _SCALARS:
+            return block[:, 0].copy()
+        return block.astype(bool) if name in _BOOLS else block.copy()
+
+    def block(self, start: int, stop: int, reference: Any, rate: FloatArray,
+              signals: dict[str, FloatArray]) -> dict[str, Any]:  # fmt: skip
+        """Rows start..stop as a sink's block: the keys of a loop row, each with a leading
+        sample axis (`signals` a dict of them)."""
+        out: dict[str, Any] = {name: self.column(name, stop, start) for name in TWIN_COLUMNS}
+        out["u"] = self.u[start:stop].copy()
+        out["reference"] = reference.at(out["time_s"])
+        out["reference_rate"] = np.broadcast_to(rate, (stop - start, 4)).copy()
+        out["signals"] = signals
+        if self.section.shape[0]:
+            out["section"] = self.section[start:stop].copy()
+        return out
+
+
+# ----------------------------------------------------------------------------- the run
+class FastTwin:
+    """A `MujocoPlant`, set up by its own reset, stepped by the kernels."""
+
+    def __init__(self, plant: MujocoPlant, scratch: bool = False) -> None:
+        """`scratch`: on a copy of the plant's data and state (`warm_up`)."""
+        if not isinstance(plant.sheet, StripSheet) or not plant.nips.rotate:
+            raise ModelError("the fast path runs the strip sheet (use fast=False)")
+        self.plant = plant
+        m, ids, sc = plant.model, plant.ids, plant.scenario
+        d = copy.copy(plant.data) if scratch else plant.data
+        self.m, self.d = m, d
+        nips = ids.nips
+        self.idx = np.array(
+            [[n.wheel_geom for n in nips], [n.steer_qpos for n in nips],
+             [n.roll_qpos for n in nips], [n.roll_dof for n in nips],
+             [n.steer_dof for n in nips], [n.wheel_body for n in nips],
+             [n.drive for n in nips], [n.steer for n in nips], [n.steer_rate for n in nips],
+             [n.drive_torque for n in nips], [n.steer_torque for n in nips]], dtype=np.int64,
+        )  # fmt: skip
+        sheet = plant.sheet
+        side_model = plant.side.model
+        self.prm = np.zeros(N_PRM)
+        self.prm[:P_C_LOCAL] = (
+            m.opt.timestep, sc.mechanism.wheel_radius_m, sc.contact.wheel_friction,
+            sc.contact.nip_force_n, plant.nips.k_along, plant.nips.k_across,
+            side_model.nip_half_span_m, sc.contact.platen_drag_n,
+            1.0 if plant.nips.physical else 0.0, sheet.width, sheet.half_length,
+            sc.sheet.thickness_m, side_model.sigma, sc.simulation.control_period_s,
+        )  # fmt: skip
+        self.prm[P_C_LOCAL:] = sheet.c_local
+        if side_model.wheel_radius_m != sc.mechanism.wheel_radius_m:
+            raise ModelError("the side-by-side's model has another wheel radius")
+        self.bodies = sheet.bodies.astype(np.int64)
+        self.is_sheet = sheet.is_sheet_geom
+        self.rootid = m.body_rootid.astype(np.int64)
+        self.n_sub = plant.n_substeps
+        self.inertia = plant.inertia.copy()
+        # MjData's fixed arrays, viewed once (the efc and contact arrays move every step).
+        self.qpos, self.qvel, self.ctrl = d.qpos, d.qvel, d.ctrl
+        self.xpos, self.xquat, self.cvel = d.xpos, d.xquat, d.cvel
+        self.xmat, self.subtree_com, self.xfrc = d.xmat, d.subtree_com, d.xfrc_applied
+        self.warnings = d.warning.number
+        # The plant's state at t = 0, taken over.
+        self.tg, self.ff = plant.targets, plant.feedforward
+        if scratch:
+            self.tg, self.ff = self.tg.copy(), self.ff.copy()
+        self.ist = np.full(S_HINT + 2, -1, dtype=np.int64)
+        # The nips' rows and law state: the plant's own arrays (`NipRows`), which the kernels
+        # of `twin.plants.mujoco.nip_law` move on (copies on a scratch run).
+        rows = plant.nips
+        own = (lambda a: a.copy()) if scratch else (lambda a: a)
+        self.count, self.rows_c, self.rows_k = own(rows.count), own(rows.rows_c), own(rows.rows_k)
+        self.rows_a, self.rows_rot = own(rows.rows_a), own(rows.rows_rot)
+        self.rows_depth, self.rows_pos = own(rows.rows_depth), own(rows.rows_pos)
+        self.law, self.state, self.forces = rows.prm, own(rows.state), own(rows.forces_n)
+        self.wheel_geom, self.steer_qpos, self.roll_dof = (
+            rows.wheel_geom,
+            rows.steer_qpos,
+            rows.roll_dof,
+        )
+        self.acc = np.zeros(10)
+        self.side = np.zeros(10)
+        self.side[0:4], self.side[4:8] = plant.side.analytic, plant.side.reconstruction
+        self.side[8:10] = plant.side.steer
+        self._vel6 = np.zeros(6)
+
+    @staticmethod
+    def warm_up(plant: MujocoPlant, compiled: CompiledLaw | None) -> None:
+        """Load every kernel (numba's cache: ~0.5 s, once a process) with a period on a copy
+        of the plant, so that the run's wall time is the loop's alone."""
+        scratch = FastTwin(plant, scratch=True)
+        table = SampleTable(2, plant.scenario.sheet.n_strips, scene=True)
+        scratch.measure(0, table, advance=False)
+        if compiled is not None:
+            state = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
+            sig = np.zeros(compiled.signal_width)
+            law_row(compiled.law, compiled.params, compiled.extra, scratch.prm[P_PERIOD], 0, 0.0,
+                    table.twin[0, C_P : C_P + 8],
+                    table.twin[0, C_PDOT : C_PDOT + 8], *state, table.u[0], sig, scratch.ff,
+                    scratch.inertia)  # fmt: skip
+        scratch.step(np.zeros(4))
+        scratch.measure(1, table, advance=True)
+
+    def measure(self, i: int, table: SampleTable, advance: bool) -> None:
+        d = self.d
+        status = measure_row(
+            i, float(d.time), advance, self.idx, self.prm, self.qpos, self.qvel, self.xpos,
+            self.xmat, self.xquat, self.cvel, self.subtree_com, self.rootid, self.bodies,
+            d.efc_vel, self.warnings, self.ist, self.count, self.rows_k, self.rows_a,
+            self.rows_rot, self.rows_depth, self.forces, self.state, self.acc, float(self.n_sub),
+            self.side, table.twin, table.section,
+        )  # fmt: skip
+        if status != Status.OK:
+            self._raise(status)
+        table.filled = i + 1
+
+    def step(self, u: FloatArray) -> None:
+        """One control period with u held (`MujocoPlant.step` up to its measurement)."""
+        m, d = self.m, self.d
+        for _ in range(self.n_sub):
+            before_step(u, self.tg, self.ff, self.ctrl, self.idx, self.prm, self.bodies,
+                        self.cvel, self.xpos, self.subtree_com, self.rootid, self.xfrc,
+                        self._vel6)  # fmt: skip
+            mujoco.mj_step2(m, d)
+            status = step_solved(self.warnings, d.efc_force, self.count, self.rows_k,
+                                 self.rows_a, self.rows_rot, self.qvel, self.roll_dof, self.law,
+                                 self.state, self.forces)  # fmt: skip
+            if status != Status.OK:
+                self._raise(status)
+            mujoco.mj_step1(m, d)
+            contact = d.contact
+            status = step_rows(
+                contact.geom, contact.dim, contact.efc_address, contact.frame, contact.dist,
+                contact.pos, contact.friction, contact.mu, self.is_sheet, self.wheel_geom,
+                self.steer_qpos, self.roll_dof, self.qpos, self.qvel, d.efc_J, m.nv, d.efc_vel,
+                d.efc_aref, d.efc_R, d.efc_D, self.law, self.state, self.count, self.rows_c,
+                self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos,
+            )  # fmt: skip
+            if status != Status.OK:
+                self._raise(status)
+            status = after_step(
+                self.idx, self.prm, self.qpos, self.qvel, self.xpos, self.xmat, self.cvel,
+                self.subtree_com, self.rootid, self.bodies, d.efc_vel, self.ist, self.count,
+                self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos, self.acc,
+            )  # fmt: skip
+            if status != Status.OK:
+                self._raise(status)
+
+    def _raise(self, status: int) -> None:
+        plant, d = self.plant, self.d
+        if status in (Status.WARNING, Status.NON_FINITE_STATE):
+            plant.check_health()  # raises, naming the warnings or the non-finite state
+            raise SimulationError(f"the fast path stopped (status {status})", time_s=d.time)
+        if status == Status.BAD_CONDIM:
+            raise ModelError("a wheel-sheet contact has condim != 3: the nips need condim 3")
+        if status == Status.TOO_MANY_ROWS:
+            raise ModelError(f"more than {MAX_ROWS} wheel-sheet contacts")
+        k = 0 if status == Status.NO_SHEET_AT_NIP1 else 1
+        body = self.idx[I_WHEEL_BODY, k]
+        point = d.xpos[body] - np.array([0.0, 0.0, self.prm[P_R]])
+        raise missing(point, float(d.time))
+
+
+def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
+             sinks: Sequence[Any] = ()) -> RunResult:  # fmt: skip
+    """The loop of `twin.engine.loop.run_loop` on the fast path: the same samples, the same errors,
+    the same record (tested equal); the sinks receive the same blocks
+    (`twin.engine.loop.BlockSink`)."""
+    period = scenario.simulation.control_period_s
+    n_steps = n_steps_for(scenario.duration_s, period)
+    reference = scenario.reference.trajectory()
+    rate = np.array(reference.rates())
+    guarded = GuardedController(controller, scenario.controller_kind)
+    compiled = compiled_law(controller)
+    table = SampleTable(n_steps + 1, scenario.sheet.n_strips, scene=bool(sinks))
+    fast = FastTwin(plant)
+    sig = np.zeros((n_steps + 1, 0 if compiled is None else compiled.signal_width))
+    z, last_rates, observer, integral = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
+    signal_rows: list[dict[str, Any]] = []
+
+    def signals(start: int, stop: int) -> dict[str, FloatArray]:
+        if compiled is not None:
+            return compiled.signals(sig[start:stop])
+        return {k: np.array([r[k] for r in signal_rows[start:stop]]) for k in guarded.layout or {}}
+
+    def send(start: int, stop: int) -> int:
+        block = table.block(start, stop, reference, rate, signals(start, stop))
+        for sink in sinks:
+            sink.write_block(block)
+        return stop
+
+    FastTwin.warm_up(plant, compiled)
+    kept = sent = 0  # samples with their command; samples given to the sinks
+    due = block_samples(n_steps + 1)  # the sample count at which the next block goes
+    error: SimulationError | None = None
+    start = time.perf_counter()
+    try:
+        plant.fresh = False  # stepped from here on: a later `start` resets
+        fast.measure(0, table, advance=False)
+        with step_budget(scenario.controller_step_timeout_s):
+            for i in range(n_steps + 1):
+                row = table.twin[i]
+                t = float(row[C_TIME])
+                try:
+                    check_stop(t)
+                    if compiled is not None:
+                        law = compiled.law, compiled.params, compiled.extra
+                        measured = row[C_P : C_P + 8], row[C_PDOT : C_PDOT + 8]
+                        status = law_row(*law, period, i, t, *measured, last_rates, z, observer,
+                                         integral, table.u[i], sig[i], fast.ff,
+                                         fast.inertia)  # fmt: skip
+                        if status != LAW_OK:
+                            raise _law_error(status, controller, guarded, table.u[i],
+                                             row[C_PDOT : C_PDOT + 8], t)  # fmt: skip
+                    else:
+                        p, pdot = row[C_P : C_P + 8].copy(), row[C_PDOT : C_PDOT + 8].copy()
+                        if i == 0:
+                            guarded.reset(Observation(t, p, pdot))
+                        u, step_signals = guarded.step(Observation(t, p, pdot), period)
+                        table.u[i] = u
+                        signal_rows.append(step_signals)
+                        fast.ff[:] = fast.inertia * u
+                except SimulationError as exc:
+                    if i > 0:
+                        raise
+                    # As `run_loop`: the measured start kept, its command NaN.
+                    error = exc
+                    table.u[0], sig[0] = np.nan, np.nan
+                    if compiled is None:
+                        signal_rows.append(guarded.no_command()[1])
+                kept = i + 1
+                if sinks and (kept >= due or i == n_steps or error is not None):
+                    sent = send(sent, kept)
+                    due = sent + block_samples(n_steps + 1 - sent)
+                if i == n_steps or error is not None:
+                    break
+                fast.step(table.u[i])
+                fast.measure(i + 1, table, advance=True)
+    except SimulationError as exc:
+        error = exc
+    wall = time.perf_counter() - start
+    table.filled = kept
+    if sinks and kept > sent:
+        send(sent, kept)
+    time_s = table.column("time_s")
+    trajectory = Trajectory(
+        time_s=time_s, p=table.column("p"), pdot=table.column("pdot"), u=table.u[:kept].copy(),
+        reference=reference.at(time_s), reference_rate=np.broadcast_to(rate, (kept, 4)).copy(),
+        signals=signals(0, kept),
+    )  # fmt: skip
+    own: dict[str, Any] = {
+        name: table.column(name) for name in TWIN_COLUMNS if name not in ("p", "pdot", "time_s")
+    }
+    return RunResult(scenario, plant.name, trajectory, wall, error, plant.finish(own, wall))
+
+
+def _law_error(status: int, controller: Any, guarded: Any, u: FloatArray, pdot: FloatArray,
+               t: float) -> SimulationError:  # fmt: skip
+    """The error of a compiled law's status, as its Python controller raises it."""
+    from controllers.paper import crossing_error
+
+    if status == -1:
+        return guarded.fail(t, f"u is not finite: {u.tolist()}")
+    controller.check_rolling(t, float(pdot[TH1]), float(pdot[TH2]))  # raises a wheel at rest
+    wheel = 1 if status == WHEEL1_SINGULAR else 2
+    return crossing_error(wheel, float(pdot[TH1 + wheel - 1]), t)

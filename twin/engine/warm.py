@@ -1,0 +1,26 @@
+"""Compile the twin's numba kernels into their on-disk cache: `python -m twin.engine.warm` (`make
+setup` runs it). numba compiles a kernel the first time a process calls it and keeps the
+result beside the module; without this, the first run after an install (or after a kernel's
+source changed) spends about 30 s compiling: the twin's fast path about 20 s, the analytic
+loops about 7 s. Later processes load the cache (about 0.5 s)."""
+
+from __future__ import annotations
+
+import time
+
+from twin.config import load_scenario, scenario_with_overrides
+from twin.engine.loop import run_analytic, run_mujoco
+
+
+def main() -> None:
+    start = time.perf_counter()
+    base = load_scenario("paper").source_text
+    short = {"duration_s": 0.002}
+    run_mujoco(scenario_with_overrides(base, short, "warm"))  # twin.engine.fast_twin's kernels
+    run_analytic(scenario_with_overrides(base, short, "warm"))  # the sampled loop
+    run_analytic(scenario_with_overrides(base, {**short, "analytic.loop": "continuous"}, "warm"))
+    print(f"twin: numba's kernels compiled and cached ({time.perf_counter() - start:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Many runs: sweeps (`sweep`), the traction rig (`traction`) and the studies (`studies`)."""
