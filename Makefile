@@ -39,7 +39,7 @@ wheel-check: $(STAMP)  ## the wheel, installed in a fresh venv outside the check
 	set -e; where=$$(mktemp -d); \
 	$(PYTHON) -m venv $$where/venv; \
 	$$where/venv/bin/python -m pip install --quiet dist/nipstwin-*.whl; \
-	cd $$where && $$where/venv/bin/python -c "import twin.plants.mujoco.mjcf as m, sys; \
+	cd $$where && $$where/venv/bin/python -c "import twin.core.model_files as m, sys; \
 	  sys.exit(0 if 'site-packages' in str(m.MODELS_DIR) else f'MJCF read from {m.MODELS_DIR}')"; \
 	$$where/venv/bin/twin run paper --plant mujoco --out $$where/out --quiet || [ $$? -eq 3 ]; \
 	test -s $$where/out/summary.json && test -s $$where/out/paper.mcap; \
