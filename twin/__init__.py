@@ -2,8 +2,7 @@
 
 Subpackages and modules: `twin.core.model` (the paper's equations), `twin.config` (scenarios),
 `twin.plants.analytic` (eq 17 as a plant), `twin.engine.loop` (runs), `twin.pipeline` (one run from
-a
-scenario to its outputs: `twin.run`), `twin.records.summary`, `twin.outputs.figures`,
+a scenario to its outputs: `twin.run`), `twin.records.summary`, `twin.outputs.figures`,
 `twin.outputs.report` (outputs)
 and `twin.cli`. This file imports nothing heavy, so that
 `controllers` can use `twin.core.model` without pulling in a simulator or plotting.

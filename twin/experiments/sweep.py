@@ -286,8 +286,7 @@ def run_key(spec: SweepSpec, params: dict[str, float]) -> str:
 def verdict(summary: Summary) -> tuple[bool, list[str], list[str]]:
     """A run's pass/fail as `twin run` judges it: every requirement met and the run complete
     and valid (`twin.records.requirements.with_validity`). Also what it failed, for the report's
-    count
-    (each requirement by its name, an invalid run by each thing that made it invalid: "the
+    count (each requirement by its name, an invalid run by each thing that made it invalid: "the
     sheet was stretched", "wheel 2 steered past 90 deg"; a run that did not complete fails on
     that alone), and each failed verdict with its reason."""
     verdicts = with_validity(summary.requirements, summary)

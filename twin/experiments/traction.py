@@ -12,8 +12,7 @@ sheet's discretisation, not the contact, sets its creep for a few ms) are left o
 The load's resultant acts at the middle of the nip line, so that it turns nothing (a side load
 at the sheet's centre of mass, 0.16 m behind the nips here, would also load the nips along
 the heading, against each other). The points lie on the stated law K x creepage up to mu N
-(`twin.plants.mujoco.nips`), or, with
-`contact.creep = "solver"`, on MuJoCo's own.
+(`twin.plants.mujoco.nips`), or, with `contact.creep = "solver"`, on MuJoCo's own.
 """
 
 from __future__ import annotations

@@ -1,6 +1,5 @@
 """The Rerun replay of a recording: built from the MCAP archive alone (`twin.outputs.recording`),
-so a
-replay later shows exactly what `twin run` showed.
+so a replay later shows exactly what `twin run` showed.
 
 One timeline, `sim_time` (simulation seconds). Static geometry (platen, nip axes) is logged
 once; every time series goes in bulk with `send_columns`; a blueprint opens the recording laid

@@ -473,9 +473,8 @@ class SampledPlant:
         if status != OK:
             self._raise(int(status), self.time_s + period_s * done / n_sub)
         self._steps += 1
-        self.time_s = (
-            self._steps * period_s
-        )  # as the compiled loop counts it (twin.engine.closed_loop)
+        # Counted as the compiled loop counts it (`twin.engine.closed_loop`).
+        self.time_s = self._steps * period_s
         return self._measure(self.time_s)
 
     def start(self) -> Measurement:

@@ -1,11 +1,9 @@
 """The no-slip study (`twin study noslip`): where the paper's no-slip assumption holds for a
 real rubber roller, and which controller holds the sheet there, measured on the twin's physical
 creep law (`twin.plants.mujoco.nip_law`: the first-order law of rolling contact up to the cone),
-with the
-analytic creep plant's prediction beside every closed-loop verdict. Its cases are in
+with the analytic creep plant's prediction beside every closed-loop verdict. Its cases are in
 `twin.experiments.studies.noslip_cases`, its report in `twin.experiments.studies.noslip_report`;
-this module runs one
-case and the whole study.
+this module runs one case and the whole study.
 
 Families of cases:
 
@@ -284,8 +282,7 @@ def noslip_study(
 ) -> list[dict[str, Any]]:
     """Run every case, or those of `families`, through the sweep engine's pool
     (`twin.experiments.sweep.map_tasks`: local processes or Ray); write results.json, report.md and
-    the
-    figures. Resumable: each finished case is journalled (`cases.jsonl`) and a rerun into
+    the figures. Resumable: each finished case is journalled (`cases.jsonl`) and a rerun into
     the same directory runs only the cases the journal lacks."""
 
     wanted = [c for c in cases(quick) if families is None or c.family in families]
@@ -305,8 +302,7 @@ def _run_cases(
     progress: Callable[[int, int, str], None] | None,
 ) -> list[dict[str, Any]]:
     """The cases the journal lacks, journalled as they finish (`twin.experiments.sweep.journalled`,
-    the
-    sweeps' journal; a row counts only for the same case on the same scenario and code, its
+    the sweeps' journal; a row counts only for the same case on the same scenario and code, its
     key); every wanted row, in the catalogue's order, however they finished."""
     from twin.experiments.sweep import journalled
 

@@ -492,13 +492,11 @@ class _InProcess:
 
 class McapRecorder:
     """Writes one run as it happens: `write_block(block)` (a `twin.engine.loop.BlockSink`: every
-    loop
-    hands it `twin.engine.blocks`' blocks), `close(summary)` at the end.
+    loop hands it `twin.engine.blocks`' blocks), `close(summary)` at the end.
 
     The encoding and writing happen in a writer process, forked from this process's writer
     server (`twin.outputs.recording.server`) once the file is open (so a bad path fails here, at
-    once;
-    the writer writes its header): the loop only hands it blocks of `BLOCK_SAMPLES` samples
+    once; the writer writes its header): the loop only hands it blocks of `BLOCK_SAMPLES` samples
     (smaller at the run's end, `block_samples`). Not forked from the twin process itself, which
     would then copy every page of its memory that it writes while the writer lives (1.2-3.7 % of
     the loop, measured), nor spawned (an interpreter takes 0.3 s to import its way to the first

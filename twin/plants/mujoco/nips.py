@@ -18,8 +18,7 @@ transposed copy that the bindings cannot update).
 
 **The law** (`contact.creep = "physical"`): the first-order law of rolling contact with the
 Coulomb cone, realised in the rows' regularisation and reference (`twin.plants.mujoco.nip_law`).
-With
-`contact.creep = "solver"` the rows are rotated only and MuJoCo's own soft friction acts.
+With `contact.creep = "solver"` the rows are rotated only and MuJoCo's own soft friction acts.
 
 Not modelled: spin creep (the contact patch turned by a steering rate; about 0.025 N m x
 (phidot / V) of lateral force for this contact size) and the saturating Vermeulen-Johnson curve

@@ -1,7 +1,6 @@
 """The MuJoCo plant: the mechanism and the sheet (strips or shell, seen through
 `twin.plants.mujoco.sheets`), where contact physics decides slip and buckle. It applies the paper's
-inputs
-(wheel accelerations) through servos and feedforward torques, steps the physics and measures
+inputs (wheel accelerations) through servos and feedforward torques, steps the physics and measures
 the paper's coordinates and the nip contacts from the simulated sheet itself.
 
 Actuation: the commanded accelerations u (J eta_dot = u, eq 14) are integrated over each control
@@ -230,8 +229,7 @@ class MujocoPlant:
         MuJoCo's own (static) friction. Then the velocities are set, the clock restarts at 0,
         and the creep law takes over the nips, their contact patches loaded with the traction
         that holds the settled sheet (`twin.plants.mujoco.nip_law`). A sheet that pushes a nip
-        beyond its cone
-        is refused (`ConfigError`): such a run would start sliding.
+        beyond its cone is refused (`ConfigError`): such a run would start sliding.
         """
         m, d, ids = self.model, self.data, self.ids
         mujoco.mj_resetData(m, d)
@@ -572,8 +570,7 @@ class MujocoPlant:
         `twin.plants.mujoco.sheets`
         under the wheel's lowest point; slip and forces are those of the wheel-sheet contact
         rows (`twin.plants.mujoco.nips`): slip at the contact point now, forces of the last physics
-        step, so
-        a wheel that has lifted off reads 0 N.
+        step, so a wheel that has lifted off reads 0 N.
         """
         d, ids = self.data, self.ids
         sc = self.scenario
