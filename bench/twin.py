@@ -54,7 +54,7 @@ def _raw_stepping(repeats: int) -> tuple[float, int]:
 def physics_in_loop(scenario: Scenario) -> tuple[float, float]:
     """(seconds inside MuJoCo's physics calls, the loop's wall time) of one fast-path run:
     what the loop would take with no work of its own, on the trajectory it really follows."""
-    import twin.engine.fast_twin as fast
+    import twin.plants.mujoco.compiled as fast
 
     real, spent = fast.mujoco, [0.0]
     timed = {"mj_step1", "mj_step2", "mj_referenceConstraint"}

@@ -339,10 +339,10 @@ class _Tuned(PaperController):
 
 
 def test_a_subclass_that_changes_the_law_is_called_not_compiled(paper: Scenario) -> None:
-    """The compiled loops (the analytic sampled loop, the twin's fast path) run a controller's
-    `KernelSpec`, which only the class that declares `compiled_law` itself offers: for a
-    subclass `compiled_law` is None, so both call it, and its own `step` runs (its halved
-    command is in the record)."""
+    """The compiled paths (the analytic sampled loop, the one loop on the twin's compiled
+    backend) run a controller's `KernelSpec`, which only the class that declares
+    `compiled_law` itself offers: for a subclass `compiled_law` is None, so both call it, and
+    its own `step` runs (its halved command is in the record)."""
     from twin.engine.closed_loop import compiled_law
 
     short = variant(paper, duration_s=0.01)

@@ -1,4 +1,4 @@
-"""The twin's fast path (`twin.engine.fast_twin`) against the reference (`run_loop` on
+"""The twin's compiled backend (`twin.plants.mujoco.compiled`) against the reference (`run_loop` on
 `MujocoPlant`):
 the same run to the bit on every recorded field, the same errors, the same recording.
 
@@ -23,7 +23,6 @@ from controllers.interface import Command, Observation
 from twin.config import Scenario, load_scenario, parse_scenario, with_overrides
 from twin.core.errors import SimulationError
 from twin.engine.blocks import BLOCK_SAMPLES, TAIL_SAMPLES, block_samples
-from twin.engine.fast_twin import run_fast
 from twin.engine.guard import build_controller
 from twin.engine.loop import run_loop, run_mujoco
 from twin.outputs.recording import McapRecorder
@@ -70,14 +69,18 @@ def test_the_paper_scenario_is_the_same_to_the_bit(
 ) -> None:
     """The reference loop and the compiled one on the paper scenario: through the 10 deg
     skew's correction (the default suite), and over the whole run (the slow one)."""
-    import twin.engine.fast_twin
+    backends: list[str] = []
+    real = MujocoPlant.backend
 
-    calls = []
-    real = twin.engine.fast_twin.run_fast
-    monkeypatch.setattr(twin.engine.fast_twin, "run_fast", lambda *a: calls.append(1) or real(*a))
+    def spy(self: MujocoPlant, fast: bool = True) -> object:
+        backend = real(self, fast)
+        backends.append(type(backend).__name__)
+        return backend
+
+    monkeypatch.setattr(MujocoPlant, "backend", spy)
     scenario = _scenario(duration_s=duration_s)
     ref, fast = run_mujoco(scenario, fast=False), run_mujoco(scenario, fast=True)
-    assert calls == [1]  # the reference never took the fast path, the fast run did
+    assert backends == ["ReferenceBackend", "CompiledTwin"]  # the one loop, on each backend
     assert ref.completed and len(fast.trajectory) == samples
     assert_same_run(ref, fast)
 
@@ -137,8 +140,8 @@ class _Blocks:
 def test_a_failing_controller_keeps_the_same_samples_and_the_sinks_get_them_all() -> None:
     scenario = _scenario(duration_s=0.1)
     blocks, ref_blocks = _Blocks(), _Blocks()
-    ref = run_loop(scenario, MujocoPlant(scenario), _FailsAt(0.05), [ref_blocks])
-    fast = run_fast(scenario, MujocoPlant(scenario), _FailsAt(0.05), [blocks])
+    ref = run_loop(scenario, MujocoPlant(scenario), _FailsAt(0.05), [ref_blocks], fast=False)
+    fast = run_loop(scenario, MujocoPlant(scenario), _FailsAt(0.05), [blocks])
     assert isinstance(ref.error, SimulationError) and "lost the encoder" in str(ref.error)
     assert_same_run(ref, fast)
     n = len(fast.trajectory)
@@ -169,7 +172,7 @@ def test_the_blocks_are_whole_but_short_at_the_end_of_a_run() -> None:
     scenario = _scenario(duration_s=0.1)
     blocks = _Blocks()
     controller = build_controller(scenario, scenario.simulation.controller_convention)
-    fast = run_fast(scenario, MujocoPlant(scenario), controller, [blocks])
+    fast = run_loop(scenario, MujocoPlant(scenario), controller, [blocks])
     sizes = [len(b["time_s"]) for b in blocks.blocks]
     assert sum(sizes) == len(fast.trajectory) == 501
     assert sizes == _plan(501)  # the loop hands over what the rule says
@@ -200,8 +203,8 @@ def test_the_block_rule_keeps_the_loop_ahead_of_the_writer() -> None:
 
 
 def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """What the recorder writes from the fast path's blocks is byte-identical to what it
-    writes from the reference's rows, and to what it writes without a writer process (in a
+    """What the recorder writes from the compiled backend's run is byte-identical to what it
+    writes from the reference backend's, and to what it writes without a writer process (in a
     daemonic pool worker, whose pool already uses every core)."""
     import twin.outputs.recording.writer as writer
 
@@ -223,7 +226,8 @@ def test_the_recording_is_the_same_file(tmp_path: Path, monkeypatch: pytest.Monk
 @pytest.mark.slow  # the shell settles for 12 s
 def test_the_shell_sheet_runs_on_the_reference_path() -> None:
     from twin.core.errors import ModelError
-    from twin.engine.fast_twin import FastTwin
+    from twin.plants.backend import ReferenceBackend
+    from twin.plants.mujoco.compiled import CompiledTwin
 
     scenario = _scenario(
         duration_s=0.002,
@@ -231,6 +235,7 @@ def test_the_shell_sheet_runs_on_the_reference_path() -> None:
     )
     plant = MujocoPlant(scenario)
     with pytest.raises(ModelError, match="strip sheet"):
-        FastTwin(plant)
+        CompiledTwin(plant)
+    assert isinstance(plant.backend(fast=True), ReferenceBackend)  # the plant chooses
     controller = build_controller(scenario, scenario.simulation.controller_convention)
     assert run_loop(scenario, plant, controller).completed

@@ -247,13 +247,14 @@ def test_the_wheel_lists_every_package() -> None:
 
 def test_the_command_line_and_the_plant_do_not_load_numba() -> None:
     """numba (0.4 s of start-up) is loaded by the compiled paths only (the analytic loops, the
-    twin's fast path `twin.engine.fast_twin`), when a run needs them: the command line (`twin
-    scenarios`, bad input, `info`) and the reference plant load none of it."""
+    twin's compiled backend `twin.plants.mujoco.compiled`), when a run needs them: the command
+    line (`twin scenarios`, bad input, `info`), the plant and its reference backend load none
+    of it."""
     import subprocess
     import sys
 
     code = (
-        "import sys, twin.cli, twin.plants.mujoco.plant\n"
+        "import sys, twin.cli, twin.plants.mujoco.plant, twin.plants.backend\n"
         "from twin.engine.loop import run_mujoco\n"
         "assert 'numba' not in sys.modules, sorted(m for m in sys.modules if 'numba' in m)[:5]\n"
         "import twin.engine.closed_loop\n"

@@ -3,7 +3,7 @@ numba (`twin.core.model`).
 
 `@kernel` leaves a function as it is and records it; numba is told about every kernel
 (`register_jitable`, so that compiled callers inline it) only by the compiled paths
-(`twin.engine.closed_loop`, `twin.plants.analytic`, `twin.engine.fast_twin`) through
+(`twin.engine.closed_loop`, `twin.plants.analytic`, `twin.plants.mujoco.compiled`) through
 `jit_kernels()`, and by
 `@kernel` itself once numba is loaded. The command line and the reference plant therefore
 import no numba (0.4 s of a command's start-up) until a run takes a compiled path.

@@ -1,4 +1,4 @@
-"""What runs a controller on a plant: the loop (`loop`), its compiled paths (`fast_twin` for
-the twin, `closed_loop` for the analytic plant and the compiled laws), the guarded controller
-(`guard`), the stop signals (`stop`), the blocks it hands its sinks (`blocks`), a run's budget
-(`budget`) and the kernels' warm-up (`warm`)."""
+"""What runs a controller on a plant: the one loop (`loop`: `run_loop` drives the backend the
+plant chooses), the compiled laws and the analytic plant's compiled loops (`closed_loop`), the
+guarded controller (`guard`), the stop signals (`stop`), the blocks it hands its sinks
+(`blocks`), a run's budget (`budget`) and the kernels' warm-up (`warm`)."""

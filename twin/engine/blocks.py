@@ -2,8 +2,8 @@
 
 A block is a loop row (`twin.engine.loop.run_loop`'s keys: ``time_s``, ``p``, ``pdot``, ``u``,
 ``reference``, ...) whose every value has a leading sample axis; ``signals`` is a dict of such
-arrays. The twin's fast path (`twin.engine.fast_twin`) fills its table and hands the sinks a block
-every `BLOCK_SAMPLES` (smaller at the run's end: `block_samples`); a sink that takes rows gets
+arrays. The one loop fills its table (`twin.records.table`) and hands the sinks a block every
+`BLOCK_SAMPLES` (smaller at the run's end: `block_samples`); a sink that takes rows gets
 them back one by one (`block_rows`), and the recorder turns rows into blocks (`rows_block`) to
 write them as the fast path's.
 """
@@ -68,32 +68,9 @@ def rows_block(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return block
 
 
-class RowBlocks:
-    """Rows gathered into the blocks a run's sinks take (`write_block`, the one sink
-    protocol): `block_samples`'s sizes for a run of `samples` samples, the rows so far as one
-    block at `flush` (a run that stopped early). The compiled path hands over the same blocks
-    from its table, so the sinks (and the recording's bytes) are the same whichever loop ran."""
-
-    def __init__(self, samples: int, sinks: Sequence[Any]) -> None:
-        self.samples, self.sinks = samples, sinks
-        self.sent = 0
-        self._rows: list[dict[str, Any]] = []
-
-    def add(self, row: dict[str, Any]) -> None:
-        self._rows.append(row)
-        if len(self._rows) >= block_samples(self.samples - self.sent):
-            self.flush()
-
-    def flush(self) -> None:
-        if self._rows:
-            block, self._rows = rows_block(self._rows), []
-            self.sent += len(block["time_s"])
-            for sink in self.sinks:
-                sink.write_block(block)
-
-
 def blocks_of(rows: Sequence[dict[str, Any]], samples: int) -> Iterator[dict[str, Any]]:
-    """`rows` (of a run of `samples` samples) as the blocks `RowBlocks` hands its sinks."""
+    """`rows` (of a run of `samples` samples) as the blocks the loop hands its sinks
+    (`block_samples`' sizes; the rest of a run that stopped early as one)."""
     sent = 0
     while sent < len(rows):
         size = block_samples(samples - sent)

@@ -307,6 +307,24 @@ def _sampled_loop(law, params, robust, plant, s0, n_steps, period, n_sub):
 
 #: Plant statuses are reported offset by this, apart from the controller's.
 PLANT_STATUS = 10
+#: `law_step`'s status for a command that is not finite.
+NOT_FINITE_COMMAND = -1
+
+
+@numba.njit(cache=True)
+def law_step(law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral, u,
+             sig):  # fmt: skip
+    """One sample of a built-in law for the one loop (`twin.engine.loop.run_loop`, on a
+    backend that `compiles`): `law_sample`, then u checked finite. Returns the law's status,
+    or `NOT_FINITE_COMMAND`."""
+    status = law_sample(law, params, robust, period, i, t, p, pdot, last_rates, z, observer,
+                        integral, u, sig)  # fmt: skip
+    if status != OK:
+        return status
+    for j in range(4):
+        if not math.isfinite(u[j]):
+            return NOT_FINITE_COMMAND
+    return OK
 
 
 def sampled_fast(controller: Any, plant_params: FloatArray, s0: FloatArray,

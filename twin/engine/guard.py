@@ -1,8 +1,8 @@
 """A controller as every loop runs it (`GuardedController`: each call inside the user-code
 budget, every command checked, every failure a `ControllerError` naming the controller, the
 time and the problem), built from a scenario (`build_controller`), and the run's whole number
-of steps (`n_steps_for`). Below the loops (`twin.engine.loop`, `twin.engine.fast_twin`), which both
-use it."""
+of steps (`n_steps_for`). Below the loop (`twin.engine.loop`), which runs every plant through
+it."""
 
 from __future__ import annotations
 

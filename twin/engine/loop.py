@@ -29,9 +29,11 @@ from controllers.interface import Controller, Observation
 from controllers.paper import PaperController, singular_error
 from twin.config import Scenario
 from twin.core.errors import ConfigError, SimulationError
-from twin.engine.blocks import RowBlocks, blocks_of
+from twin.core.model import TH1, TH2
+from twin.engine.blocks import block_samples, blocks_of
 from twin.engine.guard import GuardedController, build_controller, n_steps_for
 from twin.engine.stop import check_stop, step_budget
+from twin.records.table import SampleTable
 from twin.records.trajectory import RunResult, Trajectory, TwinRecord
 
 if TYPE_CHECKING:  # the analytic plant's modules load numba: imported where they run
@@ -167,129 +169,218 @@ def _run_continuous(
     )
 
 
+class Backend(Protocol):
+    """How a plant runs the loop's periods, chosen by the plant (`Plant.backend`): the MuJoCo
+    plant's compiled one (`twin.plants.mujoco.compiled.CompiledTwin`) or any plant's own
+    Python (`twin.plants.backend.ReferenceBackend`). The loop owns time, the controller and the
+    sinks; the backend measures into the table and steps."""
+
+    #: Whether the loop may run a built-in law compiled (`controller.kernel()`) and hand its
+    #: command over, instead of calling the controller's `step`.
+    compiles: bool
+    #: The plant's own columns of a row (name, width) and those that are booleans.
+    layout: tuple[tuple[str, int], ...]
+    flags: tuple[str, ...]
+
+    def warm_up(self) -> None:
+        """Load what the run's first period would (compiled code), off the run's clock."""
+        ...
+
+    def measure(self, i: int, table: SampleTable, advance: bool) -> None:
+        """Row i of the table: the plant's state now (`advance`: after a period, so the
+        side-by-side kinematics advance too)."""
+        ...
+
+    def hold(self, u: FloatArray) -> None:
+        """u is the command for the next period."""
+        ...
+
+    def step(self, u: FloatArray) -> None:
+        """One control period with u held."""
+        ...
+
+    def finish(self, own: dict[str, Any], wall_s: float) -> TwinRecord | None:
+        """The plant's record of the run from its own columns."""
+        ...
+
+
 class Plant(Protocol):
     """What the loop needs of a plant (`twin.plants.analytic.SampledPlant`,
-    `twin.plants.mujoco.plant.MujocoPlant`): a measurement has time_s, p and pdot."""
+    `twin.plants.mujoco.plant.MujocoPlant`): its name and the backend it runs on."""
 
     name: str  # "analytic" or "mujoco": the run's plant
 
-    def start(self) -> Any:
-        """The measurement at t = 0 (reset if the plant has moved)."""
-        ...
-
-    def step(self, u: FloatArray, period_s: float) -> Any:
-        """Hold u for one control period; the measurement at its end."""
-        ...
-
-    def sample(self, measurement: Any, scene: bool) -> dict[str, Any]:
-        """The plant's own fields of a sample row (`scene`: the sinks draw a 3-D scene, so
-        include the sheet's section)."""
-        ...
-
-    def finish(self, rows: dict[str, list[Any]], wall_s: float) -> TwinRecord | None:
-        """The plant's own record of the run from its fields of every row."""
+    def backend(self, fast: bool = True) -> Backend:
+        """How the loop runs it (`fast`: compiled where the plant can)."""
         ...
 
 
 class BlockSink(Protocol):
     """A consumer of a run's samples as they happen, in blocks (`twin.engine.blocks`: the
     keys of a sample row, each with a leading sample axis), e.g.
-    `twin.outputs.recording.McapRecorder`,
-    `twin.outputs.progress.ProgressSink`. Every loop hands its sinks the same blocks."""
+    `twin.outputs.recording.McapRecorder`, `twin.outputs.progress.ProgressSink`. The loop hands
+    its sinks the same blocks whichever backend ran."""
 
     def write_block(self, block: dict[str, Any]) -> None: ...
 
 
-#: The fields of every sample row the loop itself fills (the rest are the plant's).
-_LOOP_FIELDS = ("time_s", "p", "pdot", "u", "reference", "reference_rate")
-
-
 def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
-             sinks: Sequence[BlockSink] = ()) -> RunResult:  # fmt: skip
-    """The one loop: any controller on any plant, every `simulation.control_period_s`; each
-    sample goes to the record and, in blocks (`RowBlocks`), to the sinks as it happens. A
-    `SimulationError` half-way (the plant's or the controller's) does not raise: the result
-    carries it with every sample up to it."""
+             sinks: Sequence[BlockSink] = (), fast: bool = True) -> RunResult:  # fmt: skip
+    """The one loop: any controller on any plant, every `simulation.control_period_s`, on the
+    backend the plant chooses (`fast`: compiled where it can). A built-in law runs compiled on
+    a backend that `compiles` (its `KernelSpec`); any other controller is called each period
+    through `GuardedController`. Every sample goes to the table and, in blocks
+    (`block_samples`), to the sinks as it happens. A `SimulationError` half-way (the plant's or
+    the controller's) does not raise: the result carries it with every sample up to it; one
+    before the first command keeps the measured start as the run's one sample, its command
+    NaN."""
     period = scenario.simulation.control_period_s
     n_steps = n_steps_for(scenario.duration_s, period)
-    guarded = GuardedController(controller, scenario.controller_kind)
     reference = scenario.reference.trajectory()
     rate = np.array(reference.rates())
-    rows: dict[str, list[Any]] = {}
+    guarded = GuardedController(controller, scenario.controller_kind)
+    backend = plant.backend(fast)
+    law = _compiled(controller) if backend.compiles else None
+    table = SampleTable(n_steps + 1, backend.layout, scene=bool(sinks), bools=backend.flags)
+    sig = np.zeros((n_steps + 1, 0 if law is None else law.compiled.signal_width))
     signal_rows: list[dict[str, Any]] = []
-    blocks = RowBlocks(n_steps + 1, sinks)
+
+    def signals(start: int, stop: int) -> dict[str, FloatArray]:
+        if law is not None:
+            return law.compiled.signals(sig[start:stop])
+        return {k: np.array([r[k] for r in signal_rows[start:stop]]) for k in guarded.layout or {}}
+
+    def send(start: int, stop: int) -> int:
+        block = table.block(start, stop, reference, rate, signals(start, stop))
+        for sink in sinks:
+            sink.write_block(block)
+        return stop
+
+    p_cols, pdot_cols, t_col = (table.columns[k] for k in ("p", "pdot", "time_s"))
+    kept = sent = 0  # samples with their command; samples given to the sinks
+    due = block_samples(n_steps + 1)  # the sample count at which the next block goes
     error: SimulationError | None = None
+    backend.warm_up()  # compiled code loaded before the clock starts
+    try:
+        backend.measure(0, table, advance=False)
+        if law is not None:
+            row = table.values[0]
+            law.warm_up(period, row[p_cols[0] : p_cols[1]], row[pdot_cols[0] : pdot_cols[1]])
+    except SimulationError as exc:
+        error = exc
     start = time.perf_counter()
-    meas = plant.start()
     try:
         with step_budget(scenario.controller_step_timeout_s):
-            for i in range(n_steps + 1):
+            for i in range(0 if error is not None else n_steps + 1):
+                row = table.values[i]
+                t = float(row[t_col[0]])
+                p, pdot = row[p_cols[0] : p_cols[1]], row[pdot_cols[0] : pdot_cols[1]]
                 try:
-                    check_stop(meas.time_s)  # SIGINT / SIGTERM: the run ends here, recorded
-                    observation = Observation(meas.time_s, meas.p, meas.pdot)
-                    if i == 0:
-                        guarded.reset(observation)
-                    u, signals = guarded.step(observation, period)
+                    check_stop(t)  # SIGINT / SIGTERM: the run ends here, recorded
+                    if law is not None:
+                        law.step(i, t, period, p, pdot, table.u[i], sig[i], guarded)
+                    else:
+                        observation = Observation(t, p.copy(), pdot.copy())
+                        if i == 0:
+                            guarded.reset(observation)
+                        u, step_signals = guarded.step(observation, period)
+                        table.u[i] = u
+                        signal_rows.append(step_signals)
+                    backend.hold(table.u[i])
                 except SimulationError as exc:
                     if i > 0:
                         raise
                     # Stopped or failed before its first command: the measured start is still
                     # the run's one sample, its command NaN, so that every output has it.
                     error = exc
-                    u, signals = guarded.no_command()
-                row = {
-                    "time_s": meas.time_s, "p": meas.p, "pdot": meas.pdot, "u": u,
-                    "signals": signals, "reference": reference.at(meas.time_s),
-                    "reference_rate": rate, **plant.sample(meas, scene=bool(sinks)),
-                }  # fmt: skip
-                for key, value in row.items():
-                    if key not in ("signals", "section"):
-                        rows.setdefault(key, []).append(value)
-                signal_rows.append(signals)
-                if sinks:
-                    blocks.add(row)
+                    table.u[0], sig[0] = np.nan, np.nan
+                    if law is None:
+                        signal_rows.append(guarded.no_command()[1])
+                kept = table.filled = i + 1
+                if sinks and (kept >= due or i == n_steps or error is not None):
+                    sent = send(sent, kept)
+                    due = sent + block_samples(n_steps + 1 - sent)
                 if i == n_steps or error is not None:
                     break
-                meas = plant.step(u, period)
+                backend.step(table.u[i])
+                backend.measure(i + 1, table, advance=True)
     except SimulationError as exc:
         error = exc
     wall = time.perf_counter() - start
-    blocks.flush()  # the samples of a run that stopped early
-    # (n, width) even when no sample was taken (n = 0).
-    shapes = {"time_s": (-1,), "p": (-1, 8), "pdot": (-1, 8), "u": (-1, 4),
-              "reference": (-1, 4), "reference_rate": (-1, 4)}  # fmt: skip
-    arrays = {k: np.array(rows.get(k, []), dtype=float).reshape(shapes[k]) for k in _LOOP_FIELDS}
+    table.filled = kept
+    if sinks and kept > sent:
+        send(sent, kept)  # the samples of a run that stopped early
+    time_s = table.column("time_s")
     trajectory = Trajectory(
-        **arrays,
-        signals={k: np.array([r[k] for r in signal_rows]) for k in guarded.layout or {}},
-    )
-    own = {k: v for k, v in rows.items() if k not in _LOOP_FIELDS}
-    record = plant.finish(own, wall)
-    sliding = None
-    if record is None and "sliding" in own:
-        sliding = np.array(own["sliding"], dtype=bool).reshape(-1, 2)
+        time_s=time_s, p=table.column("p"), pdot=table.column("pdot"), u=table.u[:kept].copy(),
+        reference=reference.at(time_s), reference_rate=np.broadcast_to(rate, (kept, 4)).copy(),
+        signals=signals(0, kept),
+    )  # fmt: skip
+    own = {name: table.column(name) for name, _ in backend.layout}
+    record = backend.finish(own, wall)
+    flags = own.get("sliding") if record is None else None
+    sliding = None if flags is None else np.asarray(flags, dtype=bool)
     return RunResult(scenario, plant.name, trajectory, wall, error, record, sliding)
+
+
+class _Law:
+    """A built-in law run compiled by the loop (`twin.engine.closed_loop.law_step`), with its
+    state, and its failures worded as its Python controller words them."""
+
+    def __init__(self, controller: Any, compiled: Any) -> None:
+        from controllers.creep_robust import N_OBSERVER
+
+        self.controller, self.compiled = controller, compiled
+        self.state = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
+
+    def warm_up(self, period: float, p: FloatArray, pdot: FloatArray) -> None:
+        """Load the compiled law (numba's cache) with a sample of the start, on scratch state
+        (the law's own state and the run's command untouched)."""
+        from twin.engine.closed_loop import law_step
+
+        c = self.compiled
+        last_rates, z, observer, integral = (np.zeros_like(a) for a in self.state)
+        law_step(c.law, c.params, c.extra, period, 0, 0.0, p, pdot, last_rates, z, observer,
+                 integral, np.zeros(4), np.zeros(max(c.signal_width, 1)))  # fmt: skip
+
+    def step(self, i: int, t: float, period: float, p: FloatArray, pdot: FloatArray,
+             u: FloatArray, sig: FloatArray, guarded: GuardedController) -> None:  # fmt: skip
+        from twin.engine.closed_loop import NOT_FINITE_COMMAND, OK, WHEEL1_SINGULAR, law_step
+
+        c = self.compiled
+        last_rates, z, observer, integral = self.state
+        status = law_step(c.law, c.params, c.extra, period, i, t, p, pdot, last_rates, z,
+                          observer, integral, u, sig)  # fmt: skip
+        if status == OK:
+            return
+        if status == NOT_FINITE_COMMAND:
+            raise guarded.fail(t, f"u is not finite: {u.tolist()}")
+        from controllers.paper import crossing_error
+
+        self.controller.check_rolling(t, float(pdot[TH1]), float(pdot[TH2]))  # one at rest
+        wheel = 1 if status == WHEEL1_SINGULAR else 2
+        raise crossing_error(wheel, float(pdot[TH1 + wheel - 1]), t)
+
+
+def _compiled(controller: Controller) -> _Law | None:
+    """The controller's law for the loop to run compiled, if it offers one (`KernelSpec`)."""
+    from twin.engine.closed_loop import compiled_law
+
+    compiled = compiled_law(controller)
+    return None if compiled is None else _Law(controller, compiled)
 
 
 def run_mujoco(scenario: Scenario, sinks: Sequence[BlockSink] = (), fast: bool = True) -> RunResult:
     """The scenario's controller on the MuJoCo twin. The controller's model has
     `simulation.controller_convention` (the validated, material sign by default); beside the
     twin, its no-slip kinematics and slip reconstruction (`twin.plants.mujoco.side_by_side`).
-
-    With `fast` (and the strip sheet) the per-period work runs compiled (`twin.engine.fast_twin`,
-    tested equal to the reference); otherwise, and for the shell sheet, the reference:
-    `run_loop` on `MujocoPlant`."""
+    The plant runs on its compiled backend where it can (`fast`, the strip sheet), else on its
+    own Python, which the compiled backend is tested equal to."""
     # Imported here: the analytic path must not pay for loading MuJoCo.
-    from twin.config import SheetKind
     from twin.plants.mujoco.plant import MujocoPlant
 
     controller = build_controller(scenario, scenario.simulation.controller_convention)
-    plant = MujocoPlant(scenario)
-    if fast and scenario.sheet.kind is SheetKind.STRIPS:
-        from twin.engine.fast_twin import run_fast
-
-        return run_fast(scenario, plant, controller, sinks)
-    return run_loop(scenario, plant, controller, sinks)
+    return run_loop(scenario, MujocoPlant(scenario), controller, sinks, fast=fast)
 
 
 def analytic_blocks(result: RunResult) -> Iterator[dict[str, Any]]:

@@ -16,7 +16,7 @@ def main() -> None:
     start = time.perf_counter()
     base = load_scenario("paper").source_text
     short = {"duration_s": 0.002}
-    run_mujoco(scenario_with_overrides(base, short, "warm"))  # twin.engine.fast_twin's kernels
+    run_mujoco(scenario_with_overrides(base, short, "warm"))  # the compiled backend's kernels
     run_analytic(scenario_with_overrides(base, short, "warm"))  # the sampled loop
     run_analytic(scenario_with_overrides(base, {**short, "analytic.loop": "continuous"}, "warm"))
     print(f"twin: numba's kernels compiled and cached ({time.perf_counter() - start:.1f} s)")

@@ -480,6 +480,15 @@ class SampledPlant:
     def start(self) -> Measurement:
         return self.reset()
 
+    def backend(self, fast: bool = True) -> Any:
+        """How the loop runs this plant (`twin.engine.loop.Backend`): its own Python, period
+        by period (a built-in law's whole run compiled is `twin.engine.closed_loop`'s)."""
+        from twin.plants.backend import ReferenceBackend
+
+        layout = () if self.creep is None else (("sliding", 2),)
+        return ReferenceBackend(self, layout, ("sliding",),
+                                self.scenario.simulation.control_period_s)  # fmt: skip
+
     def sample(self, measurement: Measurement, scene: bool) -> dict[str, Any]:
         """Whether each nip slides (with creep), and for a scene the rigid, flat sheet's section
         at the nip line."""

@@ -76,6 +76,19 @@ class Trajectory:
 SIGNAL_PREFIX = "signal."
 
 
+#: The twin's own fields of a sample (`twin.plants.mujoco.plant.MujocoPlant.sample`: a
+#: `TwinRecord`'s fields), in the order of a table row (`twin.records.table`): name and width.
+#: The compiled backend indexes rows by them.
+TWIN_SAMPLE_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("normal_force_n", 2), ("slip_along_m_s", 2), ("slip_across_m_s", 2), ("slip_ratio", 2),
+    ("sliding", 2), ("friction_force_n", 2), ("traction_along_n", 2), ("traction_across_n", 2),
+    ("lost_contact", 2), ("buckle_height_m", 1), ("constraint_residual", 4),
+    ("analytic_p", 4), ("reconstruction_p", 4),
+)  # fmt: skip
+#: Its fields that are flags.
+TWIN_SAMPLE_FLAGS = ("sliding", "lost_contact")
+
+
 @dataclass(frozen=True)
 class TwinRecord:
     """What only the MuJoCo twin measures, sampled with its `Trajectory` (n samples)."""

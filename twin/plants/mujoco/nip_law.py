@@ -1,7 +1,7 @@
 """The nips' contact law, written once: kernels over MuJoCo's contact and constraint arrays
 (`twin.core.kernel`), run in Python by the reference plant (`twin.plants.mujoco.nips.NipRows`) and
 compiled by the
-fast path (`twin.engine.fast_twin`). No mujoco here: the callers hand over MjData's arrays.
+fast path (`twin.plants.mujoco.compiled`). No mujoco here: the callers hand over MjData's arrays.
 
 **The rows.** After every `mj_step1` the two friction rows of each wheel-sheet contact are
 rotated about the contact normal onto the wheel's heading (`find_rows`): row 1 along

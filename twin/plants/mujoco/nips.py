@@ -3,9 +3,8 @@ the nips' contact law applied to them, and what they measure (forces and slip at
 point).
 
 The arithmetic is `twin.plants.mujoco.nip_law`'s kernels, written once: this class runs them in
-Python for
-the reference plant and holds their arrays, which the fast path (`twin.engine.fast_twin`) hands to
-the same kernels compiled.
+Python for the reference backend and holds their arrays, which the compiled backend
+(`twin.plants.mujoco.compiled`) hands to the same kernels compiled.
 
 **The heading frame.** MuJoCo picks each contact's tangent axes itself (for a wheel on the
 sheet: world y and x); after every `mj_step1` the two friction rows of every wheel-sheet

@@ -43,15 +43,15 @@ from numpy.typing import NDArray
 
 from twin.config import Scenario, check_period
 from twin.core.errors import ConfigError, ModelError, SimulationError, writing
-from twin.core.kernel import kernel
 from twin.core.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual
 from twin.plants.mujoco.mjcf import WARNING_TEXTS, build_spec, compile_model
 from twin.plants.mujoco.names import ModelIds
 from twin.plants.mujoco.nip_law import rolling_equilibrium_sin
 from twin.plants.mujoco.nips import LOST_CONTACT_FRACTION, SLIDING_FRACTION, NipForces, NipRows
+from twin.plants.mujoco.servo import advance_targets
 from twin.plants.mujoco.sheets import ShellSheet, StripSheet, sheet_model
 from twin.plants.mujoco.side_by_side import SideBySide
-from twin.records.trajectory import TwinRecord
+from twin.records.trajectory import TWIN_SAMPLE_FLAGS, TWIN_SAMPLE_LAYOUT, TwinRecord
 
 FloatArray = NDArray[np.float64]
 #: The nips are loaded at rest before t = 0 until the sheet is static (the contacts settle in
@@ -74,18 +74,6 @@ BUCKLE_START_TOL = 0.03
 #: impratio while settling: the soft friction's creep ~1e-4 of impratio 1's, a few nm in all.
 SETTLE_IMPRATIO = 1e4
 SETTLE_FRICTION = 100.0
-
-
-@kernel
-def advance_targets(tg: FloatArray, u: FloatArray, h: float) -> None:
-    """The servo targets (th1d_ref, th2d_ref, phi1_ref, phi2_ref, phi1d_ref, phi2d_ref) moved
-    by one physics step h with the accelerations u held (the fast path compiles the same)."""
-    tg[0] += u[0] * h
-    tg[1] += u[1] * h
-    tg[2] += tg[4] * h + 0.5 * u[2] * h * h
-    tg[3] += tg[5] * h + 0.5 * u[3] * h * h
-    tg[4] += u[2] * h
-    tg[5] += u[3] * h
 
 
 #: What each of MuJoCo's warnings means for a run of the twin, in words.
@@ -210,9 +198,9 @@ class MujocoPlant:
             + [mass[n.steer_dof, n.steer_dof] for n in self.ids.nips]
         )
         #: The state the plant carries between periods, which a backend that steps it (the
-        #: compiled one, `twin.engine.fast_twin`) advances in place: the feedforward torques I u of
-        #: the command held, and the servo targets (th1d_ref, th2d_ref, phi1_ref, phi2_ref,
-        #: phi1d_ref, phi2d_ref).
+        #: compiled one, `twin.plants.mujoco.compiled`) advances in place: the feedforward
+        #: torques I u of the command held, and the servo targets (th1d_ref, th2d_ref,
+        #: phi1_ref, phi2_ref, phi1d_ref, phi2d_ref).
         self.feedforward = np.zeros(4)
         self._forces = NipForces(np.zeros(2), np.zeros(2), np.zeros(2))
         self.targets = np.zeros(6)
@@ -451,6 +439,20 @@ class MujocoPlant:
         return meas
 
     # ------------------------------------------------------------------ the loop's Plant
+    def backend(self, fast: bool = True) -> Any:
+        """How the loop runs this plant (`twin.engine.loop.Backend`): compiled
+        (`twin.plants.mujoco.compiled.CompiledTwin`, the strip sheet's) when `fast`, else this
+        plant's own Python (`twin.plants.backend.ReferenceBackend`), which the compiled one is
+        tested equal to."""
+        if fast and isinstance(self.sheet, StripSheet) and self.nips.rotate:
+            from twin.plants.mujoco.compiled import CompiledTwin  # loads numba
+
+            return CompiledTwin(self)
+        from twin.plants.backend import ReferenceBackend
+
+        return ReferenceBackend(self, TWIN_SAMPLE_LAYOUT, TWIN_SAMPLE_FLAGS,
+                                self.scenario.simulation.control_period_s)  # fmt: skip
+
     def start(self) -> Measurement:
         """The measurement at t = 0 (reset, settling again, only if the plant has moved)."""
         if not self.fresh:
@@ -593,8 +595,8 @@ class MujocoPlant:
         else:
             sliding = (normal > 0.0) & (friction >= SLIDING_FRACTION * mu * normal)
         lost = normal < LOST_CONTACT_FRACTION * sc.contact.nip_force_n
-        # Sums written out, left to right (not BLAS's order): `twin.engine.fast_twin` computes the
-        # same to the bit.
+        # Sums written out, left to right (not BLAS's order): the compiled backend
+        # (`twin.plants.mujoco.compiled`) computes the same to the bit.
         c0, c1, c2 = (points[1] - points[0]).tolist()
         distance = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
         # The sheet's material coordinates are those of its flat reference: the material

@@ -35,7 +35,7 @@ FloatArray = NDArray[np.float64]
 
 def _to_local(xmat: FloatArray, offset: FloatArray) -> FloatArray:
     """R^T offset for rows of xmat (..., 9) and offsets (..., 3), the sums written out (not
-    BLAS's or einsum's order: `twin.engine.fast_twin` computes the same to the bit)."""
+    BLAS's or einsum's order: `twin.plants.mujoco.compiled` computes the same to the bit)."""
     m, (x, y, z) = xmat, np.moveaxis(offset, -1, 0)
     return np.stack([m[..., 0] * x + m[..., 3] * y + m[..., 6] * z,
                      m[..., 1] * x + m[..., 4] * y + m[..., 7] * z,
@@ -76,7 +76,7 @@ class StripSheet:
         """(C in world, phi, C's velocity, phidot) from the root strip."""
         d, root = self.data, self.bodies[0]
         m, (c0, c1, c2) = d.xmat[root], self.c_local.tolist()
-        # R c_local written out (not BLAS's order: `twin.engine.fast_twin` agrees to the bit).
+        # R c_local written out (not BLAS's order: `twin.plants.mujoco.compiled` agrees to the bit).
         c = d.xpos[root] + np.array([m[0] * c0 + m[1] * c1 + m[2] * c2,
                                      m[3] * c0 + m[4] * c1 + m[5] * c2,
                                      m[6] * c0 + m[7] * c1 + m[8] * c2])  # fmt: skip

@@ -1,22 +1,15 @@
-"""The MuJoCo twin's fast path: the per-period work of `twin.plants.mujoco.plant.MujocoPlant` (servo
-targets, the nip rows and their creep law, the nip forces, the contact velocities, the health
-check, the measurement of the sheet, the side-by-side kinematics and the row of every sample)
-compiled by numba over the MjData arrays, with the built-in controllers' laws compiled too
-(`twin.engine.closed_loop.law_sample`). Python only orders the calls: per physics step `mj_step2`,
-`mj_step1` and `mj_referenceConstraint`, and two kernels.
+"""The MuJoCo plant's compiled backend: the per-period work of
+`twin.plants.mujoco.plant.MujocoPlant` (servo targets, the nip rows and their creep law, the
+nip forces, the contact velocities, the health check, the measurement of the sheet, the
+side-by-side kinematics and the row of every sample) compiled by numba over the MjData arrays.
+Python only orders the calls: per physics step `mj_step2`, `mj_step1` and
+`mj_referenceConstraint`, and two kernels. The plant chooses it (`MujocoPlant.backend`) and the
+one loop (`twin.engine.loop.run_loop`) drives it as it drives the reference backend
+(`twin.plants.backend.ReferenceBackend` on the plant's own Python), to which it is tested equal
+on every recorded field (`tests/test_fast_twin.py`, to the bit). The plant's Python is the
+specification; each kernel here says which method it follows, in the same order of arithmetic.
 
-`MujocoPlant` stays the reference: it sets the run up (settling, the creep law's impratio,
-the side-by-side's start) and is what this path is tested equal to on every recorded field
-(`tests/test_fast_twin.py`, to 1e-9). Its Python is the specification; each kernel here says
-which method it follows, in the same order of arithmetic.
-
-Scope: the strip sheet (the shell sheet's flex measurement runs on the reference path). A
-controller that is not built in runs through the same loop in Python (`GuardedController`):
-only its own step is then Python.
-
-Samples go into a preallocated table (`SampleTable`); the sinks receive it in blocks
-(`write_block`; `twin.engine.blocks.block_samples`), so that recording happens off the
-per-period path.
+Scope: the strip sheet (the shell sheet's flex measurement runs on the reference backend).
 """
 
 from __future__ import annotations
@@ -24,37 +17,26 @@ from __future__ import annotations
 import copy
 import enum
 import math
-import time
-from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.creep_robust import N_OBSERVER
-from controllers.interface import Controller, Observation
-from twin.config import Scenario
 from twin.core.errors import ModelError, SimulationError
 from twin.core.kernel import use_source_keyed_cache
-from twin.core.model import DELTA, PHI, PHI1, TH1, TH2, X, Y, constraint_residual, sheet_rates
-from twin.engine.blocks import block_samples
-from twin.engine.closed_loop import OK as LAW_OK
-from twin.engine.closed_loop import (
-    WHEEL1_SINGULAR,
-    CompiledLaw,
-    compiled_law,
-    law_sample,
-)
-from twin.engine.guard import GuardedController, n_steps_for
-from twin.engine.stop import check_stop, step_budget
+from twin.core.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual, sheet_rates
 from twin.plants.mujoco import nip_law
 from twin.plants.mujoco.nips import LOST_CONTACT_FRACTION, MAX_ROWS, SLIDING_FRACTION
-from twin.plants.mujoco.plant import MujocoPlant, advance_targets
+from twin.plants.mujoco.servo import advance_targets
 from twin.plants.mujoco.sheets import StripSheet
 from twin.plants.mujoco.sheets.layout import missing
-from twin.records.trajectory import RunResult, Trajectory
+from twin.records.table import SampleTable, columns_of
+from twin.records.trajectory import TWIN_SAMPLE_FLAGS, TWIN_SAMPLE_LAYOUT
+
+if TYPE_CHECKING:  # the plant chooses this backend; it is not imported here
+    from twin.plants.mujoco.plant import MujocoPlant
 
 use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
 
@@ -62,7 +44,7 @@ FloatArray = NDArray[np.float64]
 
 
 class Status(enum.IntEnum):
-    """What a kernel reports (a compiled kernel cannot raise); `FastTwin._raise` turns each
+    """What a kernel reports (a compiled kernel cannot raise); `CompiledTwin._raise` turns each
     into the error the reference plant raises."""
 
     OK = 0
@@ -83,19 +65,10 @@ class Status(enum.IntEnum):
 N_PRM = P_C_LOCAL + 3
 # ist: the integer state: the strip last found under each nip (`StripSheet._locate`'s hint).
 S_HINT = 0
-#: The twin's columns of a table row, declared once, in order: `MujocoPlant.sample`'s fields,
-#: then p, pdot and time (name, width); `TWIN_COLUMNS` gives each its (start, stop).
-_LAYOUT = (
-    ("normal_force_n", 2), ("slip_along_m_s", 2), ("slip_across_m_s", 2), ("slip_ratio", 2),
-    ("sliding", 2), ("friction_force_n", 2), ("traction_along_n", 2), ("traction_across_n", 2),
-    ("lost_contact", 2), ("buckle_height_m", 1), ("constraint_residual", 4),
-    ("analytic_p", 4), ("reconstruction_p", 4), ("p", 8), ("pdot", 8), ("time_s", 1),
-)  # fmt: skip
-_STARTS = [sum(width for _, width in _LAYOUT[:i]) for i in range(len(_LAYOUT) + 1)]
-TWIN_COLUMNS: dict[str, tuple[int, int]] = {
-    name: (_STARTS[i], _STARTS[i + 1]) for i, (name, _) in enumerate(_LAYOUT)
-}
-N_COLUMNS = _STARTS[-1]
+#: The columns of a table row (`twin.records.table`): the plant's sample fields
+#: (`TWIN_SAMPLE_LAYOUT`), then p, pdot and time; (start, stop) of each.
+TWIN_COLUMNS = columns_of(TWIN_SAMPLE_LAYOUT)
+N_COLUMNS = max(stop for _, stop in TWIN_COLUMNS.values())
 # Each column's start, as the kernels index a row (compile-time constants for numba).
 C_NORMAL = TWIN_COLUMNS["normal_force_n"][0]
 C_SLIP_ALONG = TWIN_COLUMNS["slip_along_m_s"][0]
@@ -113,8 +86,6 @@ C_RECONSTRUCTION = TWIN_COLUMNS["reconstruction_p"][0]
 C_P = TWIN_COLUMNS["p"][0]
 C_PDOT = TWIN_COLUMNS["pdot"][0]
 C_TIME = TWIN_COLUMNS["time_s"][0]
-_SCALARS = ("buckle_height_m", "time_s")
-_BOOLS = ("sliding", "lost_contact")
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -462,57 +433,15 @@ def _section(xpos, xmat, bodies, width, out):
             out[i + 1, j] = centre + half
 
 
-@_jit
-def law_row(law, params, robust, period, i, t, p, pdot, last_rates, z, observer, integral,
-            u, sig, ff, inertia):  # fmt: skip
-    """A built-in law's sample (`law_sample`) and the feedforward torques of its command
-    (`MujocoPlant.step`); returns the law's status, or -1 when u is not finite."""
-    status = law_sample(law, params, robust, period, i, t, p, pdot, last_rates, z, observer,
-                        integral, u, sig)  # fmt: skip
-    if status != LAW_OK:
-        return status
-    for j in range(4):
-        if not math.isfinite(u[j]):
-            return -1
-        ff[j] = inertia[j] * u[j]
-    return LAW_OK
-
-
-# --------------------------------------------------------------------------- the table
-class SampleTable:
-    """Every sample of a run, preallocated: the twin's columns (`TWIN_COLUMNS`), the command,
-    the controller's signals and (for a 3-D scene) the sheet's section."""
-
-    def __init__(self, n_samples: int, n_strips: int, scene: bool) -> None:
-        self.twin = np.zeros((n_samples, N_COLUMNS))
-        self.u = np.zeros((n_samples, 4))
-        self.section = np.zeros((n_samples if scene else 0, n_strips + 1, 3))
-        self.filled = 0
-
-    def column(self, name: str, stop: int | None = None, start: int = 0) -> FloatArray:
-        a, b = TWIN_COLUMNS[name]
-        block = self.twin[start : self.filled if stop is None else stop, a:b]
-        if name in _SCALARS:
-            return block[:, 0].copy()
-        return block.astype(bool) if name in _BOOLS else block.copy()
-
-    def block(self, start: int, stop: int, reference: Any, rate: FloatArray,
-              signals: dict[str, FloatArray]) -> dict[str, Any]:  # fmt: skip
-        """Rows start..stop as a sink's block: the keys of a loop row, each with a leading
-        sample axis (`signals` a dict of them)."""
-        out: dict[str, Any] = {name: self.column(name, stop, start) for name in TWIN_COLUMNS}
-        out["u"] = self.u[start:stop].copy()
-        out["reference"] = reference.at(out["time_s"])
-        out["reference_rate"] = np.broadcast_to(rate, (stop - start, 4)).copy()
-        out["signals"] = signals
-        if self.section.shape[0]:
-            out["section"] = self.section[start:stop].copy()
-        return out
-
-
 # ----------------------------------------------------------------------------- the run
-class FastTwin:
-    """A `MujocoPlant`, set up by its own reset, stepped by the kernels."""
+class CompiledTwin:
+    """The plant's compiled backend (a `twin.engine.loop.Backend`): a `MujocoPlant`, set up by
+    its own reset, measured and stepped by the kernels."""
+
+    #: The loop hands its built-in laws' commands straight over (`hold`), no Python call.
+    compiles = True
+    layout = TWIN_SAMPLE_LAYOUT
+    flags = TWIN_SAMPLE_FLAGS
 
     def __init__(self, plant: MujocoPlant, scratch: bool = False) -> None:
         """`scratch`: on a copy of the plant's data and state (`warm_up`)."""
@@ -577,20 +506,12 @@ class FastTwin:
         self.side[8:10] = plant.side.steer
         self._vel6 = np.zeros(6)
 
-    @staticmethod
-    def warm_up(plant: MujocoPlant, compiled: CompiledLaw | None) -> None:
+    def warm_up(self) -> None:
         """Load every kernel (numba's cache: ~0.5 s, once a process) with a period on a copy
         of the plant, so that the run's wall time is the loop's alone."""
-        scratch = FastTwin(plant, scratch=True)
-        table = SampleTable(2, plant.scenario.sheet.n_strips, scene=True)
+        scratch = CompiledTwin(self.plant, scratch=True)
+        table = SampleTable(2, TWIN_SAMPLE_LAYOUT, scene=True, bools=TWIN_SAMPLE_FLAGS)
         scratch.measure(0, table, advance=False)
-        if compiled is not None:
-            state = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
-            sig = np.zeros(compiled.signal_width)
-            law_row(compiled.law, compiled.params, compiled.extra, scratch.prm[P_PERIOD], 0, 0.0,
-                    table.twin[0, C_P : C_P + 8],
-                    table.twin[0, C_PDOT : C_PDOT + 8], *state, table.u[0], sig, scratch.ff,
-                    scratch.inertia)  # fmt: skip
         scratch.step(np.zeros(4))
         scratch.measure(1, table, advance=True)
 
@@ -601,14 +522,21 @@ class FastTwin:
             self.xmat, self.xquat, self.cvel, self.subtree_com, self.rootid, self.bodies,
             d.efc_vel, self.warnings, self.ist, self.count, self.rows_k, self.rows_a,
             self.rows_rot, self.rows_depth, self.forces, self.state, self.acc, float(self.n_sub),
-            self.side, table.twin, table.section,
+            self.side, table.values, table.section_rows(self.plant.scenario.sheet.n_strips),
         )  # fmt: skip
         if status != Status.OK:
             self._raise(status)
-        table.filled = i + 1
+
+    def hold(self, u: FloatArray) -> None:
+        """The command held over the next period: its feedforward torques I u."""
+        self.ff[:] = self.inertia * u
+
+    def finish(self, own: dict[str, Any], wall_s: float) -> Any:
+        return self.plant.finish(own, wall_s)
 
     def step(self, u: FloatArray) -> None:
         """One control period with u held (`MujocoPlant.step` up to its measurement)."""
+        self.plant.fresh = False  # stepped: a later `start` resets it
         m, d = self.m, self.d
         for _ in range(self.n_sub):
             before_step(u, self.tg, self.ff, self.ctrl, self.idx, self.prm, self.bodies,
@@ -652,108 +580,3 @@ class FastTwin:
         body = self.idx[I_WHEEL_BODY, k]
         point = d.xpos[body] - np.array([0.0, 0.0, self.prm[P_R]])
         raise missing(point, float(d.time))
-
-
-def run_fast(scenario: Scenario, plant: MujocoPlant, controller: Controller,
-             sinks: Sequence[Any] = ()) -> RunResult:  # fmt: skip
-    """The loop of `twin.engine.loop.run_loop` on the fast path: the same samples, the same errors,
-    the same record (tested equal); the sinks receive the same blocks
-    (`twin.engine.loop.BlockSink`)."""
-    period = scenario.simulation.control_period_s
-    n_steps = n_steps_for(scenario.duration_s, period)
-    reference = scenario.reference.trajectory()
-    rate = np.array(reference.rates())
-    guarded = GuardedController(controller, scenario.controller_kind)
-    compiled = compiled_law(controller)
-    table = SampleTable(n_steps + 1, scenario.sheet.n_strips, scene=bool(sinks))
-    fast = FastTwin(plant)
-    sig = np.zeros((n_steps + 1, 0 if compiled is None else compiled.signal_width))
-    z, last_rates, observer, integral = np.zeros(2), np.zeros(2), np.zeros(N_OBSERVER), np.zeros(4)
-    signal_rows: list[dict[str, Any]] = []
-
-    def signals(start: int, stop: int) -> dict[str, FloatArray]:
-        if compiled is not None:
-            return compiled.signals(sig[start:stop])
-        return {k: np.array([r[k] for r in signal_rows[start:stop]]) for k in guarded.layout or {}}
-
-    def send(start: int, stop: int) -> int:
-        block = table.block(start, stop, reference, rate, signals(start, stop))
-        for sink in sinks:
-            sink.write_block(block)
-        return stop
-
-    FastTwin.warm_up(plant, compiled)
-    kept = sent = 0  # samples with their command; samples given to the sinks
-    due = block_samples(n_steps + 1)  # the sample count at which the next block goes
-    error: SimulationError | None = None
-    start = time.perf_counter()
-    try:
-        plant.fresh = False  # stepped from here on: a later `start` resets
-        fast.measure(0, table, advance=False)
-        with step_budget(scenario.controller_step_timeout_s):
-            for i in range(n_steps + 1):
-                row = table.twin[i]
-                t = float(row[C_TIME])
-                try:
-                    check_stop(t)
-                    if compiled is not None:
-                        law = compiled.law, compiled.params, compiled.extra
-                        measured = row[C_P : C_P + 8], row[C_PDOT : C_PDOT + 8]
-                        status = law_row(*law, period, i, t, *measured, last_rates, z, observer,
-                                         integral, table.u[i], sig[i], fast.ff,
-                                         fast.inertia)  # fmt: skip
-                        if status != LAW_OK:
-                            raise _law_error(status, controller, guarded, table.u[i],
-                                             row[C_PDOT : C_PDOT + 8], t)  # fmt: skip
-                    else:
-                        p, pdot = row[C_P : C_P + 8].copy(), row[C_PDOT : C_PDOT + 8].copy()
-                        if i == 0:
-                            guarded.reset(Observation(t, p, pdot))
-                        u, step_signals = guarded.step(Observation(t, p, pdot), period)
-                        table.u[i] = u
-                        signal_rows.append(step_signals)
-                        fast.ff[:] = fast.inertia * u
-                except SimulationError as exc:
-                    if i > 0:
-                        raise
-                    # As `run_loop`: the measured start kept, its command NaN.
-                    error = exc
-                    table.u[0], sig[0] = np.nan, np.nan
-                    if compiled is None:
-                        signal_rows.append(guarded.no_command()[1])
-                kept = i + 1
-                if sinks and (kept >= due or i == n_steps or error is not None):
-                    sent = send(sent, kept)
-                    due = sent + block_samples(n_steps + 1 - sent)
-                if i == n_steps or error is not None:
-                    break
-                fast.step(table.u[i])
-                fast.measure(i + 1, table, advance=True)
-    except SimulationError as exc:
-        error = exc
-    wall = time.perf_counter() - start
-    table.filled = kept
-    if sinks and kept > sent:
-        send(sent, kept)
-    time_s = table.column("time_s")
-    trajectory = Trajectory(
-        time_s=time_s, p=table.column("p"), pdot=table.column("pdot"), u=table.u[:kept].copy(),
-        reference=reference.at(time_s), reference_rate=np.broadcast_to(rate, (kept, 4)).copy(),
-        signals=signals(0, kept),
-    )  # fmt: skip
-    own: dict[str, Any] = {
-        name: table.column(name) for name in TWIN_COLUMNS if name not in ("p", "pdot", "time_s")
-    }
-    return RunResult(scenario, plant.name, trajectory, wall, error, plant.finish(own, wall))
-
-
-def _law_error(status: int, controller: Any, guarded: Any, u: FloatArray, pdot: FloatArray,
-               t: float) -> SimulationError:  # fmt: skip
-    """The error of a compiled law's status, as its Python controller raises it."""
-    from controllers.paper import crossing_error
-
-    if status == -1:
-        return guarded.fail(t, f"u is not finite: {u.tolist()}")
-    controller.check_rolling(t, float(pdot[TH1]), float(pdot[TH2]))  # raises a wheel at rest
-    wheel = 1 if status == WHEEL1_SINGULAR else 2
-    return crossing_error(wheel, float(pdot[TH1 + wheel - 1]), t)
