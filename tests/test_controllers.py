@@ -274,7 +274,7 @@ def test_the_paper_controller_loses_the_buckle_where_creep_robust_holds_it(paper
         "never stretched",
         "the nips do not slide",
     ]
-    assert twin.records.trajectory.p[-1, 3] < 1e-6
+    assert twin.trajectory.p[-1, 3] < 1e-6
     analytic = run_analytic(variant(paper, **CREEP))
     assert {"holds the buckle", "the nips do not slide"} <= set(failed_requirements(analytic))
 

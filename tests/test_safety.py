@@ -306,9 +306,14 @@ def short_recording(tmp_path_factory: pytest.TempPathFactory, paper_text_free: s
     return (out / "run" / "paper.mcap").read_bytes()
 
 
-def _info_and_replay(path: Path, capsys: pytest.CaptureFixture[str]) -> tuple[int, int]:
+def _info_and_replay(path: Path, capsys: pytest.CaptureFixture[str],
+                     into: Path | None = None) -> tuple[int, int]:  # fmt: skip
+    """`twin info` and `twin replay --save` of a recording, the replay beside it or `into` a
+    folder of its own (a killed run's staging may hold that run's own `.rrd.partial`)."""
     info, _ = cli(["info", str(path)], capsys)
-    rrd = path.with_suffix(".rrd")
+    if into is not None:
+        into.mkdir(exist_ok=True)
+    rrd = path.with_suffix(".rrd") if into is None else into / (path.name + ".rrd")
     replay, _ = cli(["replay", str(path), "--save", str(rrd)], capsys)
     assert replay in (0, 2) and info in (0, 2)
     assert (replay == 0) == rrd.is_file(), (replay, path)
@@ -402,7 +407,7 @@ def test_runs_killed_at_random_points_leave_files_every_command_reads(
         left = staging.is_dir()  # not yet, when the kill came while the model was building
         recordings = [p for p in (partial, closed) if p.exists()]
         if recordings:
-            _info_and_replay(recordings[0], capsys)
+            _info_and_replay(recordings[0], capsys, into=tmp_path / f"replays{k}")
         code, err = cli(["run", "paper", "--out", str(out)], capsys)
         assert code == 0 and ("was killed" in err) == left  # named, and kept
         assert staging.is_dir() == left and (out / "paper.mcap").is_file()
