@@ -11,9 +11,7 @@ from typing import Any
 
 from twin.core.errors import ConfigError, TwinError, elided
 from twin.core.units import si
-from twin.records.requirements import (
-    VALIDITY,
-)
+from twin.records.requirements import VALIDITY
 from twin.records.summary import Summary, Verdict
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_REQUIREMENT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130

@@ -17,9 +17,7 @@ from twin.cli.common import (
 )
 from twin.outputs.compare import ATOL_M, ATOL_RAD, ATOL_RATE
 from twin.outputs.outdir import check_output_file
-from twin.records.requirements import (
-    write_junit,
-)
+from twin.records.requirements import write_junit
 
 
 def add(sub: Any) -> None:

@@ -14,9 +14,7 @@ from twin.cli.common import (
     bad_input,
     command_failed,
 )
-from twin.config import (
-    Scenario,
-)
+from twin.config import Scenario
 from twin.core.errors import ConfigError, TwinError
 
 

@@ -17,10 +17,7 @@ from twin.cli.common import (
     print_table,
     requirements_exit,
 )
-from twin.config import (
-    load_scenario,
-    shipped_scenarios,
-)
+from twin.config import load_scenario, shipped_scenarios
 from twin.core.errors import ConfigError, TwinError
 from twin.core.schema import read_text
 from twin.engine.budget import BUDGET_GIB, MAX_STEPS
