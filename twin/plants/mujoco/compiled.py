@@ -56,6 +56,14 @@ class Status(enum.IntEnum):
     NON_FINITE_STATE = 6
 
 
+# What the kernels return: the statuses as plain integers (a kernel that returns an IntEnum
+# member has numba box it through Python's enum machinery, 26,000 times a paper run and 8 % of
+# its loop); `Status(code)` names one.
+OK, BAD_CONDIM, TOO_MANY_ROWS, NO_SHEET_AT_NIP1, NO_SHEET_AT_NIP2, WARNING, NON_FINITE_STATE = (
+    int(status) for status in Status
+)
+
+
 # idx rows (two columns, nip 1 and nip 2): the model's ids the kernels index with.
 (I_WHEEL_GEOM, I_STEER_QPOS, I_ROLL_QPOS, I_ROLL_DOF, I_STEER_DOF, I_WHEEL_BODY, I_DRIVE,
  I_STEER, I_STEER_RATE, I_DRIVE_TORQUE, I_STEER_TORQUE) = range(11)  # fmt: skip
@@ -178,10 +186,10 @@ def step_solved(warnings, efc_force, count, rows_k, rows_a, rows_rot, qvel, roll
     step resets its data and its rows): the nips' forces and law state (`nip_law.after_solve`)."""
     for w in warnings:
         if w:
-            return Status.WARNING
+            return WARNING
     nip_law.after_solve(efc_force, count, rows_k, rows_a, rows_rot, qvel, roll_dof, law, state,
                         forces)  # fmt: skip
-    return Status.OK
+    return OK
 
 
 @_jit
@@ -197,11 +205,11 @@ def step_rows(geom, dim, efc_address, frame, dist, cpos, friction, mu, is_sheet,
                                steer_qpos, qpos, True, efc_j, nv, efc_vel, efc_aref, rows_c,
                                rows_k, rows_a, rows_rot, rows_depth, rows_pos, count)  # fmt: skip
     if status != nip_law.OK:
-        return Status.BAD_CONDIM if status == nip_law.BAD_CONDIM else Status.TOO_MANY_ROWS
+        return BAD_CONDIM if status == nip_law.BAD_CONDIM else TOO_MANY_ROWS
     if law[nip_law.L_PHYSICAL] > 0.0:
         nip_law.apply_law(count, rows_c, rows_k, rows_a, rows_rot, rows_depth, qvel, roll_dof,
                           law, state, efc_vel, efc_aref, efc_r, efc_d, friction, mu)  # fmt: skip
-    return Status.OK
+    return OK
 
 
 @_jit
@@ -235,7 +243,7 @@ def after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodi
         if counts[k] == 0:
             i = _locate(xpos, xmat, bodies, prm, ist, k, lx, ly, lz, local)
             if i < 0:
-                return Status.NO_SHEET_AT_NIP1 if k == 0 else Status.NO_SHEET_AT_NIP2
+                return NO_SHEET_AT_NIP1 if k == 0 else NO_SHEET_AT_NIP2
             _point_velocity(cvel, xpos, subtree_com, rootid, bodies[i], lx, ly, lz, vel6, v)
             vx, vy = v[0], v[1]
         else:
@@ -253,7 +261,7 @@ def after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodi
         acc[3 + 2 * k] += vy
         acc[6 + 2 * k] += points[k, 0]
         acc[7 + 2 * k] += points[k, 1]
-    return Status.OK
+    return OK
 
 
 # ------------------------------------------------------------------------ per period
@@ -311,13 +319,13 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
     (`StripSheet.section`) when `section` has rows. acc (the period's sums) is reset."""
     for w in warnings:
         if w:
-            return Status.WARNING
+            return WARNING
     for j in range(qpos.shape[0]):
         if not math.isfinite(qpos[j]):
-            return Status.NON_FINITE_STATE
+            return NON_FINITE_STATE
     for j in range(qvel.shape[0]):
         if not math.isfinite(qvel[j]):
-            return Status.NON_FINITE_STATE
+            return NON_FINITE_STATE
     r, mu = prm[P_R], prm[P_MU]
     row = table[i]
     vel6, local, v = np.empty(6), np.empty(3), np.empty(3)
@@ -345,7 +353,7 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
                     local)  # fmt: skip
         if s < 0:
             return (
-                Status.NO_SHEET_AT_NIP1 if k == 0 else Status.NO_SHEET_AT_NIP2
+                NO_SHEET_AT_NIP1 if k == 0 else NO_SHEET_AT_NIP2
             )  # the caller names the point
         material[k, 0] = (s + 0.5) * prm[P_WIDTH] + local[0]
         material[k, 1] = local[1]
@@ -414,7 +422,7 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
         row[C_RESIDUAL + j] = res[j]
     if section.shape[0] > 0:
         _section(xpos, xmat, bodies, prm[P_WIDTH], section[i])
-    return Status.OK
+    return OK
 
 
 @_jit
@@ -524,7 +532,7 @@ class CompiledTwin:
             self.rows_rot, self.rows_depth, self.forces, self.state, self.acc, float(self.n_sub),
             self.side, table.values, table.section_rows(self.plant.scenario.sheet.n_strips),
         )  # fmt: skip
-        if status != Status.OK:
+        if status != OK:
             self._raise(status)
 
     def hold(self, u: FloatArray) -> None:
@@ -546,7 +554,7 @@ class CompiledTwin:
             status = step_solved(self.warnings, d.efc_force, self.count, self.rows_k,
                                  self.rows_a, self.rows_rot, self.qvel, self.roll_dof, self.law,
                                  self.state, self.forces)  # fmt: skip
-            if status != Status.OK:
+            if status != OK:
                 self._raise(status)
             mujoco.mj_step1(m, d)
             contact = d.contact
@@ -557,26 +565,27 @@ class CompiledTwin:
                 d.efc_aref, d.efc_R, d.efc_D, self.law, self.state, self.count, self.rows_c,
                 self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos,
             )  # fmt: skip
-            if status != Status.OK:
+            if status != OK:
                 self._raise(status)
             status = after_step(
                 self.idx, self.prm, self.qpos, self.qvel, self.xpos, self.xmat, self.cvel,
                 self.subtree_com, self.rootid, self.bodies, d.efc_vel, self.ist, self.count,
                 self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos, self.acc,
             )  # fmt: skip
-            if status != Status.OK:
+            if status != OK:
                 self._raise(status)
 
     def _raise(self, status: int) -> None:
         plant, d = self.plant, self.d
-        if status in (Status.WARNING, Status.NON_FINITE_STATE):
+        if status in (WARNING, NON_FINITE_STATE):
             plant.check_health()  # raises, naming the warnings or the non-finite state
-            raise SimulationError(f"the fast path stopped (status {status})", time_s=d.time)
-        if status == Status.BAD_CONDIM:
+            raise SimulationError(f"the compiled backend stopped ({Status(status).name})",
+                                  time_s=d.time)  # fmt: skip
+        if status == BAD_CONDIM:
             raise ModelError("a wheel-sheet contact has condim != 3: the nips need condim 3")
-        if status == Status.TOO_MANY_ROWS:
+        if status == TOO_MANY_ROWS:
             raise ModelError(f"more than {MAX_ROWS} wheel-sheet contacts")
-        k = 0 if status == Status.NO_SHEET_AT_NIP1 else 1
+        k = 0 if status == NO_SHEET_AT_NIP1 else 1
         body = self.idx[I_WHEEL_BODY, k]
         point = d.xpos[body] - np.array([0.0, 0.0, self.prm[P_R]])
         raise missing(point, float(d.time))
