@@ -352,9 +352,7 @@ def measure_row(i, time_s, advance, idx, prm, qpos, qvel, xpos, xmat, xquat, cve
         s = _locate(xpos, xmat, bodies, prm, ist, k, points[k, 0], points[k, 1], points[k, 2],
                     local)  # fmt: skip
         if s < 0:
-            return (
-                NO_SHEET_AT_NIP1 if k == 0 else NO_SHEET_AT_NIP2
-            )  # the caller names the point
+            return NO_SHEET_AT_NIP1 if k == 0 else NO_SHEET_AT_NIP2  # the caller names the point
         material[k, 0] = (s + 0.5) * prm[P_WIDTH] + local[0]
         material[k, 1] = local[1]
         _point_velocity(cvel, xpos, subtree_com, rootid, bodies[s], points[k, 0], points[k, 1],
