@@ -59,8 +59,9 @@ class Command:
 
 @dataclass(frozen=True)
 class KernelSpec:
-    """What a compiled loop needs to run a controller's law without calling it (the twin's
-    fast path and the analytic sampled loop, `twin.engine.closed_loop.law_sample`): the law's name
+    """What a compiled loop needs to run a controller's law without calling it (the one loop
+    on the twin's compiled backend and the analytic sampled loop,
+    `twin.engine.closed_loop.law_sample`): the law's name
     (one the compiled loops implement: "paper", "creep-robust"), its parameter tuples, the
     sizes of the state it advances, and the signals it records, in order, each with its
     width (0: a scalar), named as the controller's own `step` names them. A controller offers

@@ -3,9 +3,8 @@
 A block is a loop row (`twin.engine.loop.run_loop`'s keys: ``time_s``, ``p``, ``pdot``, ``u``,
 ``reference``, ...) whose every value has a leading sample axis; ``signals`` is a dict of such
 arrays. The one loop fills its table (`twin.records.table`) and hands the sinks a block every
-`BLOCK_SAMPLES` (smaller at the run's end: `block_samples`); a sink that takes rows gets
-them back one by one (`block_rows`), and the recorder turns rows into blocks (`rows_block`) to
-write them as the fast path's.
+`BLOCK_SAMPLES` (smaller at the run's end: `block_samples`); rows made elsewhere (an analytic
+run's, a test's) become the same blocks (`rows_block`, `blocks_of`).
 """
 
 from __future__ import annotations
@@ -44,18 +43,6 @@ def block_samples(left: int) -> int:
     if left >= 2 * BLOCK_SAMPLES:
         return BLOCK_SAMPLES
     return left if left <= 2 * TAIL_SAMPLES else -(-left // 2)
-
-
-def block_rows(block: dict[str, Any]) -> list[dict[str, Any]]:
-    """A block as its rows, one a sample (``time_s`` a float)."""
-    n = len(block["time_s"])
-    keys = [k for k in block if k != "signals"]
-    signals = block.get("signals", {})
-    return [
-        {**{k: (float(block[k][i]) if k == "time_s" else block[k][i]) for k in keys},
-         "signals": {k: v[i] for k, v in signals.items()}}
-        for i in range(n)
-    ]  # fmt: skip
 
 
 def rows_block(rows: list[dict[str, Any]]) -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """Compile the twin's numba kernels into their on-disk cache: `python -m twin.engine.warm` (`make
 setup` runs it). numba compiles a kernel the first time a process calls it and keeps the
 result beside the module; without this, the first run after an install (or after a kernel's
-source changed) spends about 30 s compiling: the twin's fast path about 20 s, the analytic
+source changed) spends about 30 s compiling: the twin's compiled backend about 20 s, the analytic
 loops about 7 s. Later processes load the cache (about 0.5 s)."""
 
 from __future__ import annotations

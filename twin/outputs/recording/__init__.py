@@ -20,7 +20,7 @@ Off the hot path: the recorder opens the file and has a writer process forked fr
 writer server (`twin.outputs.recording.server`: a small process spawned once, so that the writer
 shares no memory with the twin), which writes the header; the loop hands it a block of
 `BLOCK_SAMPLES` samples at a time (halving at the run's end: `blocks.block_samples`; the
-fast path's table, or rows gathered), and the writer encodes them (the numbers of a block to
+rows of its table), and the writer encodes them (the numbers of a block to
 JSON at once, in C), writes them as one chunk and flushes it, block by block. The replay is
 built from the blocks (`McapRecorder.recording`), not from the file.
 

@@ -452,8 +452,9 @@ class CompiledTwin:
     def __init__(self, plant: MujocoPlant, scratch: bool = False) -> None:
         """`scratch`: on a copy of the plant's data and state (`warm_up`)."""
         if not isinstance(plant.sheet, StripSheet) or not plant.nips.rotate:
-            raise ModelError("the fast path runs the strip sheet (use fast=False)")
+            raise ModelError("the compiled backend runs the strip sheet (use fast=False)")
         self.plant = plant
+        self.n_strips = plant.scenario.sheet.n_strips
         m, ids, sc = plant.model, plant.ids, plant.scenario
         d = copy.copy(plant.data) if scratch else plant.data
         self.m, self.d = m, d
@@ -528,7 +529,7 @@ class CompiledTwin:
             self.xmat, self.xquat, self.cvel, self.subtree_com, self.rootid, self.bodies,
             d.efc_vel, self.warnings, self.ist, self.count, self.rows_k, self.rows_a,
             self.rows_rot, self.rows_depth, self.forces, self.state, self.acc, float(self.n_sub),
-            self.side, table.values, table.section_rows(self.plant.scenario.sheet.n_strips),
+            self.side, table.values, table.section_rows(self.n_strips),
         )  # fmt: skip
         if status != OK:
             self._raise(status)
