@@ -7,7 +7,7 @@ topics carry the signals, `/tf` (foxglove.FrameTransforms) and `/scene`
 Plot panels show a run without setup. One chunk per block of samples, zstd-compressed, indexed,
 with CRCs.
 
-- `twin.outputs.recording.schema`: the topics, their JSON schemas and message templates;
+- `twin.outputs.recording.schema`: the topics, their JSON schemas;
 - `twin.engine.blocks`: samples many at a time (the unit the recorder writes), and their
   bytes for the writer's pipe;
 - `twin.outputs.recording.chunks`: `ChunkWriter`, the MCAP file a chunk (a block's messages) at a

@@ -1,4 +1,4 @@
-"""The recording's topics, their JSON schemas and the precompiled message templates."""
+"""The recording's topics and their JSON schemas."""
 
 from __future__ import annotations
 
@@ -82,20 +82,6 @@ TWIN_ONLY = ("/nips", "/sheet/buckle", "/analytic")
 #: The controller's topic: u and the signals its controller names (scalars or 1-D), laid out
 #: from the first sample (`McapRecorder.write`); a signal arrives under its own name.
 CONTROLLER_TOPIC, CONTROLLER_SCHEMA = "/controller", "nipstwin.Controller"
-
-
-def _template(fields: dict[str, tuple[int, ...]]) -> tuple[str, list[str]]:
-    """A %-template of a topic's JSON message with its keys sorted."""
-    keys = sorted(fields)
-    parts = []
-    for key in keys:
-        shape = fields[key]
-        slot = "%r" if shape == () else "[" + ",".join(["%r"] * shape[0]) + "]"
-        parts.append(f'"{key}":{slot}')
-    return "{" + ",".join(parts) + "}", keys
-
-
-_TEMPLATES = {topic: _template(fields) for topic, (_, fields) in TOPICS.items()}
 
 
 def controller_fields(signals: dict[str, Any]) -> dict[str, tuple[int, ...]]:

@@ -35,7 +35,6 @@ from twin.outputs.outdir import release_inherited
 from twin.outputs.recording.chunks import ChunkWriter
 from twin.outputs.recording.reader import Recording
 from twin.outputs.recording.schema import (
-    _TEMPLATES,
     CONTROLLER_SCHEMA,
     CONTROLLER_TOPIC,
     FOXGLOVE_SCHEMAS,
@@ -46,7 +45,6 @@ from twin.outputs.recording.schema import (
     RecordingError,
     _schema,
     _signal_schema,
-    _template,
     controller_fields,
 )
 from twin.outputs.recording.server import fork_writer
@@ -85,7 +83,8 @@ def _times_ns(block: dict[str, Any]) -> list[int]:
 
 
 def _layout(fields: dict[str, tuple[int, ...]]) -> list[tuple[str, int]]:
-    """(key, width) in the template's order; width 0 is a number, k a list of k."""
+    """(key, width), the keys sorted (as the messages' JSON has them); width 0 is a number, k
+    a list of k."""
     return [(key, 0 if fields[key] == () else fields[key][0]) for key in sorted(fields)]
 
 
@@ -121,23 +120,24 @@ def block_fields(block: dict[str, Any], twin: bool) -> dict[str, dict[str, Float
 
 
 def _values(layout: list[tuple[str, int]], fields: dict[str, Any], n: int) -> FloatArray:
-    """(n, k): a topic's numbers in its template's order (booleans as 0 and 1)."""
+    """(n, k): a topic's numbers in its layout's order (booleans as 0 and 1)."""
     return np.column_stack(
         [np.asarray(fields[key], dtype=float).reshape(n, max(width, 1)) for key, width in layout]
     )
 
 
 #: JSON in C: shortest round-trip floats, NaN and infinities as null (JSON has neither),
-#: dict keys sorted (as `_template` sorts them): 4x faster than %r through a template and 10x
-#: faster than json.dumps (measured on this model's messages).
+#: dict keys sorted (as `_layout` sorts them): 10x faster than json.dumps (measured on this
+#: model's messages).
 _JSON = msgspec.json.Encoder(order="sorted")
 
 
-def _texts(template: bytes, values: FloatArray) -> list[bytes]:
-    """Each row's JSON message through its topic's template (``%s`` slots): the numbers of
-    the whole block encoded at once, then cut into rows and numbers."""
-    body = _JSON.encode(values.tolist())
-    return [template % tuple(row.split(b",")) for row in body[2:-2].split(b"],[")]
+def _texts(layout: list[tuple[str, int]], values: FloatArray) -> list[bytes]:
+    """Each row's JSON message (`_messages`), the block's encoded in one call as JSON Lines
+    (a message has no newline in it): as fast as filling precompiled templates with numbers
+    cut from one encoded list (0.83-0.91 ms against 0.91 ms a block of the creep-robust
+    controller's 200 messages), and byte for byte what they wrote."""
+    return _JSON.encode_lines(_messages(layout, values)).split(b"\n")[:-1]
 
 
 def _messages(layout: list[tuple[str, int]], values: FloatArray) -> list[dict[str, Any]]:
@@ -177,18 +177,13 @@ def _scenes(block: dict[str, Any], times: list[int], b: float,
     return out
 
 
-def _slots(template: str) -> bytes:
-    return template.replace("%r", "%s").encode()
-
-
 class _Layouts:
-    """The topics' layouts and templates, the controller's laid out by its first block."""
+    """The topics' layouts, the controller's laid out by its first block."""
 
     def __init__(self, plant: str) -> None:
         self.twin = plant == "mujoco"
         self.topics = [t for t in _ORDER if (self.twin or t not in TWIN_ONLY)]
         self.layouts = {topic: _layout(fields) for topic, (_, fields) in TOPICS.items()}
-        self.templates = {topic: _slots(t) for topic, (t, _) in _TEMPLATES.items()}
 
     def controller(self, block: dict[str, Any]) -> dict[str, tuple[int, ...]] | None:
         """The controller topic's fields, the first time (None after)."""
@@ -196,7 +191,6 @@ class _Layouts:
             return None
         fields = controller_fields({k: v[0] for k, v in block.get("signals", {}).items()})
         self.layouts[CONTROLLER_TOPIC] = _layout(fields)
-        self.templates[CONTROLLER_TOPIC] = _slots(_template(fields)[0])
         return fields
 
 
@@ -242,7 +236,7 @@ class _Encoder:
         times = _times_ns(block)
         per_topic = block_fields(block, layouts.twin)
         texts = [
-            (self._channels[topic], _texts(layouts.templates[topic],
+            (self._channels[topic], _texts(layouts.layouts[topic],
                                            _values(layouts.layouts[topic], per_topic[topic], n)))
             for topic in layouts.topics
         ]  # fmt: skip
