@@ -22,9 +22,9 @@ from scipy.integrate import solve_ivp
 from controllers.paper import PaperController
 from twin.config import load_scenario, parse_scenario, with_overrides
 from twin.core.schema import to_builtins
-from twin.engine.closed_loop import ClosedLoop
+from twin.engine.closed_loop import ClosedLoop, closed_loop_initial_state
 from twin.engine.guard import build_controller
-from twin.engine.loop import closed_loop_initial_state, run_analytic, trajectory_from_states
+from twin.engine.loop import run_analytic, trajectory_from_states
 from twin.plants.analytic import AnalyticPlant
 from twin.records.summary import summarise
 from twin.records.trajectory import Trajectory

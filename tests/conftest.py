@@ -90,3 +90,19 @@ def failed_requirements(result: RunResult) -> list[str]:
 
     verdicts = judge(result.scenario.requirements, run_summary(result))
     return [v.name for v in verdicts if not v.passed]
+
+
+class Blocks(list):  # type: ignore[type-arg]
+    """A sink that keeps the blocks a run hands it (`twin.engine.loop.BlockSink`)."""
+
+    def write_block(self, block: dict) -> None:  # type: ignore[type-arg]
+        self.append(block)
+
+
+def analytic_blocks(scenario: Scenario) -> list[dict]:  # type: ignore[type-arg]
+    """The blocks an analytic run of the scenario hands its sinks."""
+    from twin.engine.loop import run_analytic
+
+    blocks = Blocks()
+    run_analytic(scenario, sinks=[blocks])
+    return blocks

@@ -11,9 +11,9 @@ from tests.conftest import variant, with_changes
 from twin.config import Scenario, load_scenario
 from twin.core.errors import ConfigError, SimulationError
 from twin.core.model import DELTA, BuckleConvention
-from twin.engine.closed_loop import ClosedLoop
+from twin.engine.closed_loop import ClosedLoop, closed_loop_initial_state
 from twin.engine.guard import build_controller
-from twin.engine.loop import closed_loop_initial_state, run_analytic
+from twin.engine.loop import run_analytic
 from twin.plants.analytic import AnalyticPlant
 from twin.records.summary import STRETCH_THRESHOLD_M, summarise
 

@@ -14,8 +14,8 @@ from twin.config import Scenario
 from twin.core.errors import ConfigError, SingularControlError
 from twin.core.model import NipModel
 from twin.core.schema import convert
+from twin.engine.closed_loop import closed_loop_initial_state
 from twin.engine.guard import build_controller
-from twin.engine.loop import closed_loop_initial_state
 from twin.plants.analytic import AnalyticPlant
 
 

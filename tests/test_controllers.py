@@ -208,6 +208,51 @@ def test_the_compiled_fast_path_equals_the_generic_loop(
         np.testing.assert_allclose(a.signals[name], b.signals[name], rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("loop", ["continuous", "sampled", "sampled-creep"])
+def test_an_analytic_whole_run_reaches_its_sinks_as_the_loops_blocks(
+    paper: Scenario, loop: str
+) -> None:
+    """The analytic plants run a built-in law's whole run in one compiled call
+    (`Backend.whole_run`), and the loop still hands its sinks the blocks of the period-by-period
+    loop: `block_samples`' sizes, together the run's trajectory and signals (of a run that
+    stopped early too: the paper's law slides on the default creeping roller), with the flat
+    sheet's section of each sample."""
+    from tests.conftest import Blocks
+    from twin.engine.blocks import block_samples
+    from twin.engine.guard import n_steps_for
+    from twin.plants.analytic import flat_section
+
+    overrides = {"analytic.loop": loop.split("-")[0], **(CREEP if loop.endswith("creep") else {})}
+    scenario = variant(paper, **{"duration_s": 0.2, **overrides})
+    blocks = Blocks()
+    result = run_analytic(scenario, sinks=[blocks])
+    tr, n = result.trajectory, len(result.trajectory)
+    assert result.completed is (loop != "sampled-creep")
+    continuous = loop == "continuous"
+    step = scenario.analytic.step_s if continuous else scenario.simulation.control_period_s
+    planned = n_steps_for(scenario.duration_s, step) + 1
+    sizes, sent = [], 0
+    while sent < n:
+        sizes.append(min(n - sent, block_samples(planned - sent)))
+        sent += sizes[-1]
+    assert len(sizes) > 1
+    assert [len(b["time_s"]) for b in blocks] == sizes
+    for name in ("time_s", "p", "pdot", "u", "reference"):
+        np.testing.assert_array_equal(np.concatenate([b[name] for b in blocks]), getattr(tr, name))
+    for name, values in tr.signals.items():
+        np.testing.assert_array_equal(np.concatenate([b["signals"][name] for b in blocks]), values)
+    section = np.concatenate([b["section"] for b in blocks])
+    np.testing.assert_array_equal(section[-1], flat_section(tr.p[-1], scenario.sheet.width_m))
+
+
+def test_the_continuous_loop_runs_only_the_papers_law(paper: Scenario) -> None:
+    """The creep-robust law is compiled too, but the continuous closed loop integrates the
+    paper's law only: refused by name, not run as the paper's."""
+    scenario = variant(paper, **{"analytic.loop": "continuous", "controller.kind": "creep-robust"})
+    with pytest.raises(ConfigError, match=r"continuous' runs only.*'creep-robust' runs sampled"):
+        run_analytic(scenario)
+
+
 def test_a_user_controller_runs_the_generic_analytic_loop(paper_text: str, tmp_path: Path) -> None:
     sys.path.insert(0, str(EXAMPLES))
     try:

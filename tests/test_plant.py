@@ -11,9 +11,9 @@ from tests.conftest import random_states, variant
 from twin.config import Scenario
 from twin.core.errors import ConfigError, SimulationError
 from twin.core.model import BuckleConvention, NipModel
-from twin.engine.closed_loop import ClosedLoop
+from twin.engine.closed_loop import ClosedLoop, closed_loop_initial_state
 from twin.engine.guard import build_controller
-from twin.engine.loop import closed_loop_initial_state, run_analytic, trajectory_from_states
+from twin.engine.loop import run_analytic, trajectory_from_states
 from twin.plants.analytic import AnalyticPlant
 from twin.records.summary import summarise
 
@@ -162,7 +162,7 @@ def test_a_nip_past_its_cone_slides_on_it(paper: Scenario) -> None:
         return meas
 
     plant.step = recorded  # type: ignore[method-assign]
-    slow = run_loop(sc, plant, build_controller(sc))
+    slow = run_loop(sc, plant, build_controller(sc), fast=False)
     fast = run_analytic(sc)
     assert slow.completed and fast.completed
     assert max(np.max(x) for x in sizes) <= sc.contact.cone_n * (1.0 + 1e-9)

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import analytic_blocks
 from twin.cli import main
 from twin.config import with_overrides
-from twin.engine.blocks import rows_block
 from twin.outputs.recording import RecordingError, read_recording
 
 RERUN = Path(sys.executable).with_name("rerun")
@@ -102,15 +102,15 @@ def test_non_finite_values_are_written_as_json_null(tmp_path: Path, paper_text: 
     """JSON has no NaN: a non-finite signal is written as null (a strict parser reads every
     message) and read back as NaN."""
     from twin.config import parse_scenario
-    from twin.engine.loop import analytic_rows, run_analytic
     from twin.outputs.recording import McapRecorder
 
     scenario = parse_scenario(with_overrides(paper_text, {"duration_s": 0.002}))
-    rows = list(analytic_rows(run_analytic(scenario)))
+    (block,) = analytic_blocks(scenario)
     path = tmp_path / "nan.mcap"
     with McapRecorder.for_scenario(path, scenario, "analytic") as recorder:
-        odd = {"gain": math.nan, "pair": [1.0, math.inf]}
-        recorder.write_block(rows_block([{**row, "signals": odd} for row in rows]))
+        n = len(block["time_s"])
+        odd = {"gain": np.full(n, math.nan), "pair": np.tile([1.0, math.inf], (n, 1))}
+        recorder.write_block({**block, "signals": odd})
         recorder.close(None)
     from mcap.reader import make_reader
 
@@ -253,16 +253,16 @@ def test_the_recorders_own_copy_equals_the_file_read_back(
     recorder's copy must be exactly what `read_recording` decodes, non-finite values (null)
     included."""
     from twin.config import parse_scenario
-    from twin.engine.loop import analytic_rows, run_analytic, run_mujoco
+    from twin.engine.loop import run_mujoco
     from twin.outputs.recording import McapRecorder
 
     scenario = parse_scenario(with_overrides(paper_text_free, {"duration_s": 0.004}))
     path = tmp_path / "copy.mcap"
     with McapRecorder.for_scenario(path, scenario, plant) as recorder:
         if plant == "analytic":
-            rows = analytic_rows(run_analytic(scenario))
-            gap = [{**row, "signals": {**row["signals"], "gap": math.nan}} for row in rows]
-            recorder.write_block(rows_block(gap))
+            for block in analytic_blocks(scenario):
+                gap = np.full(len(block["time_s"]), math.nan)
+                recorder.write_block({**block, "signals": {**block["signals"], "gap": gap}})
         else:
             run_mujoco(scenario, sinks=[recorder])
         recorder.close(None)
@@ -415,13 +415,12 @@ def _writer_servers(parent: int) -> list[int]:
 
 def _record_briefly(path: Path) -> None:
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.engine.loop import analytic_blocks, run_analytic
     from twin.outputs.recording import McapRecorder
 
     scenario = load_scenario("paper")
     scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
     with McapRecorder.for_scenario(path, scenario, "analytic") as recorder:
-        for block in analytic_blocks(run_analytic(scenario)):
+        for block in analytic_blocks(scenario):
             recorder.write_block(block)
         recorder.close(None)
 
@@ -476,17 +475,15 @@ def test_samples_after_the_close_are_refused(tmp_path: Path) -> None:
     """A sample written to a closed recorder is an error that names the file, not a
     sample lost in silence."""
     from twin.config import load_scenario, parse_scenario, with_overrides
-    from twin.engine.blocks import rows_block
-    from twin.engine.loop import analytic_rows, run_analytic
     from twin.outputs.recording import McapRecorder, RecordingError
 
     scenario = load_scenario("paper")
     scenario = parse_scenario(with_overrides(scenario.source_text, {"duration_s": 0.01}))
-    rows = list(analytic_rows(run_analytic(scenario)))
+    blocks = analytic_blocks(scenario)
     recorder = McapRecorder.for_scenario(tmp_path / "run.mcap", scenario, "analytic")
     recorder.close(None)
     with pytest.raises(RecordingError, match=r"run\.mcap.* is closed"):
-        recorder.write_block(rows_block(rows))
+        recorder.write_block(blocks[0])
 
 
 @pytest.mark.skipif(not Path("/proc/self/fd").exists(), reason="needs /proc (Linux)")

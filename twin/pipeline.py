@@ -157,15 +157,11 @@ def write_report(done: Run, path: Path) -> None:
 
 def _simulate(scenario: Scenario, plant: str, estimate: Estimate, progress: bool,
               sinks: list[Any]) -> RunResult:  # fmt: skip
-    from twin.engine.loop import analytic_blocks, run_analytic, run_mujoco
+    from twin.engine.loop import run_analytic, run_mujoco
     from twin.outputs.progress import Progress, ProgressSink
 
     if plant == "analytic":
-        result = run_analytic(scenario)
-        for block in analytic_blocks(result):
-            for sink in sinks:
-                sink.write_block(block)
-        return result
+        return run_analytic(scenario, sinks=sinks)
     bar = Progress(estimate.samples, "twin", quiet=not progress)
     result = run_mujoco(scenario, sinks=[*sinks, ProgressSink(bar)])
     bar.close()

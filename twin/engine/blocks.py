@@ -3,15 +3,13 @@
 A block is a loop row (`twin.engine.loop.run_loop`'s keys: ``time_s``, ``p``, ``pdot``, ``u``,
 ``reference``, ...) whose every value has a leading sample axis; ``signals`` is a dict of such
 arrays. The one loop fills its table (`twin.records.table`) and hands the sinks a block every
-`BLOCK_SAMPLES` (smaller at the run's end: `block_samples`); rows made elsewhere (an analytic
-run's, a test's) become the same blocks (`rows_block`, `blocks_of`).
+`BLOCK_SAMPLES` (smaller at the run's end: `block_samples`), whichever backend ran.
 """
 
 from __future__ import annotations
 
 import math
 import pickle
-from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -43,26 +41,6 @@ def block_samples(left: int) -> int:
     if left >= 2 * BLOCK_SAMPLES:
         return BLOCK_SAMPLES
     return left if left <= 2 * TAIL_SAMPLES else -(-left // 2)
-
-
-def rows_block(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Rows (all with the first's keys and shapes) as one block."""
-    first = rows[0]
-    block: dict[str, Any] = {k: np.array([r[k] for r in rows]) for k in first if k != "signals"}
-    block["signals"] = {
-        k: np.array([r["signals"][k] for r in rows]) for k in first.get("signals", {})
-    }
-    return block
-
-
-def blocks_of(rows: Sequence[dict[str, Any]], samples: int) -> Iterator[dict[str, Any]]:
-    """`rows` (of a run of `samples` samples) as the blocks the loop hands its sinks
-    (`block_samples`' sizes; the rest of a run that stopped early as one)."""
-    sent = 0
-    while sent < len(rows):
-        size = block_samples(samples - sent)
-        yield rows_block(list(rows[sent : sent + size]))
-        sent += size
 
 
 def pack(block: dict[str, Any]) -> bytes:

@@ -31,12 +31,23 @@ from controllers.paper import (
     sampled_law,
     singular_error,
 )
+from twin.config import Scenario
 from twin.core.errors import ConfigError, SimulationError
+from twin.core.integrate import check_step
 from twin.core.kernel import use_source_keyed_cache
 from twin.core.model import DELTA, PHI1, PHI2, TH1, TH2, NipModel, eq17_top
 
 # Importing the analytic plant tells numba of every kernel defined so far (`twin.core.kernel`).
-from twin.plants.analytic import N_SLIP, sampled_advance, sampled_rates
+from twin.plants.analytic import (
+    N_SLIP,
+    AnalyticPlant,
+    WholeRun,
+    continuous_only_paper,
+    flat_section,
+    sampled_advance,
+    sampled_rates,
+)
+from twin.records.table import SampleTable
 
 use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
 
@@ -153,21 +164,8 @@ class ClosedLoop:
         """dX/dt (compiled), for other integrators (e.g. scipy's solve_ivp)."""
         out, status = _derivative(self.plant, self.params, t, x)
         if status != OK:
-            self._raise(status, float(t), np.asarray(x, dtype=float))
+            raise _error(status, float(t), np.asarray(x, dtype=float))
         return out
-
-    def _raise(self, status: int, t: float, x: FloatArray) -> None:
-        if status in (WHEEL1_SINGULAR, WHEEL2_SINGULAR):
-            wheel = 1 if status == WHEEL1_SINGULAR else 2
-            speed = float(x[8 + TH1 + wheel - 1])
-            raise singular_error(wheel, f"th{wheel}dot reached zero (then {speed:.3g} rad/s)", t)
-        if status == COLLAPSED:
-            raise SimulationError(
-                f"delta = {x[DELTA]:.4g} m reached -2b: the sheet between the nips has no "
-                f"length left (eqs 9-12 divide by 2b + delta)",
-                time_s=t,
-            )
-        raise SimulationError("the closed-loop state became non-finite", time_s=t)
 
     def integrate_rk4(self, x0: FloatArray, n_steps: int, step_s: float) -> FloatArray:
         """States at i * step_s, i = 0..n_steps, shape (n_steps + 1, 18).
@@ -176,18 +174,50 @@ class ClosedLoop:
         delta <= -2b raises `SimulationError`; either carries the states up to the last good step as
         ``exc.partial_states``.
         """
-        x0 = np.ascontiguousarray(x0, dtype=float)
-        states, status, n_done, t_fail, x_fail = _rk4(
-            self.plant, self.params, x0, int(n_steps), float(step_s)
+        states, error = integrate(self.plant, self.params, x0, n_steps, step_s)
+        if error is not None:
+            error.partial_states = states  # type: ignore[attr-defined]
+            raise error
+        return states
+
+
+def integrate(plant: FloatArray, params: FloatArray, x0: FloatArray, n_steps: int,
+              step_s: float) -> tuple[FloatArray, SimulationError | None]:  # fmt: skip
+    """The paper's law (`params`) on eq 17 (`plant`: b, r, sigma) from x0 (18), by compiled
+    fixed-step RK4: the states at i * step_s up to the last good step, and the failure that
+    ended the run early (None if none)."""
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    states, status, n_done, t_fail, x_fail = _rk4(plant, params, x0, int(n_steps), float(step_s))
+    if status == OK:
+        return states, None
+    return states[: n_done + 1].copy(), _error(int(status), float(t_fail), x_fail)
+
+
+def _error(status: int, t: float, x: FloatArray) -> SimulationError:
+    """The closed loop's failure of a status at (t, x)."""
+    if status in (WHEEL1_SINGULAR, WHEEL2_SINGULAR):
+        wheel = 1 if status == WHEEL1_SINGULAR else 2
+        speed = float(x[8 + TH1 + wheel - 1])
+        return singular_error(wheel, f"th{wheel}dot reached zero (then {speed:.3g} rad/s)", t)
+    if status == COLLAPSED:
+        return SimulationError(
+            f"delta = {x[DELTA]:.4g} m reached -2b: the sheet between the nips has no "
+            f"length left (eqs 9-12 divide by 2b + delta)",
+            time_s=t,
         )
-        if status == OK:
-            return states
-        try:
-            self._raise(int(status), float(t_fail), x_fail)
-        except SimulationError as exc:
-            exc.partial_states = states[: n_done + 1].copy()  # type: ignore[attr-defined]
-            raise
-        raise AssertionError("unreachable")  # _raise always raises
+    return SimulationError("the closed-loop state became non-finite", time_s=t)
+
+
+def closed_loop_initial_state(
+    scenario: Scenario, plant: AnalyticPlant, controller: PaperController
+) -> FloatArray:
+    """The closed loop's 18 states at t = 0: the plant's `[initial]`, the filter's start."""
+    return _with_filter(controller, plant.initial_state(scenario.initial))
+
+
+def _with_filter(controller: PaperController, x0: FloatArray) -> FloatArray:
+    z0 = controller.initial_filter_state(0.0, x0[:8], x0[8:])  # docs/model.md, correction 16
+    return np.concatenate([x0, z0])
 
 
 # ------------------------------------------------------------------- the sampled fast path
@@ -327,21 +357,66 @@ def law_step(law, params, robust, period, i, t, p, pdot, last_rates, z, observer
     return OK
 
 
-def sampled_fast(controller: Any, plant_params: FloatArray, s0: FloatArray,
-                 n_steps: int, period_s: float, n_sub: int) -> tuple[Any, ...]:  # fmt: skip
-    """Run `_sampled_loop` for a built-in controller; returns (p, pdot, u, signals dict,
-    sliding (n, 2), status, failure time)."""
-    compiled = compiled_law(controller)
-    assert compiled is not None, "sampled_fast runs a controller with a compiled law"
-    ps, pdots, us, sig, slides, status, done, t_fail = _sampled_loop(
-        compiled.law, compiled.params, compiled.extra, plant_params,
-        np.ascontiguousarray(s0, dtype=float), int(n_steps), float(period_s), int(n_sub),
+def run_whole(law: CompiledLaw, controller: Any, whole: WholeRun, table: SampleTable,
+              sig: FloatArray, n_steps: int) -> SimulationError | None:  # fmt: skip
+    """A compiled law's whole run on a plant's compiled form (`WholeRun`) in one call, for
+    `twin.engine.loop.run_loop`: rows 0..done of the table (p, pdot, time, the plant's
+    columns, a scene's flat section), the commands and the signals (`sig`) written as the loop
+    writes them period by period, and `table.filled` set. Returns the run's failure (its rows
+    up to it kept), or None."""
+    if whole.kind == "continuous":
+        done, error = _continuous(law, controller, whole, table, sig, n_steps)
+    else:
+        done, error = _sampled(law, whole, table, sig, n_steps)
+    table.filled = done
+    if table.scene:
+        for i, p in enumerate(table.column("p")):
+            table.set_section(i, flat_section(p, whole.width_m))  # as the plant draws it
+    return error
+
+
+def _sampled(law: CompiledLaw, whole: WholeRun, table: SampleTable, sig: FloatArray,
+             n_steps: int) -> tuple[int, SimulationError | None]:  # fmt: skip
+    period = whole.step_s
+    ps, pdots, us, sigs, slides, status, done, t_fail = _sampled_loop(
+        law.law, law.params, law.extra, whole.params, np.ascontiguousarray(whole.state),
+        int(n_steps), float(period), int(whole.n_sub),
     )  # fmt: skip
-    signals = compiled.signals(sig[:done])
-    if done < len(ps):  # a failed run: its rows so far, not views of the whole tables
-        ps, pdots, us = ps[:done].copy(), pdots[:done].copy(), us[:done].copy()
-        slides = slides[:done].copy()
-    return ps, pdots, us, signals, slides, int(status), t_fail
+    columns = {"p": ps, "pdot": pdots, "time_s": np.arange(done, dtype=float) * period,
+               "sliding": slides}  # fmt: skip
+    for name, (a, b) in table.columns.items():
+        table.values[:done, a:b] = columns[name][:done].reshape(done, b - a)
+    table.u[:done], sig[:done] = us[:done], sigs[:done]
+    if status == OK:
+        return done, None
+    if status >= PLANT_STATUS:
+        assert whole.error is not None, "a sampled plant words its own statuses"
+        return done, whole.error(status - PLANT_STATUS, t_fail)
+    wheel = 1 if status == WHEEL1_SINGULAR else 2
+    return done, singular_error(wheel, f"th{wheel}dot reached zero or crossed it", t_fail)
+
+
+def _continuous(law: CompiledLaw, controller: Any, whole: WholeRun, table: SampleTable,
+                sig: FloatArray, n_steps: int) -> tuple[int, SimulationError | None]:  # fmt: skip
+    if law.spec.law != "paper" or not isinstance(controller, PaperController):
+        raise continuous_only_paper(law.spec.law)
+    check_step(whole.step_s, min(controller.gains.tau_s))
+    x0 = _with_filter(controller, whole.state)
+    states, error = integrate(whole.params, law.params, x0, n_steps, whole.step_s)
+    done = len(states)
+    time_s = np.arange(done, dtype=float) * whole.step_s
+    p, pdot, z = states[:, :8], states[:, 8:16], states[:, 16:18]
+    out = controller.evaluate(time_s, p, pdot, z)  # the law along the run, batched
+    for name, column in (("p", p), ("pdot", pdot), ("time_s", time_s[:, None])):
+        a, b = table.columns[name]
+        table.values[:done, a:b] = column
+    table.u[:done] = out.u
+    signals, start = out.signals(), 0
+    for name, width in law.spec.signals:
+        stop = start + max(width, 1)
+        sig[:done, start:stop] = signals[name].reshape(done, stop - start)
+        start = stop
+    return done, error
 
 
 #: The laws `law_sample` implements, by `KernelSpec.law`, with the signal width each writes.

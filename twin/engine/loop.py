@@ -6,10 +6,15 @@ period_s) -> Command``) runs on any `Plant` through one loop, `run_loop`, sample
 
 - `run_analytic`: the analytic plant (`twin.plants.analytic.SampledPlant`, with or without the
   linear creep law). With ``[analytic] loop = "continuous"`` and the paper's controller, the
-  paper's own simulation instead: the closed loop (eq 17 + the law + its DSC filter, 18
-  states) integrated in continuous time by compiled fixed-step RK4 (`twin.engine.closed_loop`;
-  `twin.core.integrate` says why that method and step).
+  paper's own simulation instead (`ContinuousPlant`): the closed loop (eq 17 + the law + its
+  DSC filter, 18 states) integrated in continuous time by compiled fixed-step RK4
+  (`twin.engine.closed_loop`; `twin.core.integrate` says why that method and step).
 - `run_mujoco`: the MuJoCo twin, with the no-slip kinematics beside it.
+
+A plant's backend either runs period by period (the loop calls the controller, or a built-in
+law compiled, between periods) or, for a built-in law with nothing to call between periods,
+offers its whole run in one compiled call (`Backend.whole_run`: the analytic plants'); either
+way the loop fills the same table and hands its sinks the same blocks.
 
 The controller is wrapped in `GuardedController`: an exception, a non-finite command or one of
 the wrong shape stops the run with a `ControllerError` that names the controller, the time and
@@ -19,39 +24,31 @@ the problem; the record keeps everything up to it.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from controllers.interface import Controller, Observation
-from controllers.paper import PaperController, singular_error
+from controllers.paper import PaperController
 from twin.config import Scenario
-from twin.core.errors import ConfigError, SimulationError
+from twin.core.errors import SimulationError
 from twin.core.model import TH1, TH2
-from twin.engine.blocks import block_samples, blocks_of
+from twin.engine.blocks import block_samples
 from twin.engine.guard import GuardedController, build_controller, n_steps_for
 from twin.engine.stop import check_stop, step_budget
 from twin.records.table import SampleTable
 from twin.records.trajectory import RunResult, Trajectory, TwinRecord
 
 if TYPE_CHECKING:  # the analytic plant's modules load numba: imported where they run
-    from twin.plants.analytic import AnalyticPlant, SampledPlant
+    from twin.plants.analytic import WholeRun
 
 FloatArray = NDArray[np.float64]
 
 #: Closed-loop state layout: [p (0:8), pdot (8:16), z (16:18)] (N_STATE = 16 of
 #: `twin.plants.analytic`, then the DSC filter).
 Z_SLICE = slice(16, 18)
-
-
-def closed_loop_initial_state(
-    scenario: Scenario, plant: AnalyticPlant, controller: PaperController
-) -> FloatArray:
-    x0 = plant.initial_state(scenario.initial)
-    z0 = controller.initial_filter_state(0.0, x0[:8], x0[8:])  # docs/model.md, correction 16
-    return np.concatenate([x0, z0])
 
 
 def trajectory_from_states(
@@ -71,102 +68,23 @@ def trajectory_from_states(
     )
 
 
-def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = True) -> RunResult:
-    """The scenario's controller on the analytic plant, from t = 0 to scenario.duration_s.
+def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = True,
+                 sinks: Sequence[BlockSink] = ()) -> RunResult:  # fmt: skip
+    """The scenario's controller on the analytic plant, from t = 0 to scenario.duration_s,
+    through `run_loop`: the sampled plant (`SampledPlant`), or with ``[analytic] loop =
+    "continuous"`` the paper's own simulation (`ContinuousPlant`, the paper's law only;
+    `step_s` overrides `analytic.step_s`). A built-in law runs its whole run compiled
+    (`fast`; equal to the loop period by period to round-off, tested).
 
     A `SimulationError` half-way (a singular N, a non-finite state, a sliding nip) does not
     raise: the result carries it, with the trajectory up to the last good sample, so that
-    every sink can still write what happened. `step_s` (continuous loop only) overrides
-    `analytic.step_s`. The built-in controllers run sampled in compiled code (`fast`, equal
-    to `run_loop` to round-off, tested); any other controller through `run_loop`.
-    """
-    from twin.engine.closed_loop import compiled_law
-    from twin.plants.analytic import SampledPlant
+    every sink can still write what happened."""
+    from twin.plants.analytic import ContinuousPlant, SampledPlant
 
     controller = build_controller(scenario)
-    compiled = compiled_law(controller)
     if scenario.analytic.loop == "continuous":
-        if (
-            compiled is None
-            or compiled.spec.law != "paper"
-            or not isinstance(controller, PaperController)
-        ):
-            raise ConfigError(
-                f"analytic.loop = 'continuous' runs only controller.kind = 'paper' (the paper's "
-                f"own simulation); {scenario.controller_kind!r} runs sampled: set analytic.loop "
-                f"= 'sampled'"
-            )
-        return _run_continuous(scenario, controller, step_s)
-    plant = SampledPlant(scenario)
-    if fast and compiled is not None:
-        return _run_sampled_fast(scenario, controller, plant)
-    return run_loop(scenario, plant, controller)
-
-
-def _run_sampled_fast(scenario: Scenario, controller: Controller, plant: SampledPlant) -> RunResult:
-    from twin.engine.closed_loop import OK, sampled_fast
-
-    period = scenario.simulation.control_period_s
-    n_steps = n_steps_for(scenario.duration_s, period)
-    plant.reset()
-    start = time.perf_counter()
-    p, pdot, u, signals, sliding, status, t_fail = sampled_fast(
-        controller, plant.params, plant.state, n_steps, period, plant.substeps(period)
-    )
-    wall = time.perf_counter() - start
-    error: SimulationError | None = None
-    if status != OK:
-        error = fast_error(status, t_fail, plant)
-    time_s = np.arange(len(p), dtype=float) * period
-    reference = scenario.reference.trajectory()
-    trajectory = Trajectory(
-        time_s=time_s, p=p, pdot=pdot, u=u, reference=reference.at(time_s),
-        reference_rate=np.broadcast_to(reference.rates(), (len(time_s), 4)).copy(),
-        signals=signals,
-    )  # fmt: skip
-    creeps = plant.creep is not None
-    return RunResult(scenario, "analytic", trajectory, wall, error,
-                     plant_sliding=sliding if creeps else None)  # fmt: skip
-
-
-def fast_error(status: int, time_s: float, plant: SampledPlant) -> SimulationError:
-    """The error of a compiled loop's status, worded as the generic loop words it."""
-    from twin.engine.closed_loop import PLANT_STATUS, WHEEL1_SINGULAR
-
-    if status >= PLANT_STATUS:
-        return plant.error(status - PLANT_STATUS, time_s)
-    wheel = 1 if status == WHEEL1_SINGULAR else 2
-    return singular_error(wheel, f"th{wheel}dot reached zero or crossed it", time_s)
-
-
-def _run_continuous(
-    scenario: Scenario, controller: PaperController, step_s: float | None
-) -> RunResult:
-    from twin.core.integrate import check_step
-    from twin.engine.closed_loop import ClosedLoop
-    from twin.plants.analytic import AnalyticPlant
-
-    step_s = scenario.analytic.step_s if step_s is None else step_s
-    n_steps = n_steps_for(scenario.duration_s, step_s)
-    plant = AnalyticPlant(scenario.model())
-    x0 = closed_loop_initial_state(scenario, plant, controller)
-    check_step(step_s, min(controller.gains.tau_s))
-    loop = ClosedLoop(controller)
-    error: SimulationError | None = None
-    start = time.perf_counter()
-    try:
-        states = loop.integrate_rk4(x0, n_steps, step_s)
-    except SimulationError as exc:
-        states, error = exc.partial_states, exc  # type: ignore[attr-defined]
-    wall = time.perf_counter() - start
-    time_s = np.arange(states.shape[0], dtype=float) * step_s
-    return RunResult(
-        scenario=scenario,
-        plant="analytic",
-        trajectory=trajectory_from_states(controller, time_s, states),
-        wall_time_s=wall,
-        error=error,
-    )
+        return run_loop(scenario, ContinuousPlant(scenario, step_s), controller, sinks, fast)
+    return run_loop(scenario, SampledPlant(scenario), controller, sinks, fast)
 
 
 class Backend(Protocol):
@@ -181,9 +99,17 @@ class Backend(Protocol):
     #: The plant's own columns of a row (name, width) and those that are booleans.
     layout: tuple[tuple[str, int], ...]
     flags: tuple[str, ...]
+    #: The time between samples: the control period (the continuous closed loop's RK4 step).
+    period_s: float
 
     def warm_up(self) -> None:
         """Load what the run's first period would (compiled code), off the run's clock."""
+        ...
+
+    def whole_run(self) -> WholeRun | None:
+        """The plant, reset, in the compiled form on which the loop runs a compiled law's
+        whole run in one call (`twin.engine.closed_loop.run_whole`), or None: the plant runs
+        period by period."""
         ...
 
     def measure(self, i: int, table: SampleTable, advance: bool) -> None:
@@ -234,12 +160,12 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     the controller's) does not raise: the result carries it with every sample up to it; one
     before the first command keeps the measured start as the run's one sample, its command
     NaN."""
-    period = scenario.simulation.control_period_s
+    backend = plant.backend(fast)
+    period = backend.period_s
     n_steps = n_steps_for(scenario.duration_s, period)
     reference = scenario.reference.trajectory()
     rate = np.array(reference.rates())
     guarded = GuardedController(controller, scenario.controller_kind)
-    backend = plant.backend(fast)
     law = _compiled(controller) if backend.compiles else None
     table = SampleTable(n_steps + 1, backend.layout, scene=bool(sinks), bools=backend.flags)
     sig = np.zeros((n_steps + 1, 0 if law is None else law.compiled.signal_width))
@@ -256,60 +182,73 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
             sink.write_block(block)
         return stop
 
-    p_cols, pdot_cols, t_col = (table.columns[k] for k in ("p", "pdot", "time_s"))
-    kept = sent = 0  # samples with their command; samples given to the sinks
-    due = block_samples(n_steps + 1)  # the sample count at which the next block goes
-    error: SimulationError | None = None
+    def periods() -> tuple[int, int, SimulationError | None, float]:
+        """The run period by period: (samples kept, samples sent, the failure, wall time)."""
+        p_cols, pdot_cols, t_col = (table.columns[k] for k in ("p", "pdot", "time_s"))
+        kept = sent = 0  # samples with their command; samples given to the sinks
+        due = block_samples(n_steps + 1)  # the sample count at which the next block goes
+        error: SimulationError | None = None
+        try:
+            backend.measure(0, table, advance=False)
+            if law is not None:
+                row = table.values[0]
+                law.warm_up(period, row[p_cols[0] : p_cols[1]], row[pdot_cols[0] : pdot_cols[1]])
+        except SimulationError as exc:
+            error = exc
+        start = time.perf_counter()
+        try:
+            with step_budget(scenario.controller_step_timeout_s):
+                for i in range(0 if error is not None else n_steps + 1):
+                    row = table.values[i]
+                    t = float(row[t_col[0]])
+                    p, pdot = row[p_cols[0] : p_cols[1]], row[pdot_cols[0] : pdot_cols[1]]
+                    try:
+                        check_stop(t)  # SIGINT / SIGTERM: the run ends here, recorded
+                        if law is not None:
+                            law.step(i, t, period, p, pdot, table.u[i], sig[i], guarded)
+                        else:
+                            observation = Observation(t, p.copy(), pdot.copy())
+                            if i == 0:
+                                guarded.reset(observation)
+                            u, step_signals = guarded.step(observation, period)
+                            table.u[i] = u
+                            signal_rows.append(step_signals)
+                        backend.hold(table.u[i])
+                    except SimulationError as exc:
+                        if i > 0:
+                            raise
+                        # Stopped or failed before its first command: the measured start is
+                        # still the run's one sample, its command NaN, so that every output
+                        # has it.
+                        error = exc
+                        table.u[0], sig[0] = np.nan, np.nan
+                        if law is None:
+                            signal_rows.append(guarded.no_command()[1])
+                    kept = table.filled = i + 1
+                    if sinks and (kept >= due or i == n_steps or error is not None):
+                        sent = send(sent, kept)
+                        due = sent + block_samples(n_steps + 1 - sent)
+                    if i == n_steps or error is not None:
+                        break
+                    backend.step(table.u[i])
+                    backend.measure(i + 1, table, advance=True)
+        except SimulationError as exc:
+            error = exc
+        return kept, sent, error, time.perf_counter() - start
+
     backend.warm_up()  # compiled code loaded before the clock starts
-    try:
-        backend.measure(0, table, advance=False)
-        if law is not None:
-            row = table.values[0]
-            law.warm_up(period, row[p_cols[0] : p_cols[1]], row[pdot_cols[0] : pdot_cols[1]])
-    except SimulationError as exc:
-        error = exc
-    start = time.perf_counter()
-    try:
-        with step_budget(scenario.controller_step_timeout_s):
-            for i in range(0 if error is not None else n_steps + 1):
-                row = table.values[i]
-                t = float(row[t_col[0]])
-                p, pdot = row[p_cols[0] : p_cols[1]], row[pdot_cols[0] : pdot_cols[1]]
-                try:
-                    check_stop(t)  # SIGINT / SIGTERM: the run ends here, recorded
-                    if law is not None:
-                        law.step(i, t, period, p, pdot, table.u[i], sig[i], guarded)
-                    else:
-                        observation = Observation(t, p.copy(), pdot.copy())
-                        if i == 0:
-                            guarded.reset(observation)
-                        u, step_signals = guarded.step(observation, period)
-                        table.u[i] = u
-                        signal_rows.append(step_signals)
-                    backend.hold(table.u[i])
-                except SimulationError as exc:
-                    if i > 0:
-                        raise
-                    # Stopped or failed before its first command: the measured start is still
-                    # the run's one sample, its command NaN, so that every output has it.
-                    error = exc
-                    table.u[0], sig[0] = np.nan, np.nan
-                    if law is None:
-                        signal_rows.append(guarded.no_command()[1])
-                kept = table.filled = i + 1
-                if sinks and (kept >= due or i == n_steps or error is not None):
-                    sent = send(sent, kept)
-                    due = sent + block_samples(n_steps + 1 - sent)
-                if i == n_steps or error is not None:
-                    break
-                backend.step(table.u[i])
-                backend.measure(i + 1, table, advance=True)
-    except SimulationError as exc:
-        error = exc
-    wall = time.perf_counter() - start
+    whole = None if law is None else backend.whole_run()
+    if law is None or whole is None:
+        kept, sent, error, wall = periods()
+    else:  # no Python to call between periods: the whole run in one compiled call
+        from twin.engine.closed_loop import run_whole
+
+        start = time.perf_counter()
+        error = run_whole(law.compiled, controller, whole, table, sig, n_steps)
+        kept, sent, wall = table.filled, 0, time.perf_counter() - start
     table.filled = kept
-    if sinks and kept > sent:
-        send(sent, kept)  # the samples of a run that stopped early
+    while sinks and sent < kept:  # the blocks of a whole run, or the rest of one that stopped
+        sent = send(sent, min(kept, sent + block_samples(n_steps + 1 - sent)))
     time_s = table.column("time_s")
     trajectory = Trajectory(
         time_s=time_s, p=table.column("p"), pdot=table.column("pdot"), u=table.u[:kept].copy(),
@@ -381,24 +320,3 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[BlockSink] = (), fast: bool =
 
     controller = build_controller(scenario, scenario.simulation.controller_convention)
     return run_loop(scenario, MujocoPlant(scenario), controller, sinks, fast=fast)
-
-
-def analytic_blocks(result: RunResult) -> Iterator[dict[str, Any]]:
-    """The samples of an analytic run as the blocks its sinks take (`BlockSink`)."""
-    from twin.engine.budget import estimate_run
-
-    return blocks_of(list(analytic_rows(result)), estimate_run(result.scenario, "analytic").samples)
-
-
-def analytic_rows(result: RunResult) -> Iterator[dict[str, Any]]:
-    """The samples of an analytic run as sink rows; the sheet's section is drawn flat."""
-    from twin.plants.analytic import flat_section
-
-    tr, sheet = result.trajectory, result.scenario.sheet
-    for i in range(len(tr)):
-        yield {
-            "time_s": float(tr.time_s[i]), "p": tr.p[i], "pdot": tr.pdot[i], "u": tr.u[i],
-            "signals": {k: v[i] for k, v in tr.signals.items()},
-            "reference": tr.reference[i], "reference_rate": tr.reference_rate[i],
-            "section": flat_section(tr.p[i], sheet.width_m),  # as the plant draws it
-        }  # fmt: skip

@@ -3,8 +3,9 @@
 Two forms, one model:
 
 - `AnalyticPlant`: eq 17, state ``[p (8), pdot (8)]``, input u = wheel accelerations
-  (J eta_dot = u, eq 14). The continuous-time closed loop (the controller inside the ODE, as
-  the paper simulates it) is composed on it in `twin.engine.closed_loop`.
+  (J eta_dot = u, eq 14). `ContinuousPlant` is the loop's plant of it: the continuous-time
+  closed loop (the controller inside the ODE, as the paper simulates it), which the loop
+  composes with a compiled law in `twin.engine.closed_loop`.
 - `SampledPlant`: the plant a sampled controller drives (`reset`, then `step(u, period)`
   returning a `Measurement`). Without creep its state is ``[p (8), eta (4)]`` and the sheet's
   rates are computed from the wheels, not integrated, so the state stays on the constraint
@@ -42,6 +43,7 @@ The command is a value handed in by the loop; this module imports no controller.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -66,6 +68,7 @@ from twin.core.model import (
     Y,
     sheet_rates,
 )
+from twin.plants.backend import ReferenceBackend
 from twin.plants.mujoco.nip_law import rolling_equilibrium_sin
 
 use_source_keyed_cache()
@@ -482,12 +485,11 @@ class SampledPlant:
 
     def backend(self, fast: bool = True) -> Any:
         """How the loop runs this plant (`twin.engine.loop.Backend`): its own Python, period
-        by period (a built-in law's whole run compiled is `twin.engine.closed_loop`'s)."""
-        from twin.plants.backend import ReferenceBackend
-
+        by period, and with `fast` a built-in law's whole run in one compiled call
+        (`SampledBackend.whole_run`)."""
         layout = () if self.creep is None else (("sliding", 2),)
-        return ReferenceBackend(self, layout, ("sliding",),
-                                self.scenario.simulation.control_period_s)  # fmt: skip
+        kind = SampledBackend if fast else ReferenceBackend
+        return kind(self, layout, ("sliding",), self.scenario.simulation.control_period_s)
 
     def sample(self, measurement: Measurement, scene: bool) -> dict[str, Any]:
         """Whether each nip slides (with creep), and for a scene the rigid, flat sheet's section
@@ -522,6 +524,103 @@ class SampledPlant:
                 "delta reached -2b: the sheet between the nips has no length left", time_s=time_s
             )
         return SimulationError("the analytic plant's state became non-finite", time_s=time_s)
+
+
+@dataclass(frozen=True)
+class WholeRun:
+    """A plant in the compiled form the loop runs a compiled law's whole run on, in one call
+    (`twin.engine.closed_loop.run_whole`), when no Python is called between its periods.
+
+    ``kind`` "sampled": `SampledPlant`'s kernels (`sampled_rates`, `sampled_advance`) with its
+    `params`, the reset `state`, `n_sub` RK4 substeps a period of `step_s`, and `error` its
+    wording of a plant status at a time. ``kind`` "continuous": eq 17 with the law inside the
+    ODE (`ContinuousPlant`), `params` (b, r, sigma), `state` [p, pdot] at t = 0, RK4 steps of
+    `step_s`. `width_m`: the sheet's, for a scene's flat section (`flat_section`)."""
+
+    kind: str
+    params: FloatArray
+    state: FloatArray
+    step_s: float
+    n_sub: int
+    width_m: float
+    error: Callable[[int, float], SimulationError] | None = None
+
+
+class SampledBackend(ReferenceBackend):
+    """The sampled plant's backend with `fast`: a controller called every period runs on the
+    plant's own Python (`ReferenceBackend`); a built-in law runs its whole run in one compiled
+    call (`whole_run`), equal to it period by period to round-off (tested)."""
+
+    compiles = True
+
+    def whole_run(self) -> WholeRun:
+        """The plant reset, in its compiled form."""
+        plant = self.plant
+        plant.reset()
+        return WholeRun("sampled", plant.params, plant.state.copy(), self.period_s,
+                        plant.substeps(self.period_s), plant.scenario.sheet.width_m,
+                        plant.error)  # fmt: skip
+
+
+class ContinuousPlant:
+    """The paper's own simulation as the loop's plant (``[analytic] loop = "continuous"``):
+    eq 17 (`AnalyticPlant`) with the law inside the ODE, integrated by fixed-step RK4 of
+    `step_s` (`analytic.step_s` unless given; `twin.core.integrate` says why that method and
+    step). Only a compiled law runs on it, composed by the loop (`twin.engine.closed_loop`)
+    a whole run at a time: a controller called every period has no continuous time to run in
+    (`ContinuousBackend`)."""
+
+    name = "analytic"
+
+    def __init__(self, scenario: Scenario, step_s: float | None = None) -> None:
+        self.scenario = scenario
+        self.plant = AnalyticPlant(scenario.model())
+        self.step_s = scenario.analytic.step_s if step_s is None else step_s
+
+    def backend(self, fast: bool = True) -> ContinuousBackend:
+        """Its one backend, compiled whatever `fast` says (the closed loop has no other)."""
+        return ContinuousBackend(self)
+
+
+class ContinuousBackend:
+    """`ContinuousPlant` as the loop drives it: a whole run (`whole_run`) or nothing."""
+
+    compiles = True
+    layout: tuple[tuple[str, int], ...] = ()
+    flags: tuple[str, ...] = ()
+
+    def __init__(self, plant: ContinuousPlant) -> None:
+        self.plant, self.period_s = plant, plant.step_s
+
+    def warm_up(self) -> None:
+        """Nothing before the run: the compiled closed loop loads at its call."""
+
+    def whole_run(self) -> WholeRun:
+        md, sc = self.plant.plant.model, self.plant.scenario
+        params = np.array([md.nip_half_span_m, md.wheel_radius_m, md.sigma])
+        return WholeRun("continuous", params, self.plant.plant.initial_state(sc.initial),
+                        self.period_s, 1, sc.sheet.width_m)  # fmt: skip
+
+    def measure(self, i: int, table: Any, advance: bool) -> None:
+        raise continuous_only_paper(self.plant.scenario.controller_kind)
+
+    def hold(self, u: FloatArray) -> None:
+        """Never reached: `measure` refuses a controller called every period."""
+
+    def step(self, u: FloatArray) -> None:
+        """Never reached: `measure` refuses a controller called every period."""
+
+    def finish(self, own: dict[str, Any], wall_s: float) -> None:
+        return None
+
+
+def continuous_only_paper(kind: str) -> ConfigError:
+    """The error of a controller other than the paper's compiled law on `ContinuousPlant`."""
+    return ConfigError(
+        f"analytic.loop = 'continuous' runs only controller.kind = 'paper' (the paper's own "
+        f"simulation, its law inside the ODE); {kind!r} runs sampled: set analytic.loop = "
+        f"'sampled'"
+    )
 
 
 def flat_section(p: FloatArray, width_m: float) -> FloatArray:

@@ -31,6 +31,10 @@ class ReferenceBackend:
     def warm_up(self) -> None:
         """Nothing to load: the plant's Python runs as it is."""
 
+    def whole_run(self) -> Any:
+        """None: the plant runs period by period."""
+        return None
+
     def measure(self, i: int, table: SampleTable, advance: bool) -> None:
         """Row i: the start (i = 0) or the measurement the last `step` ended on."""
         meas = self.plant.start() if i == 0 else self._measurement

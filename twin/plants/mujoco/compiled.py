@@ -455,6 +455,7 @@ class CompiledTwin:
             raise ModelError("the compiled backend runs the strip sheet (use fast=False)")
         self.plant = plant
         self.n_strips = plant.scenario.sheet.n_strips
+        self.period_s = plant.scenario.simulation.control_period_s
         m, ids, sc = plant.model, plant.ids, plant.scenario
         d = copy.copy(plant.data) if scratch else plant.data
         self.m, self.d = m, d
@@ -521,6 +522,11 @@ class CompiledTwin:
         scratch.measure(0, table, advance=False)
         scratch.step(np.zeros(4))
         scratch.measure(1, table, advance=True)
+
+    def whole_run(self) -> None:
+        """None: the twin runs period by period (its recorder and Ctrl-C are served between
+        periods)."""
+        return None
 
     def measure(self, i: int, table: SampleTable, advance: bool) -> None:
         d = self.d
