@@ -78,17 +78,13 @@ def test_twin_recording_has_every_channel_and_is_deterministic(
     tf = rec.messages["/tf"][0]["transforms"]
     assert {t["child_frame_id"] for t in tf} == {"sheet", "left_fork", "left_wheel", "right_fork",
                                                  "right_wheel"}  # fmt: skip
-    # Every field the scene and frames send is declared in their schema (Foxglove reads the
+    # Every field the scene and frames send is declared in Foxglove's schema (it reads the
     # schema; the hand-written one once omitted five entity fields).
+    from tests.test_recording_parts import _undeclared
     from twin.outputs.recording import FOXGLOVE_SCHEMAS
 
-    entity = FOXGLOVE_SCHEMAS["foxglove.SceneUpdate"]["entities"]["items"]["properties"]
-    for message in rec.messages["/scene"]:
-        assert set(message) <= set(FOXGLOVE_SCHEMAS["foxglove.SceneUpdate"])
-        for e in message["entities"]:
-            assert set(e) <= set(entity), set(e) - set(entity)
-    transform = FOXGLOVE_SCHEMAS["foxglove.FrameTransforms"]["transforms"]["items"]["properties"]
-    assert all(set(t) <= set(transform) for t in tf)
+    for topic, name in (("/scene", "foxglove.SceneUpdate"), ("/tf", "foxglove.FrameTransforms")):
+        assert all(_undeclared(m, FOXGLOVE_SCHEMAS[name]) == [] for m in rec.messages[topic])
     # The twin's replay and the analytic one of the same scenario are different recordings.
     from twin.outputs.rerun_view import _recording_id
 

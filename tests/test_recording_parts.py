@@ -116,3 +116,52 @@ def test_a_block_goes_through_the_pipe_unchanged() -> None:
         assert got.dtype == value.dtype and got.shape == value.shape and np.array_equal(got, value)
     with pytest.raises(TypeError, match="'note'"):
         pack({**block, "note": np.array(["x", None], dtype=object)})
+
+
+def test_the_foxglove_schemas_are_generated_from_foxglove_s_definitions() -> None:
+    """The shipped file is what the generator writes from the installed
+    foxglove-schemas-protobuf (a dev dependency): no schema written by hand."""
+    from twin.outputs.recording import foxglove
+
+    assert foxglove.SCHEMAS_FILE.read_text() == foxglove.encoded(foxglove.generate())
+
+
+def _undeclared(message: object, schema: dict, at: str = "") -> list[str]:  # type: ignore[type-arg]
+    """The keys of a message its schema does not declare, at any depth."""
+    if isinstance(message, list):
+        return [k for i, m in enumerate(message) for k in _undeclared(m, schema["items"], at)]
+    if not isinstance(message, dict):
+        return []
+    props = schema.get("properties", {})
+    out = [f"{at}.{k}" for k in message if k not in props]
+    return out + [x for k, v in message.items() if k in props
+                  for x in _undeclared(v, props[k], f"{at}.{k}")]  # fmt: skip
+
+
+def test_the_scene_and_frames_are_valid_foxglove_messages() -> None:
+    """/tf and /scene, as the recorder writes them (JSON, null for a non-finite number
+    aside), are instances of Foxglove's schemas: every value of the right type, every key
+    one the schema declares (Foxglove reads a message by its schema; a field it does not
+    declare is dropped, as five of the entity's were from the hand-written schema once)."""
+    import jsonschema
+
+    from twin.outputs.recording.schema import FOXGLOVE_SCHEMAS
+    from twin.outputs.recording.writer import scene
+
+    p = np.array([1e-3, 0.02, 0.01, 5e-6, 0.3, 0.4, 0.01, -0.01])
+    section = np.column_stack([np.linspace(-0.1, 0.1, 5), np.zeros(5), np.zeros(5)])
+    messages = {"foxglove.FrameTransforms": frames(1_500_000, p, 0.1, 0.02),
+                "foxglove.SceneUpdate": scene(1_500_000, section, 0.1, 0.02)}  # fmt: skip
+    for name, message in messages.items():
+        schema = FOXGLOVE_SCHEMAS[name]
+        decoded = msgspec.json.decode(_JSON.encode(message))
+        jsonschema.validate(decoded, schema)
+        assert _undeclared(decoded, schema) == [], name
+    # The validation can fail: a string where Foxglove has a number, a key it does not know.
+    bad = frames(0, p, 0.1, 0.02)
+    bad["transforms"][0]["translation"]["x"] = "1"
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, FOXGLOVE_SCHEMAS["foxglove.FrameTransforms"])
+    bad = scene(0, section, 0.1, 0.02)
+    bad["entities"][0]["lines"][0]["width"] = 2.0
+    assert _undeclared(bad, FOXGLOVE_SCHEMAS["foxglove.SceneUpdate"]) == [".entities.lines.width"]

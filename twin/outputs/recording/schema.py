@@ -9,6 +9,7 @@ import numpy as np
 
 from twin import __version__
 from twin.core.errors import TwinError
+from twin.outputs.recording.foxglove import load as load_foxglove
 
 #: The 3-D scene (/tf, /scene) is written at 1 kHz, the signals at every sample: encoding the
 #: scene at the twin's 5 kHz doubled the run time.
@@ -20,44 +21,21 @@ class RecordingError(TwinError):
     """A recording file is missing, not MCAP, or unreadable."""
 
 
-def _numbers(*names: str) -> dict[str, Any]:
-    return {n: {"type": "number"} for n in names}
-
-
-def _pairs(*names: str) -> dict[str, Any]:
-    return {n: {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
-            for n in names}  # fmt: skip
-
-
 def _schema(title: str, properties: dict[str, Any]) -> bytes:
     return json.dumps(
         {"title": title, "type": "object", "properties": properties}, sort_keys=True
     ).encode()
 
 
-_VEC3 = {"type": "object", "properties": _numbers("x", "y", "z")}
-_QUAT = {"type": "object", "properties": _numbers("x", "y", "z", "w")}
-_TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
-_POSE = {"type": "object", "properties": {"position": _VEC3, "orientation": _QUAT}}
-_COLOR = {"type": "object", "properties": _numbers("r", "g", "b", "a")}
-FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = {
-    "foxglove.FrameTransforms": {
-        "transforms": {"type": "array", "items": {"type": "object", "properties": {
-            "timestamp": _TIME, "parent_frame_id": {"type": "string"},
-            "child_frame_id": {"type": "string"}, "translation": _VEC3, "rotation": _QUAT}}},
-    },
-    "foxglove.SceneUpdate": {
-        "deletions": {"type": "array"},
-        "entities": {"type": "array", "items": {"type": "object", "properties": {
-            "timestamp": _TIME, "frame_id": {"type": "string"}, "id": {"type": "string"},
-            "lifetime": _TIME, "frame_locked": {"type": "boolean"},
-            "metadata": {"type": "array"}, "lines": {"type": "array"},
-            "spheres": {"type": "array"}, "arrows": {"type": "array"},
-            "cubes": {"type": "array"}, "cylinders": {"type": "array"},
-            "triangles": {"type": "array"}, "texts": {"type": "array"},
-            "models": {"type": "array"}}}},
-    },
-}  # fmt: skip
+#: Foxglove's schemas of the 3-D topics (/tf, /scene), generated from Foxglove's own
+#: definitions (`twin.outputs.recording.foxglove`).
+FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = load_foxglove()
+
+
+def foxglove_schema(name: str) -> bytes:
+    """A Foxglove schema as the recording registers it."""
+    return json.dumps(FOXGLOVE_SCHEMAS[name], sort_keys=True).encode()
+
 
 #: topic -> (schema name, {field: shape}); shape () is a number, (2,) a pair per nip.
 TOPICS: dict[str, tuple[str, dict[str, tuple[int, ...]]]] = {

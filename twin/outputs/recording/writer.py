@@ -37,15 +37,14 @@ from twin.outputs.recording.reader import Recording
 from twin.outputs.recording.schema import (
     CONTROLLER_SCHEMA,
     CONTROLLER_TOPIC,
-    FOXGLOVE_SCHEMAS,
     LIBRARY,
     SCENE_PERIOD_S,
     TOPICS,
     TWIN_ONLY,
     RecordingError,
-    _schema,
     _signal_schema,
     controller_fields,
+    foxglove_schema,
 )
 from twin.outputs.recording.server import fork_writer
 from twin.records.summary import Summary
@@ -217,7 +216,7 @@ class _Encoder:
             ("/tf", "foxglove.FrameTransforms"),
             ("/scene", "foxglove.SceneUpdate"),
         ):
-            self._register(topic, name, _schema(name, FOXGLOVE_SCHEMAS[name]))
+            self._register(topic, name, foxglove_schema(name))
         self._file.flush()
 
     def _register(self, topic: str, name: str, schema: bytes) -> None:
