@@ -48,14 +48,8 @@ wheel-check: $(STAMP)  ## the wheel, installed in a fresh venv outside the check
 browser:  ## Debian's headless Chromium, which the web viewer's test drives (apt-get: as root)
 	command -v chromium >/dev/null || { apt-get update -qq && apt-get install -y -qq chromium; }
 
-bench: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m bench.analytic
-	MPLBACKEND=Agg $(BIN)/python -m bench.twin
-	MPLBACKEND=Agg $(BIN)/python -m bench.recording
-	MPLBACKEND=Agg $(BIN)/python -m bench.writer_start
-	MPLBACKEND=Agg $(BIN)/python -m bench.mcap_writers
-	MPLBACKEND=Agg $(BIN)/python -m bench.sweep
-	MPLBACKEND=Agg $(BIN)/python -m bench.ratios
+bench: $(STAMP)  ## every benchmark; what each prints is written into docs/benchmarks.md
+	MPLBACKEND=Agg $(BIN)/python -m bench
 
 screenshot: run browser  ## docs/rerun_layout.png: the paper run in Rerun's web viewer, in headless Chromium
 	$(BIN)/python -m twin.outputs.screenshot $(OUT)/paper/paper.mcap docs/rerun_layout.png
