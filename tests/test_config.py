@@ -145,13 +145,17 @@ def test_error_names_the_source_file(tmp_path: Path, paper_text: str) -> None:
 
 
 def test_one_override_parser_for_studies_and_sweeps(paper_text: str) -> None:
-    """ "name", "section.name", "section.name[i]"; anything else is named. Values keep their
-    TOML types through the writer (an integer, inf), and a list entry must exist."""
+    """ "name", "section.name", "section.name[i]" and deeper paths; anything else is named.
+    Values keep their TOML types through the writer (an integer, inf), and a list entry must
+    exist."""
     from twin.config import OverrideKey, with_overrides
 
-    assert OverrideKey.parse("duration_s") == OverrideKey(None, "duration_s", None)
-    assert OverrideKey.parse("controller.k[3]") == OverrideKey("controller", "k", 3)
-    for bad in ("a.b.c", "controller.k[x]", ".name", "sheet.", "k[1]x"):
+    assert OverrideKey.parse("duration_s") == OverrideKey(("duration_s",))
+    assert OverrideKey.parse("controller.k[3]") == OverrideKey(("controller", "k", 3))
+    deep = OverrideKey.parse("sensing.sensors[1].delay_s")
+    assert deep.path == ("sensing", "sensors", 1, "delay_s")
+    assert str(deep) == "sensing.sensors[1].delay_s" and deep.section == "sensing"
+    for bad in ("controller.k[x]", ".name", "sheet.", "k[1]x", "a..b", "[1]"):
         with pytest.raises(ConfigError, match=r"is not 'name', 'section\.name'"):
             OverrideKey.parse(bad)
     text = with_overrides(paper_text, {"sheet.n_strips": 12, "controller.k[3]": 700.0,
@@ -160,7 +164,7 @@ def test_one_override_parser_for_studies_and_sweeps(paper_text: str) -> None:
     assert data["sheet"]["n_strips"] == 12 and isinstance(data["sheet"]["n_strips"], int)
     assert data["controller"]["k"] == [60.0, 60.0, 60.0, 700.0]
     assert data["contact"]["creep_coefficient_along_n"] == math.inf
-    with pytest.raises(ConfigError, match=r"'k' has no entry \[4\]"):
+    with pytest.raises(ConfigError, match=r"'controller.k' has no entry \[4\]"):
         with_overrides(paper_text, {"controller.k[4]": 1.0})
     with pytest.raises(ConfigError, match="'name' is not a table"):
         with_overrides(paper_text, {"name.x": 1.0})

@@ -1,5 +1,6 @@
 """Scenario overrides: the one parser of the keys that studies, sweeps and the command line
-name ("name", "section.name", "section.name[i]"), and the TOML rewrite that applies them."""
+name ("name", "section.name", "section.name[i]", deeper paths such as
+"sensing.sensors[0].noise"), and the TOML rewrite that applies them."""
 
 from __future__ import annotations
 
@@ -12,63 +13,83 @@ import tomli_w
 
 from twin.core.errors import ConfigError
 
+_PART = r"[A-Za-z_][\w-]*"
+_KEY = re.compile(rf"{_PART}(?:\.{_PART}|\[\d+\])*")
+
 
 @dataclass(frozen=True)
 class OverrideKey:
-    """A key of a scenario as studies and sweeps name it: "name" (top level), "section.name",
-    or one entry of a list, "section.name[i]"."""
+    """A key of a scenario as studies and sweeps name it: a path of table keys and list
+    indices, "name" (top level), "section.name", one entry of a list, "section.name[i]", and
+    deeper, "sensing.sensors[2].delay_s" or "sensing.observer_params.model_error_m"."""
 
-    section: str | None
-    name: str
-    index: int | None
+    path: tuple[str | int, ...]
 
     @classmethod
     def parse(cls, key: str) -> OverrideKey:
-        match = re.fullmatch(r"(?:([A-Za-z_][\w-]*)\.)?([A-Za-z_][\w-]*)(?:\[(\d+)\])?", key)
-        if match is None:
+        if not isinstance(key, str) or _KEY.fullmatch(key) is None:
             raise ConfigError(
-                f"key {key!r} is not 'name', 'section.name' or 'section.name[i]' of a scenario"
+                f"key {key!r} is not 'name', 'section.name', 'section.name[i]' (or a deeper "
+                f"path, 'section.list[i].name') of a scenario"
             )
-        section, name, index = match.groups()
-        return cls(section, name, None if index is None else int(index))
+        parts = re.findall(rf"({_PART})|\[(\d+)\]", key)
+        return cls(tuple(name if name else int(index) for name, index in parts))
 
-    def table(self, data: dict[str, Any], create: bool) -> dict[str, Any]:
-        """The table of `data` (a parsed scenario) that holds the key; `create` adds a
-        missing section. A list entry must exist."""
-        if self.section is None:
-            table: Any = data
-        elif create:
-            table = data.setdefault(self.section, {})
-        else:
-            table = data.get(self.section)
-        if not isinstance(table, dict):
-            raise ConfigError(f"key {self!s}: {self.section!r} is not a table of the scenario")
-        if self.index is not None:
-            entries = table.get(self.name)
-            if not isinstance(entries, list) or not self.index < len(entries):
-                raise ConfigError(f"key {self!s}: {self.name!r} has no entry [{self.index}]")
-        return table
+    def container(self, data: dict[str, Any], create: bool) -> Any:
+        """The table or list of `data` (a parsed scenario) that holds the key's last part;
+        `create` adds missing tables (never list entries, which must exist). `data`'s tables
+        and lists on the way are replaced by copies when `create` (so that the caller may
+        change the result without changing what `data` shared with another scenario)."""
+        here: Any = data
+        for depth, part in enumerate(self.path[:-1]):
+            nxt = self.path[depth + 1]
+            child = self._child(here, part, depth)
+            if child is None and create and isinstance(part, str):
+                child = [] if isinstance(nxt, int) else {}
+            if isinstance(nxt, int) and not isinstance(child, list):
+                raise ConfigError(f"key {self}: {self._named(depth)!r} is not a list")
+            if isinstance(nxt, str) and not isinstance(child, dict):
+                raise ConfigError(f"key {self}: {self._named(depth)!r} is not a table of the "
+                                  f"scenario")  # fmt: skip
+            if create:
+                child = list(child) if isinstance(child, list) else dict(child)
+                here[part] = child
+            here = child
+        last = self.path[-1]
+        if isinstance(last, int) and not (isinstance(here, list) and last < len(here)):
+            raise ConfigError(f"key {self}: {self._named(len(self.path) - 2)!r} has no entry "
+                              f"[{last}]")  # fmt: skip
+        return here
+
+    def _child(self, here: Any, part: str | int, depth: int) -> Any:
+        if isinstance(part, int):
+            if not part < len(here):
+                raise ConfigError(f"key {self}: {self._named(depth - 1)!r} has no entry [{part}]")
+            return here[part]
+        return here.get(part)
+
+    def _named(self, depth: int) -> str:
+        return str(OverrideKey(self.path[: depth + 1]))
+
+    @property
+    def section(self) -> str | None:
+        """The top-level table the key is in (None: a top-level key)."""
+        return str(self.path[0]) if len(self.path) > 1 else None
 
     def __str__(self) -> str:
-        where = self.name if self.section is None else f"{self.section}.{self.name}"
-        return where if self.index is None else f"{where}[{self.index}]"
+        out = ""
+        for part in self.path:
+            out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else part)
+        return out
 
 
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
-    """A parsed scenario with {"section.key": value} (or "key", or "section.key[i]") replaced
-    or added; `data` is left as it was (the changed tables are copies)."""
+    """A parsed scenario with {"section.key": value} (or any `OverrideKey` path) replaced or
+    added; `data` is left as it was (the changed tables and lists are copies)."""
     out = dict(data)
     for key, value in overrides.items():
         where = OverrideKey.parse(key)
-        section = out.get(where.section) if where.section is not None else None
-        if where.section is not None and isinstance(section, dict):  # copy what it changes
-            out[where.section] = dict(section)
-        table = where.table(out, create=True)
-        if where.index is None:
-            table[where.name] = value
-        else:
-            table[where.name] = list(table[where.name])
-            table[where.name][where.index] = value
+        where.container(out, create=True)[where.path[-1]] = value
     return out
 
 

@@ -149,7 +149,7 @@ def _check_vary(i: int, v: Vary, base_text: str) -> None:
     distribution the keys it needs, each value one that the scenario accepts."""
     where = f"vary[{i}]"
     try:
-        OverrideKey.parse(v.key).table(tomllib.loads(base_text), create=False)
+        OverrideKey.parse(v.key).container(tomllib.loads(base_text), create=False)
     except ConfigError as exc:
         raise ConfigError(f"{where}.key: {exc}") from None
     if (v.grid is None) == (v.distribution is None):
