@@ -1,10 +1,13 @@
-"""Controllers by name: the built-ins, or a user's class as "module:Class" (importlib) or
-"path/to/file.py:Class" (loaded from the file, under a module name that cannot collide).
+"""Controllers and observers by name: the built-ins, or a user's class as "module:Class"
+(importlib) or "path/to/file.py:Class" (loaded from the file, under a module name that cannot
+collide).
 
 `controller_class(kind)` resolves `[controller] kind`; `build(kind, model, reference, params)`
-constructs it with the table's other keys as keyword arguments. Errors name the controller:
-an unknown built-in, a module that does not import, a missing class, or a constructor that
-refuses its parameters are all `ConfigError` (bad input, exit 2 at the command line).
+constructs it with the table's other keys as keyword arguments. `observer_class(kind)` and
+`build_observer` do the same for `[sensing] observer` (`controllers.observers`). Errors name
+the controller or observer: an unknown built-in, a module that does not import, a missing
+class, or a constructor that refuses its parameters are all `ConfigError` (bad input, exit 2
+at the command line).
 """
 
 from __future__ import annotations
@@ -18,9 +21,11 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from controllers.interface import Controller
+from controllers.interface import Controller, Observation
+from controllers.observers import Observer, Sensor
 from twin.core.errors import USER_FAILURES, ConfigError, describe_failure
 from twin.core.model import NipModel, Reference
+from twin.core.sheet_geometry import SheetShape
 
 #: The built-in controllers: name -> "module:Class".
 BUILTIN = {
@@ -28,16 +33,18 @@ BUILTIN = {
     "creep-robust": "controllers.creep_robust:CreepRobustController",
     "manoeuvre": "controllers.manoeuvre:Manoeuvre",
 }
+#: The built-in observers ("truth", the plant's own p and pdot, is the loop's, not a class).
+OBSERVERS = {"edge-observer": "controllers.observers:EdgeObserver"}
 
 
-def _from_file(path: Path, kind: str) -> ModuleType:
+def _from_file(path: Path, kind: str, key: str = "controller.kind") -> ModuleType:
     """The module of a controller file, loaded under a name of its own (its resolved path's
     digest), so that the file's name cannot collide with a package (the tool's `controllers`
     or `twin`, or one of the user's); the file's directory is not put on the Python path."""
     resolved = path.expanduser().resolve()
     if not resolved.is_file():
         raise ConfigError(
-            f"controller.kind = {kind!r}: {str(path)!r} is not a file (a relative path is read "
+            f"{key} = {kind!r}: {str(path)!r} is not a file (a relative path is read "
             f"from the working directory, {str(Path.cwd())!r})"
         )
     name = "nipstwin_user_" + hashlib.sha256(str(resolved).encode()).hexdigest()[:16]
@@ -45,7 +52,7 @@ def _from_file(path: Path, kind: str) -> ModuleType:
         return sys.modules[name]
     spec = importlib.util.spec_from_file_location(name, resolved)
     if spec is None or spec.loader is None:
-        raise ConfigError(f"controller.kind = {kind!r}: {str(path)!r} is not a Python file")
+        raise ConfigError(f"{key} = {kind!r}: {str(path)!r} is not a Python file")
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # dataclasses and pickling look the module up by its name
     try:
@@ -59,37 +66,52 @@ def _from_file(path: Path, kind: str) -> ModuleType:
 def controller_class(kind: str) -> type[Controller]:
     """The class `kind` names: a built-in name, "package.module:ClassName" (imported from the
     Python path) or "path/to/file.py:ClassName" (loaded from that file)."""
-    target = BUILTIN.get(kind, kind)
+    cls: type[Controller] = _class(kind, BUILTIN, "controller.kind", "controller",
+                                   {"reset": "reset(observation)",
+                                    "step": "step(observation, period_s)"})  # fmt: skip
+    return cls
+
+
+def observer_class(kind: str) -> type[Observer]:
+    """The observer class `kind` names (as `controller_class`: a built-in, "module:Class" or
+    "path/to/file.py:Class")."""
+    cls: type[Observer] = _class(kind, OBSERVERS, "sensing.observer", "observer",
+                                 {"reset": "reset(readings)",
+                                  "step": "step(readings, period_s)"})  # fmt: skip
+    return cls
+
+
+def _class(kind: str, builtin: Mapping[str, str], key: str, what: str,
+           methods: Mapping[str, str]) -> Any:  # fmt: skip
+    target = builtin.get(kind, kind)
     module_name, colon, class_name = target.partition(":")
     if not colon or not module_name or not class_name:
         raise ConfigError(
-            f"controller.kind = {kind!r} is neither a built-in controller {sorted(BUILTIN)} nor "
+            f"{key} = {kind!r} is neither a built-in {what} {sorted(builtin)} nor "
             f"'module:Class' (a class importable from the Python path) nor "
             f"'path/to/file.py:Class'"
         )
     try:
         if module_name.endswith(".py"):
-            module = _from_file(Path(module_name), kind)
+            module = _from_file(Path(module_name), kind, key)
         else:
             module = importlib.import_module(module_name)
     except ConfigError:
         raise
     except USER_FAILURES as exc:  # any failure to import a user's module is bad input
         raise ConfigError(
-            f"controller.kind = {kind!r}: module {module_name!r} cannot be imported "
+            f"{key} = {kind!r}: module {module_name!r} cannot be imported "
             f"({describe_failure(exc)})"
             + ("" if module_name.endswith(".py") else "; is its directory on PYTHONPATH?")
         ) from exc
     cls = getattr(module, class_name, None)
     if not isinstance(cls, type):
-        raise ConfigError(
-            f"controller.kind = {kind!r}: module {module_name!r} has no class {class_name!r}"
-        )
-    missing = [f"{m}()" for m in ("reset", "step") if not callable(getattr(cls, m, None))]
+        raise ConfigError(f"{key} = {kind!r}: module {module_name!r} has no class {class_name!r}")
+    missing = [f"{m}()" for m in methods if not callable(getattr(cls, m, None))]
     if missing:
         raise ConfigError(
-            f"controller.kind = {kind!r}: {class_name} lacks {' and '.join(missing)}; a "
-            f"controller implements reset(observation) and step(observation, period_s)"
+            f"{key} = {kind!r}: {class_name} lacks {' and '.join(missing)}; a {what} "
+            f"implements {' and '.join(methods.values())}"
         )
     return cls
 
@@ -105,5 +127,20 @@ def build(kind: str, model: NipModel, reference: Reference,
     except USER_FAILURES as exc:  # a user's constructor refusing its parameters
         raise ConfigError(
             f"controller {kind!r} could not be built from [controller] parameters "
+            f"{sorted(params)}: {describe_failure(exc)}"
+        ) from exc
+
+
+def build_observer(kind: str, model: NipModel, sensors: tuple[Sensor, ...], sheet: SheetShape,
+                   prior: Observation, params: Mapping[str, Any]) -> Observer:  # fmt: skip
+    """The observer `kind`, constructed as ``cls(model, sensors, sheet, prior, **params)``."""
+    cls = observer_class(kind)
+    try:
+        return cls(model, sensors, sheet, prior, **params)  # type: ignore[call-arg]
+    except ConfigError as exc:
+        raise ConfigError(f"observer {kind!r}: {exc}") from exc
+    except USER_FAILURES as exc:
+        raise ConfigError(
+            f"observer {kind!r} could not be built from [sensing] observer_params "
             f"{sorted(params)}: {describe_failure(exc)}"
         ) from exc

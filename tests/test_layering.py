@@ -162,20 +162,23 @@ def test_controllers_never_reach_mujoco() -> None:
 
 
 #: Of the twin package, what a controller may reach (directly or through other modules).
-#: The model (and its kernel marker), the errors, and the typed tables a controller declares
-#: its parameters with.
+#: The model (and its kernel marker), the errors, the typed tables a controller declares
+#: its parameters with, and what an observer knows of the sheet: the rigid sheet's geometry
+#: and the ruck law it stands its ruck by (formulas, no simulator).
 CONTROLLER_MAY_REACH = {
     "twin",
     "twin.core.model",
     "twin.core.kernel",
     "twin.core.errors",
     "twin.core.schema",
+    "twin.core.sheet_geometry",
+    "twin.core.contact_theory",
 }
 
 
 def test_controllers_reach_only_the_model_the_errors_and_the_schema() -> None:
     """Controllers reach neither a plant, the loop, the config nor any sink: of `twin`, only
-    the analytic model, the errors and the schema, transitively."""
+    the analytic model, the errors, the schema and the sheet's geometry, transitively."""
     for module in [m for m in GRAPH if m.startswith("controllers")]:
         reached = {n for n in _reachable(GRAPH, module) if n.split(".")[0] == "twin"}
         assert reached <= CONTROLLER_MAY_REACH, (module, reached - CONTROLLER_MAY_REACH)

@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from twin.cli import main
@@ -253,9 +254,7 @@ def test_a_requirement_on_a_run_that_did_not_complete_fails(paper_text: str) -> 
     scenario = parse_scenario(paper_text)
     done = run_analytic(scenario)
     tr = done.trajectory
-    keep = tr.time_s <= 3.4e-3 + 1e-12
-    partial = type(tr)(**{k: (v[keep] if k != "signals" else {n: a[keep] for n, a in v.items()})
-                          for k, v in vars(tr).items()})  # fmt: skip
+    partial = tr.first(int(np.count_nonzero(tr.time_s <= 3.4e-3 + 1e-12)))
     result = RunResult(scenario, "analytic", partial, 0.01,
                        SimulationError("stopped", time_s=3.4e-3))  # fmt: skip
     verdicts = run_summary(result).requirements

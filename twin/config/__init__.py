@@ -27,6 +27,7 @@ from twin.config.scenario import (
     scenario_with_overrides,
     shipped_scenarios,
 )
+from twin.config.sensing import SensingConfig, SensorConfig, SensorKind
 
 __all__ = [
     "HINGE_ARMATURE_FACTOR",
@@ -44,6 +45,9 @@ __all__ = [
     "ReferenceSection",
     "Requirement",
     "Scenario",
+    "SensingConfig",
+    "SensorConfig",
+    "SensorKind",
     "SheetConfig",
     "SheetKind",
     "SimulationConfig",

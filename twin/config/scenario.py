@@ -22,6 +22,7 @@ import msgspec
 from msgspec import Meta
 
 from twin.config.overrides import apply_overrides, dump_toml
+from twin.config.sensing import SensingConfig, check_sensing
 from twin.core.errors import ConfigError, elided
 from twin.core.model import BuckleConvention, NipModel, Reference
 from twin.core.schema import (
@@ -317,6 +318,7 @@ class Scenario(Table, frozen=True):
     simulation: SimulationConfig = msgspec.field(default_factory=SimulationConfig)
     actuation: ActuationConfig = msgspec.field(default_factory=ActuationConfig)
     summary: SummaryConfig = msgspec.field(default_factory=SummaryConfig)
+    sensing: SensingConfig = msgspec.field(default_factory=SensingConfig)
     requirements: tuple[Requirement, ...] = ()
     #: The TOML text it was read from (recorded with every run); not a key of the file.
     source_text: str = ""
@@ -394,6 +396,7 @@ def _cross_checks(s: Scenario) -> None:
             f"controller call may run), got {elided(repr(timeout))}"
         )
     check_period(sim.control_period_s, sim.timestep_s)
+    check_sensing(s.sensing, sim.control_period_s, s.mechanism.nip_half_span_m)
     if sheet.kind is SheetKind.SHELL and (
         contact.creep is CreepMode.PHYSICAL or sim.integrator != "discrete"
     ):

@@ -54,6 +54,7 @@ __all__ = [
     "ruck",
     "ruck_damping_n_s_m",
     "ruck_excess_length_m",
+    "ruck_excess_of_height_m",
     "ruck_length_m",
     "ruck_mass_kg",
     "ruck_shape",
@@ -494,6 +495,23 @@ def ruck_damping_n_s_m(
         raise ConfigError(f"bending_damping_s must be >= 0, got {bending_damping_s!r}")
     curvature_rate = r.height_m / (r.length_m**2 * r.excess_length_m)
     return bending_damping_s * d * fold * r.length_m * curvature_rate**2 * RUCK_DAMPING_COEFF
+
+
+def ruck_excess_of_height_m(
+    height_m: float, bending_rigidity_n_m: float, weight_per_area_n_m2: float
+) -> float:
+    """The excess length Delta of the ruck that stands `height_m` high: the inverse of `ruck`'s
+    h = RUCK_HEIGHT_COEFF q l^4 / D through l, Delta = RUCK_EXCESS_COEFF q^2 l^7 / D^2 (Vella,
+    Boudaoud & Adda-Bedia, PRL 103, 174301 (2009)); 0 for a flat sheet (h <= 0).
+    What a distance sensor over the ruck gives of the buckle."""
+    d = _positive("bending_rigidity_n_m", bending_rigidity_n_m)
+    q = _positive("weight_per_area_n_m2", weight_per_area_n_m2)
+    if not math.isfinite(height_m):
+        raise ConfigError(f"height_m must be finite, got {height_m!r}")
+    if height_m <= 0.0:
+        return 0.0
+    ell = (height_m * d / (RUCK_HEIGHT_COEFF * q)) ** 0.25
+    return RUCK_EXCESS_COEFF * q * q * ell**7 / (d * d)
 
 
 def ruck_shape(r: Ruck, s: npt.ArrayLike) -> npt.NDArray[np.float64]:

@@ -33,8 +33,8 @@ from numpy.typing import NDArray
 from controllers.interface import Controller, Observation
 from controllers.paper import PaperController
 from twin.config import Scenario
-from twin.core.errors import SimulationError
-from twin.core.model import TH1, TH2
+from twin.core.errors import ConfigError, SimulationError
+from twin.core.model import TH1, TH2, NipModel
 from twin.engine.blocks import block_samples
 from twin.engine.guard import GuardedController, build_controller, n_steps_for
 from twin.engine.stop import check_stop, step_budget
@@ -43,6 +43,7 @@ from twin.records.trajectory import RunResult, Trajectory, TwinRecord
 
 if TYPE_CHECKING:  # the analytic plant's modules load numba: imported where they run
     from twin.plants.analytic import WholeRun
+    from twin.plants.sensing import SheetGeometry
 
 FloatArray = NDArray[np.float64]
 
@@ -83,8 +84,11 @@ def run_analytic(scenario: Scenario, step_s: float | None = None, fast: bool = T
 
     controller = build_controller(scenario)
     if scenario.analytic.loop == "continuous":
+        if scenario.sensing.senses:
+            raise ConfigError("[sensing] needs analytic.loop = 'sampled': the continuous closed "
+                              "loop runs the paper's law on the truth, inside the ODE")  # fmt: skip
         return run_loop(scenario, ContinuousPlant(scenario, step_s), controller, sinks, fast)
-    return run_loop(scenario, SampledPlant(scenario), controller, sinks, fast)
+    return run_loop(scenario, SampledPlant(scenario), controller, sinks, fast, scenario.model())
 
 
 class Backend(Protocol):
@@ -104,6 +108,10 @@ class Backend(Protocol):
 
     def warm_up(self) -> None:
         """Load what the run's first period would (compiled code), off the run's clock."""
+        ...
+
+    def sheet_geometry(self, p: FloatArray) -> SheetGeometry:
+        """The plant's sheet as `[sensing]`'s sensors see it at pose p (now)."""
         ...
 
     def whole_run(self) -> WholeRun | None:
@@ -136,6 +144,11 @@ class Plant(Protocol):
 
     name: str  # "analytic" or "mujoco": the run's plant
 
+    @property
+    def initial_buckle_m(self) -> float:
+        """The buckle a run starts with by design (an observer's prior; the nominal entry)."""
+        ...
+
     def backend(self, fast: bool = True) -> Backend:
         """How the loop runs it (`fast`: compiled where the plant can)."""
         ...
@@ -151,7 +164,8 @@ class BlockSink(Protocol):
 
 
 def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
-             sinks: Sequence[BlockSink] = (), fast: bool = True) -> RunResult:  # fmt: skip
+             sinks: Sequence[BlockSink] = (), fast: bool = True,
+             model: NipModel | None = None) -> RunResult:  # fmt: skip
     """The one loop: any controller on any plant, every `simulation.control_period_s`, on the
     backend the plant chooses (`fast`: compiled where it can). A built-in law runs compiled on
     a backend that `compiles` (its `KernelSpec`); any other controller is called each period
@@ -159,7 +173,9 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     (`block_samples`), to the sinks as it happens. A `SimulationError` half-way (the plant's or
     the controller's) does not raise: the result carries it with every sample up to it; one
     before the first command keeps the measured start as the run's one sample, its command
-    NaN."""
+    NaN. With `[sensing]` the controller observes what its observer makes of the sensors'
+    readings (`twin.engine.sensing`; `model`: the controller's, which the observer shares,
+    the scenario's by default), period by period."""
     backend = plant.backend(fast)
     period = backend.period_s
     n_steps = n_steps_for(scenario.duration_s, period)
@@ -167,7 +183,16 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     rate = np.array(reference.rates())
     guarded = GuardedController(controller, scenario.controller_kind)
     law = _compiled(controller) if backend.compiles else None
-    table = SampleTable(n_steps + 1, backend.layout, scene=bool(sinks), bools=backend.flags)
+    sensing = None
+    if scenario.sensing.senses:
+        from twin.engine.sensing import Sensing, sensing_layout
+
+        sensing = Sensing(scenario, scenario.model() if model is None else model,
+                          plant.initial_buckle_m)  # fmt: skip
+    extra = () if sensing is None else sensing_layout(scenario)
+    table = SampleTable(n_steps + 1, backend.layout, scene=bool(sinks), bools=backend.flags,
+                        extra=extra)  # fmt: skip
+    sensed = [table.columns[name] for name, _ in extra]
     sig = np.zeros((n_steps + 1, 0 if law is None else law.compiled.signal_width))
     signal_rows: list[dict[str, Any]] = []
 
@@ -181,6 +206,18 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
         for sink in sinks:
             sink.write_block(block)
         return stop
+
+    def observe(i: int, t: float, row: FloatArray, p: FloatArray,
+                pdot: FloatArray) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+        """What the controller observes at sample i, recorded in the row's sensing columns."""
+        assert sensing is not None
+        last = table.u[i - 1] if i > 0 else np.zeros(4)
+        seen, estimate, held = sensing.observe(i, t, p, pdot, backend.sheet_geometry(p), last)
+        (a, b), (c, d), *readings = sensed
+        row[a:b], row[c:d] = estimate.p, estimate.pdot
+        for (start, _), value in zip(readings, held.tolist(), strict=True):
+            row[start] = value
+        return seen.p, seen.pdot
 
     def periods() -> tuple[int, int, SimulationError | None, float]:
         """The run period by period: (samples kept, samples sent, the failure, wall time)."""
@@ -204,6 +241,8 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
                     p, pdot = row[p_cols[0] : p_cols[1]], row[pdot_cols[0] : pdot_cols[1]]
                     try:
                         check_stop(t)  # SIGINT / SIGTERM: the run ends here, recorded
+                        if sensing is not None:
+                            p, pdot = observe(i, t, row, p, pdot)
                         if law is not None:
                             law.step(i, t, period, p, pdot, table.u[i], sig[i], guarded)
                         else:
@@ -237,7 +276,7 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
         return kept, sent, error, time.perf_counter() - start
 
     backend.warm_up()  # compiled code loaded before the clock starts
-    whole = None if law is None else backend.whole_run()
+    whole = None if law is None or sensing is not None else backend.whole_run()
     if law is None or whole is None:
         kept, sent, error, wall = periods()
     else:  # no Python to call between periods: the whole run in one compiled call
@@ -250,10 +289,14 @@ def run_loop(scenario: Scenario, plant: Plant, controller: Controller,
     while sinks and sent < kept:  # the blocks of a whole run, or the rest of one that stopped
         sent = send(sent, min(kept, sent + block_samples(n_steps + 1 - sent)))
     time_s = table.column("time_s")
+    sensed_names = [] if sensing is None else sensing.names
     trajectory = Trajectory(
         time_s=time_s, p=table.column("p"), pdot=table.column("pdot"), u=table.u[:kept].copy(),
         reference=reference.at(time_s), reference_rate=np.broadcast_to(rate, (kept, 4)).copy(),
         signals=signals(0, kept),
+        estimate_p=None if sensing is None else table.column("estimate_p"),
+        estimate_pdot=None if sensing is None else table.column("estimate_pdot"),
+        measured={n: table.column(f"measured.{n}") for n in sensed_names},
     )  # fmt: skip
     own = {name: table.column(name) for name, _ in backend.layout}
     record = backend.finish(own, wall)
@@ -318,5 +361,7 @@ def run_mujoco(scenario: Scenario, sinks: Sequence[BlockSink] = (), fast: bool =
     # Imported here: the analytic path must not pay for loading MuJoCo.
     from twin.plants.mujoco.plant import MujocoPlant
 
-    controller = build_controller(scenario, scenario.simulation.controller_convention)
-    return run_loop(scenario, MujocoPlant(scenario), controller, sinks, fast=fast)
+    convention = scenario.simulation.controller_convention
+    controller = build_controller(scenario, convention)
+    return run_loop(scenario, MujocoPlant(scenario), controller, sinks, fast=fast,
+                    model=scenario.model(convention))  # fmt: skip

@@ -24,6 +24,7 @@ from twin.records.summary import (
     STRETCH_THRESHOLD_M,
     TWIN_STRETCH_THRESHOLD_M,
     Summary,
+    estimation,
     summarise,
     summarise_twin,
 )
@@ -67,6 +68,7 @@ def run_summary(result: RunResult) -> Summary:
             **{k: v for k, v in to_builtins(figures).items() if k not in ("valid", "warnings")},
             "sliding_fraction": sliding,
             **twin_fields,
+            "estimation": None if (est := estimation(tr)) is None else to_builtins(est),
             "valid": bool(figures.valid and result.completed and (twin is None or twin.twin_valid)),
             "warnings": warnings,
             "wall_time_s": result.wall_time_s,

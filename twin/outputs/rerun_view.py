@@ -26,7 +26,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from twin.outputs.recording import Recording, RecordingError
-from twin.outputs.recording.schema import TWIN_ONLY
+from twin.outputs.recording.schema import ESTIMATE_TOPIC, SENSORS_TOPIC, TWIN_ONLY
 
 TIMELINE = "sim_time"
 #: Slip arrows: 1 mm/s of slip draws 20 mm long.
@@ -44,7 +44,7 @@ def _recording_id(recording: Recording) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
-def blueprint(twin: bool) -> rrb.Blueprint:
+def blueprint(twin: bool, sensed: bool = False) -> rrb.Blueprint:
     series = [
         rrb.TimeSeriesView(origin="/fig5", name="Fig. 5 position errors"),
         rrb.TimeSeriesView(origin="/fig6", name="Fig. 6 steering angles [deg]"),
@@ -58,6 +58,11 @@ def blueprint(twin: bool) -> rrb.Blueprint:
             rrb.TimeSeriesView(origin="/traction", name="traction at the nips [N]"),
             rrb.TimeSeriesView(origin="/divergence", name="twin - no-slip kinematics"),
             rrb.TimeSeriesView(origin="/residual", name="twin - slip reconstruction"),
+        ]
+    if sensed:
+        series += [
+            rrb.TimeSeriesView(origin="/estimate", name="observed - truth (um, urad)"),
+            rrb.TimeSeriesView(origin="/sensors", name="sensors: readings as they arrived (SI)"),
         ]
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -145,7 +150,8 @@ def _write(recording: Recording, path: Path | None, sink: str,
         rec.save(partial)  # renamed into place once complete: never a partial .rrd at `path`
     else:
         raise ValueError("write_rrd: sink 'save' needs a path")
-    rec.send_blueprint(blueprint(twin))
+    sensed = ESTIMATE_TOPIC in recording.messages
+    rec.send_blueprint(blueprint(twin, sensed))
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log("world/platen", rr.Boxes3D(centers=[[0, 0, -0.0005]], half_sizes=[[0.25, 0.25, 0.0005]],
                                        colors=[[200, 205, 210, 80]]), static=True)  # fmt: skip
@@ -174,6 +180,17 @@ def _write(recording: Recording, path: Path | None, sink: str,
         else:
             for i in range(values.shape[1]):
                 _scalars(rec, f"controller/{name}/{i}", tc, values[:, i])
+
+    if sensed:  # what the controller observed against the truth, and what the sensors read
+        scale = {"x_m": 1e6, "y_m": 1e6, "phi_rad": 1e6, "delta_m": 1e6}
+        te = recording.time_s(ESTIMATE_TOPIC)
+        for key, factor in scale.items():
+            _scalars(rec, f"estimate/{key.rsplit('_', 1)[0]}", te,
+                     (recording.column(ESTIMATE_TOPIC, key) - state[key]) * factor)  # fmt: skip
+        readings = recording.messages.get(SENSORS_TOPIC, [])
+        ts = recording.time_s(SENSORS_TOPIC)
+        for name in sorted(readings[0]) if readings else []:
+            _scalars(rec, f"sensors/{name}", ts, recording.column(SENSORS_TOPIC, name))
 
     # The 3-D scene: wheels steered and rolling, the sheet's section at the nip line.
     for k, side in enumerate(("left", "right")):

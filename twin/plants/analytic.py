@@ -412,6 +412,13 @@ class SampledPlant:
         self._slip = np.zeros(N_SLIP)
         self._steps = 0
 
+    @property
+    def initial_buckle_m(self) -> float:
+        """The buckle a run starts with by design (`reset`)."""
+        if self.creep is not None:
+            return self.scenario.sheet.initial_buckle_m
+        return self.scenario.initial.delta_m
+
     def substeps(self, period_s: float) -> int:
         """RK4 substeps per period: at most `analytic.step_s` long, and (with creep) short
         enough for the creep's own time constant (h x rate <= 1, well inside RK4's 2.8)."""
@@ -490,6 +497,13 @@ class SampledPlant:
         layout = () if self.creep is None else (("sliding", 2),)
         kind = SampledBackend if fast else ReferenceBackend
         return kind(self, layout, ("sliding",), self.scenario.simulation.control_period_s)
+
+    def sheet_geometry(self, p: FloatArray) -> Any:
+        """The sheet as `[sensing]`'s sensors see it at pose p: rigid and flat
+        (`twin.core.sheet_geometry.RigidSheet`)."""
+        from twin.plants.sensing import sheet_shape
+
+        return sheet_shape(self.scenario).at(p)
 
     def sample(self, measurement: Measurement, scene: bool) -> dict[str, Any]:
         """Whether each nip slides (with creep), and for a scene the rigid, flat sheet's section
@@ -577,6 +591,10 @@ class ContinuousPlant:
         self.plant = AnalyticPlant(scenario.model())
         self.step_s = scenario.analytic.step_s if step_s is None else step_s
 
+    @property
+    def initial_buckle_m(self) -> float:
+        return self.scenario.initial.delta_m
+
     def backend(self, fast: bool = True) -> ContinuousBackend:
         """Its one backend, compiled whatever `fast` says (the closed loop has no other)."""
         return ContinuousBackend(self)
@@ -612,6 +630,10 @@ class ContinuousBackend:
 
     def finish(self, own: dict[str, Any], wall_s: float) -> None:
         return None
+
+    def sheet_geometry(self, p: FloatArray) -> Any:
+        raise ConfigError("[sensing] needs analytic.loop = 'sampled': the continuous closed "
+                          "loop runs the paper's law on the truth, inside the ODE")  # fmt: skip
 
 
 def continuous_only_paper(kind: str) -> ConfigError:

@@ -41,6 +41,10 @@ class ReferenceBackend:
         table.write(i, {"p": meas.p, "pdot": meas.pdot, "time_s": meas.time_s,
                         **self.plant.sample(meas, scene=table.scene)})  # fmt: skip
 
+    def sheet_geometry(self, p: FloatArray) -> Any:
+        """The plant's sheet as `[sensing]`'s sensors see it at pose p."""
+        return self.plant.sheet_geometry(p)
+
     def hold(self, u: FloatArray) -> None:
         """Nothing to do before the step: the plant's `step` applies u itself."""
 

@@ -154,6 +154,23 @@ class Pose(Table, frozen=True):
                    phi_rad=float(values[2]), delta_m=float(values[3]))  # fmt: skip
 
 
+class Estimation(Table, frozen=True):
+    """How far the controller's observation was from the truth over the run, with `[sensing]`
+    (the observer's estimate less the plant's p; zero under the truth observer)."""
+
+    max_abs_error: Pose
+    rms_error: Pose
+
+
+def estimation(trajectory: Trajectory) -> Estimation | None:
+    """The estimate's errors of x, y, phi and delta; None without sensing."""
+    if trajectory.estimate_p is None or len(trajectory) == 0:
+        return None
+    err = trajectory.estimate_p[:, :4] - trajectory.p[:, :4]
+    return Estimation(max_abs_error=Pose.of(np.abs(err).max(axis=0)),
+                      rms_error=Pose.of(np.sqrt(np.mean(err**2, axis=0))))  # fmt: skip
+
+
 class Outputs(Table, frozen=True):
     """A figure of the registered outputs and the buckle, in SI."""
 
@@ -286,6 +303,8 @@ class Summary(Table, frozen=True, kw_only=True, omit_defaults=True):
     buckle_height_peak_m: float | None = None
     creep: dict[str, Any] | None = None
     real_time_factor: float | None = None
+    #: With `[sensing]`: the observer's estimate against the truth (`Estimation`).
+    estimation: Estimation | None = None
     valid: bool
     warnings: tuple[str, ...]
     #: The scenario's requirements judged on this run (`twin.records.requirements`).

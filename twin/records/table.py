@@ -19,10 +19,12 @@ FloatArray = NDArray[np.float64]
 LOOP_LAYOUT: tuple[tuple[str, int], ...] = (("p", 8), ("pdot", 8), ("time_s", 1))
 
 
-def columns_of(layout: tuple[tuple[str, int], ...]) -> dict[str, tuple[int, int]]:
-    """(start, stop) of each column of `layout` followed by `LOOP_LAYOUT`."""
+def columns_of(layout: tuple[tuple[str, int], ...],
+               extra: tuple[tuple[str, int], ...] = ()) -> dict[str, tuple[int, int]]:  # fmt: skip
+    """(start, stop) of each column of `layout` followed by `LOOP_LAYOUT`, then `extra` (the
+    sensing's columns: after the loop's, so that a backend's indices do not move)."""
     out, start = {}, 0
-    for name, width in (*layout, *LOOP_LAYOUT):
+    for name, width in (*layout, *LOOP_LAYOUT, *extra):
         out[name] = (start, start + width)
         start += width
     return out
@@ -33,11 +35,15 @@ class SampleTable:
     for a 3-D scene the sheet's section (allocated at the first sample that has one)."""
 
     def __init__(self, n_samples: int, layout: tuple[tuple[str, int], ...],
-                 scene: bool, bools: tuple[str, ...] = ()) -> None:  # fmt: skip
-        self.columns = columns_of(layout)
-        self.widths = dict(layout) | dict(LOOP_LAYOUT)
+                 scene: bool, bools: tuple[str, ...] = (),
+                 extra: tuple[tuple[str, int], ...] = ()) -> None:  # fmt: skip
+        self.columns = columns_of(layout, extra)
+        self.widths = dict(layout) | dict(LOOP_LAYOUT) | dict(extra)
         self.bools = bools
         self.values = np.zeros((n_samples, max(b for _, b in self.columns.values())))
+        for name, _ in extra:  # not known until written (a failed start leaves them NaN)
+            a, b = self.columns[name]
+            self.values[:, a:b] = np.nan
         self.u = np.zeros((n_samples, 4))
         self.scene = scene
         self.section: FloatArray | None = None

@@ -34,6 +34,12 @@ class Trajectory:
     #: The controller's own diagnostics by the names it gave them, (n,) or (n, k) each
     #: (the paper's: v, steer_rate_unfiltered, steer_rate_filtered, filter_rate, surface).
     signals: dict[str, FloatArray] = field(default_factory=dict)
+    #: With `[sensing]`: what the controller observed (the observer's estimate, (n, 8) each;
+    #: the truth under the truth observer), and each sensor's reading as it had arrived
+    #: (n,), by its name (NaN before its first).
+    estimate_p: FloatArray | None = None
+    estimate_pdot: FloatArray | None = None
+    measured: dict[str, FloatArray] = field(default_factory=dict)
 
     @property
     def eta(self) -> FloatArray:
@@ -53,27 +59,41 @@ class Trajectory:
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
 
+    def first(self, n: int) -> Trajectory:
+        """The first n samples, every field (a run cut short, as a record)."""
+        cut: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, dict):
+                cut[f.name] = {k: v[:n].copy() for k, v in value.items()}
+            else:
+                cut[f.name] = None if value is None else value[:n].copy()
+        return Trajectory(**cut)
+
     def save_npz(self, path: Path) -> None:
         """Write every field (and eta) to a compressed .npz; names as in this class, the
-        controller's signals as ``signal.<name>``."""
-        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "signals"}
+        controller's signals as ``signal.<name>``, the readings as ``measured.<name>``, the
+        estimate only with sensing."""
+        arrays = {f.name: getattr(self, f.name) for f in fields(self)
+                  if f.name not in _DICTS and getattr(self, f.name) is not None}  # fmt: skip
         arrays.update({f"{SIGNAL_PREFIX}{k}": v for k, v in self.signals.items()})
+        arrays.update({f"{MEASURED_PREFIX}{k}": v for k, v in self.measured.items()})
         np.savez_compressed(path, eta=self.eta, **arrays)
 
     @classmethod
     def load_npz(cls, path: Path) -> Trajectory:
         with np.load(path) as data:
-            signals = {
-                k[len(SIGNAL_PREFIX) :]: data[k] for k in data.files if k.startswith(SIGNAL_PREFIX)
-            }
-            return cls(
-                **{f.name: data[f.name] for f in fields(cls) if f.name != "signals"},
-                signals=signals,
-            )
+            arrays = {k: data[k] for k in data.files}
+        named = {prefix: {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
+                 for prefix in (SIGNAL_PREFIX, MEASURED_PREFIX)}  # fmt: skip
+        plain = {f.name: arrays[f.name] for f in fields(cls)
+                 if f.name not in _DICTS and f.name in arrays}  # fmt: skip
+        return cls(**plain, signals=named[SIGNAL_PREFIX], measured=named[MEASURED_PREFIX])
 
 
-#: How the controller's signals are named in trajectory.npz.
-SIGNAL_PREFIX = "signal."
+#: How the controller's signals and the sensors' readings are named in trajectory.npz.
+SIGNAL_PREFIX, MEASURED_PREFIX = "signal.", "measured."
+_DICTS = ("signals", "measured")
 
 
 #: The twin's own fields of a sample (`twin.plants.mujoco.plant.MujocoPlant.sample`: a

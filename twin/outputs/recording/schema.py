@@ -60,6 +60,10 @@ TWIN_ONLY = ("/nips", "/sheet/buckle", "/analytic")
 #: The controller's topic: u and the signals its controller names (scalars or 1-D), laid out
 #: from the first sample (`McapRecorder.write`); a signal arrives under its own name.
 CONTROLLER_TOPIC, CONTROLLER_SCHEMA = "/controller", "nipstwin.Controller"
+#: With `[sensing]`: the controller's observation (the /sheet/state fields) and each sensor's
+#: reading as it arrived (a field per sensor, by its name), laid out from the first sample.
+ESTIMATE_TOPIC, ESTIMATE_SCHEMA = "/estimate", "nipstwin.Estimate"
+SENSORS_TOPIC, SENSORS_SCHEMA = "/sensors", "nipstwin.Sensors"
 
 
 def controller_fields(signals: dict[str, Any]) -> dict[str, tuple[int, ...]]:

@@ -37,8 +37,12 @@ from twin.outputs.recording.reader import Recording
 from twin.outputs.recording.schema import (
     CONTROLLER_SCHEMA,
     CONTROLLER_TOPIC,
+    ESTIMATE_SCHEMA,
+    ESTIMATE_TOPIC,
     LIBRARY,
     SCENE_PERIOD_S,
+    SENSORS_SCHEMA,
+    SENSORS_TOPIC,
     TOPICS,
     TWIN_ONLY,
     RecordingError,
@@ -89,6 +93,7 @@ def _layout(fields: dict[str, tuple[int, ...]]) -> list[tuple[str, int]]:
 
 #: The suffix of a recording still being written (or left by a killed process).
 PARTIAL_SUFFIX = ".partial"
+MEASURED = "measured."  # a block's key of a sensor's reading (`twin.engine.sensing`)
 #: The order of a sample's signal messages.
 _ORDER = ("/sheet/state", "/reference", "/wheels", CONTROLLER_TOPIC, "/nips", "/sheet/buckle",
           "/analytic")  # fmt: skip
@@ -106,6 +111,13 @@ def block_fields(block: dict[str, Any], twin: bool) -> dict[str, dict[str, Float
                     "roll_rate_rad_s": pdot[:, 4:6], "steer_rate_rad_s": pdot[:, 6:8]},
         CONTROLLER_TOPIC: {"u": block["u"], **block.get("signals", {})},
     }  # fmt: skip
+    if "estimate_p" in block:
+        est = np.asarray(block["estimate_p"], dtype=float)
+        rates = np.asarray(block["estimate_pdot"], dtype=float)
+        out[ESTIMATE_TOPIC] = dict(zip(_STATE_NAMES, [*est[:, :4].T, *rates[:, :4].T],
+                                       strict=True))  # fmt: skip
+        out[SENSORS_TOPIC] = {k.removeprefix(MEASURED): np.asarray(v) for k, v in block.items()
+                              if k.startswith(MEASURED)}  # fmt: skip
     if twin:
         analytic = np.asarray(block["analytic_p"], dtype=float)
         out["/nips"] = {key: block[key] for key in TOPICS["/nips"][1]}
@@ -177,20 +189,31 @@ def _scenes(block: dict[str, Any], times: list[int], b: float,
 
 
 class _Layouts:
-    """The topics' layouts, the controller's laid out by its first block."""
+    """The topics' layouts, the controller's and the sensing's laid out by the first block."""
 
     def __init__(self, plant: str) -> None:
         self.twin = plant == "mujoco"
         self.topics = [t for t in _ORDER if (self.twin or t not in TWIN_ONLY)]
         self.layouts = {topic: _layout(fields) for topic, (_, fields) in TOPICS.items()}
 
-    def controller(self, block: dict[str, Any]) -> dict[str, tuple[int, ...]] | None:
-        """The controller topic's fields, the first time (None after)."""
+    def first(self, block: dict[str, Any]) -> list[tuple[str, str, dict[str, tuple[int, ...]]]]:
+        """The topics laid out by the run's first block (topic, schema name, fields): the
+        controller's, and with sensing the estimate's and the sensors' (none after)."""
         if CONTROLLER_TOPIC in self.layouts:
-            return None
+            return []
         fields = controller_fields({k: v[0] for k, v in block.get("signals", {}).items()})
         self.layouts[CONTROLLER_TOPIC] = _layout(fields)
-        return fields
+        out = [(CONTROLLER_TOPIC, CONTROLLER_SCHEMA, fields)]
+        if "estimate_p" in block:
+            readings: dict[str, tuple[int, ...]] = {
+                k.removeprefix(MEASURED): () for k in block if k.startswith(MEASURED)
+            }
+            out += [(ESTIMATE_TOPIC, ESTIMATE_SCHEMA, TOPICS["/sheet/state"][1]),
+                    (SENSORS_TOPIC, SENSORS_SCHEMA, readings)]  # fmt: skip
+            for topic, _, topic_fields in out[1:]:
+                self.layouts[topic] = _layout(topic_fields)
+                self.topics.append(topic)
+        return out
 
 
 class _Encoder:
@@ -227,10 +250,8 @@ class _Encoder:
         """A block's samples as one chunk (each sample's messages in `_ORDER`, then its
         scene), flushed: what a block holds is on disk once this returns."""
         layouts = self._layouts
-        fields = layouts.controller(block)
-        if fields is not None:
-            self._register(CONTROLLER_TOPIC, CONTROLLER_SCHEMA,
-                           _signal_schema(CONTROLLER_SCHEMA, fields))  # fmt: skip
+        for topic, name, fields in layouts.first(block):
+            self._register(topic, name, _signal_schema(name, fields))
         n = len(block["time_s"])
         times = _times_ns(block)
         per_topic = block_fields(block, layouts.twin)
@@ -271,7 +292,7 @@ def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[st
     rec = Recording(path=path, complete=False, metadata={k: dict(v) for k, v in metadata.items()})
     layouts = _Layouts(plant)
     for block in blocks:
-        layouts.controller(block)
+        layouts.first(block)
         n = len(block["time_s"])
         times = _times_ns(block)
         per_topic = block_fields(block, layouts.twin)
@@ -577,7 +598,7 @@ class McapRecorder:
         sheet's section of those only (a fifth of the samples, half the block's bytes)."""
         if self.closed:
             raise RecordingError(f"{str(self.path)!r} is closed: no more samples can be written")
-        self._layouts.controller(block)  # a bad signal name fails in the loop, not the writer
+        self._layouts.first(block)  # a bad signal name fails in the loop, not the writer
         times = _times_ns(block)
         marks, self._next_scene_ns = _scene_samples(times, self._next_scene_ns)
         scene = np.array(marks, dtype=bool)

@@ -540,6 +540,10 @@ class CompiledTwin:
         if status != OK:
             self._raise(status)
 
+    def sheet_geometry(self, p: FloatArray) -> Any:
+        """The plant's strips as `[sensing]`'s sensors see them (the same MjData)."""
+        return self.plant.sheet_geometry(p)
+
     def hold(self, u: FloatArray) -> None:
         """The command held over the next period: its feedforward torques I u."""
         self.ff[:] = self.inertia * u

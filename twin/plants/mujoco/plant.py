@@ -453,6 +453,19 @@ class MujocoPlant:
         return ReferenceBackend(self, TWIN_SAMPLE_LAYOUT, TWIN_SAMPLE_FLAGS,
                                 self.scenario.simulation.control_period_s)  # fmt: skip
 
+    @property
+    def initial_buckle_m(self) -> float:
+        """The buckle a run starts with by design: the sheet is built with it."""
+        return self.scenario.sheet.initial_buckle_m
+
+    def sheet_geometry(self, p: FloatArray) -> Any:
+        """The sheet as `[sensing]`'s sensors see it now (`twin.plants.sensing.SheetGeometry`):
+        the strips themselves."""
+        if not isinstance(self.sheet, StripSheet):
+            raise ConfigError("[sensing] sensors read the strip sheet (sheet.kind = 'strips'); "
+                              "the shell's edges are not resolved")  # fmt: skip
+        return self.sheet
+
     def start(self) -> Measurement:
         """The measurement at t = 0 (reset, settling again, only if the plant has moved)."""
         if not self.fresh:

@@ -130,6 +130,40 @@ class StripSheet:
         )
         return float(top[2])
 
+    def edge_x(self, side: str, y_m: float) -> float:
+        """World x of the sheet's `side` edge (the edge strip's outer edge) where it crosses
+        world y = y_m; NaN where it does not (`twin.plants.sensing.SheetGeometry`)."""
+        i, sign = (0, -1.0) if side == "left" else (self.n - 1, 1.0)
+        body, half = self.bodies[i], sign * self.width / 2.0
+        pos, m = self.data.xpos[body], self.data.xmat[body]
+        t = (y_m - pos[1] - m[3] * half) / m[4]  # along the strip to the line
+        if not abs(t) <= self.half_length:
+            return math.nan
+        return float(pos[0] + m[0] * half + m[1] * t)
+
+    def lead_past(self, x_m: float, y_m: float) -> float:
+        """How far the strips' leading ends are past world y = y_m at world x = x_m (negative
+        before they arrive); NaN where no strip's end spans x_m."""
+        d, hl = self.data, self.half_length
+        pos, m = d.xpos[self.bodies], d.xmat[self.bodies]
+        u = (x_m - pos[:, 0] - m[:, 1] * hl) / m[:, 0]  # across each strip's leading end
+        hits = np.flatnonzero(np.abs(u) <= self.width / 2.0)
+        if hits.size == 0:
+            return math.nan
+        i = int(hits[0])
+        return float(pos[i, 1] + m[i, 3] * u[i] + m[i, 4] * hl - y_m)
+
+    def height_at(self, x_m: float) -> float:
+        """The top face's height at world (x_m, 0) above a flat sheet's (0 where no strip)."""
+        point = np.array([x_m, 0.0, 0.0])
+        local_all = _to_local(self.data.xmat[self.bodies], point - self.data.xpos[self.bodies])
+        over = (np.abs(local_all[:, 0]) <= self.width / 2.0) & (
+            np.abs(local_all[:, 1]) <= self.half_length
+        )
+        if not over.any():
+            return 0.0
+        return self.top_at(point) - self.scenario.sheet.thickness_m
+
     def touches(self, contact: mujoco.MjContact) -> NDArray[np.bool_]:
         """(ncon,) which of the data's contacts involve a strip's box."""
         return np.asarray(self.is_sheet_geom[contact.geom].any(axis=1))

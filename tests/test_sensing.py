@@ -1,0 +1,254 @@
+"""Sensing: the sensors a printer has, their noise, resolution, rate and latency, the observer
+that turns their readings into the controller's observation, and their records."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from controllers.interface import Observation
+from tests.conftest import variant
+from twin.config import Scenario, load_scenario, parse_scenario
+from twin.core.errors import ConfigError
+from twin.engine.loop import run_analytic, run_mujoco
+from twin.plants.analytic import CreepLaw
+
+FINE = 1 << 24  # counts a revolution: 0.37 urad, as good as an encoder gets
+
+
+def sensor(name: str, kind: str, **keys: object) -> str:
+    """A `[[sensing.sensors]]` entry."""
+    lines = [f'name = "{name}"', f'kind = "{kind}"']
+    lines += [f"{k} = {json.dumps(v)}" for k, v in keys.items()]
+    return "[[sensing.sensors]]\n" + "\n".join(lines) + "\n"
+
+
+def encoders(counts: int = FINE) -> str:
+    return "".join(
+        sensor(f"{what}{k}", f"{what}-encoder", wheel=k, counts_per_rev=counts)
+        for what in ("wheel", "steer") for k in (1, 2)
+    )  # fmt: skip
+
+
+#: A sensor set that sees everything the edge observer uses: two edges on one side (x and
+#: phi), the lead edge (y, at its arrival), the ruck's height (delta), the encoders.
+SHEET = (sensor("edge_a", "lateral-edge", side="left", y_m=0.03)
+         + sensor("edge_b", "lateral-edge", side="left", y_m=-0.03)
+         + sensor("lead", "lead-edge", x_m=0.0, y_m=0.08)
+         + sensor("ruck", "buckle-height", x_m=0.0))  # fmt: skip
+
+
+def sensed(base: Scenario, table: str, sensors: str, **overrides: object) -> Scenario:
+    """`base` with a `[sensing]` table and these sensors."""
+    scenario = parse_scenario(base.source_text + "\n[sensing]\n" + table + "\n" + sensors)
+    return variant(scenario, **overrides) if overrides else scenario
+
+
+@pytest.fixture(scope="module")
+def robust() -> Scenario:
+    """The creep-robust controller on the analytic plant, sampled, 0.2 s."""
+    return variant(load_scenario("paper-creep-robust"), duration_s=0.2)
+
+
+@pytest.mark.parametrize(("sensors", "error"), [
+    (sensor("e", "lateral-edge", y_m=0.0), r"sensors\[0\] \('e'\): kind 'lateral-edge' needs side"),
+    (sensor("e", "wheel-encoder", wheel=1), "needs counts_per_rev"),
+    (sensor("e", "steer-rate", wheel=1, y_m=0.0), "takes no y_m"),
+    (sensor("e", "buckle-height", x_m=0.15), r"not between the nips \(\|x\| < b"),
+    (sensor("e", "wheel-encoder", wheel=1, counts_per_rev=100, quantum=1e-3), "quantum must be 0"),
+    (sensor("e", "steer-rate", wheel=1, rate_hz=1e4), "faster than the control period"),
+    (sensor("e", "steer-rate", wheel=1) + sensor("e", "steer-rate", wheel=2), "second sensor"),
+    (sensor("e-1", "steer-rate", wheel=1), "must be an identifier"),
+    (sensor("e", "steer-rate", wheel=3), r"sensors\[0\]\.wheel"),
+    (sensor("e", "altimeter"), "altimeter"),
+])  # fmt: skip
+def test_a_sensor_that_cannot_be_read_is_named(paper: Scenario, sensors: str, error: str) -> None:
+    with pytest.raises(ConfigError, match=error):
+        sensed(paper, "", sensors)
+
+
+def test_an_observer_that_does_not_exist_is_named(paper: Scenario) -> None:
+    with pytest.raises(ConfigError, match=r"sensing\.observer = 'kalman' is neither a built-in"):
+        run_analytic(sensed(paper, 'observer = "kalman"', ""))
+    with pytest.raises(ConfigError, match=r"edge-observer: unknown parameter\(s\) \['gain'\]"):
+        run_analytic(sensed(paper, 'observer = "edge-observer"\nobserver_params = {gain = 1}',
+                            ""))  # fmt: skip
+    with pytest.raises(ConfigError, match=r"needs analytic\.loop = 'sampled'"):
+        run_analytic(sensed(paper, "", encoders(), **{"analytic.loop": "continuous"}))
+
+
+@pytest.mark.parametrize("plant", ["analytic", "mujoco"])
+def test_the_truth_observer_with_sensors_is_the_run_without_them(robust: Scenario,
+                                                                  plant: str) -> None:  # fmt: skip
+    """Under the truth observer the controller sees the plant's own p and pdot: the run is
+    bit for bit the run without `[sensing]`; the estimate recorded is the truth, the
+    readings are recorded beside it."""
+    base = variant(robust, duration_s=0.02)
+    run = run_analytic if plant == "analytic" else run_mujoco
+    bare, with_sensors = run(base), run(sensed(base, 'observer = "truth"', SHEET + encoders()))
+    a, b = bare.trajectory, with_sensors.trajectory
+    for name in ("time_s", "p", "pdot", "u"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.estimate_p is None and a.measured == {}
+    assert b.estimate_p is not None and b.estimate_pdot is not None
+    np.testing.assert_array_equal(b.estimate_p, b.p)
+    np.testing.assert_array_equal(b.estimate_pdot, b.pdot)
+    assert set(b.measured) == {"edge_a", "edge_b", "lead", "ruck", "wheel1", "wheel2", "steer1",
+                               "steer2"}  # fmt: skip
+    # Readings of the sheet's geometry: the left edge sits W/2 left of the centre line.
+    width = base.sheet.width_m
+    edge = b.measured["edge_a"][0]
+    x, y, phi = b.p[0, :3]
+    t = (0.03 - y + width / 2 * math.sin(phi)) / math.cos(phi)
+    assert edge == pytest.approx(x - width / 2 * math.cos(phi) - t * math.sin(phi), abs=2e-6)
+    assert np.all(np.diff(b.measured["wheel1"]) >= 0)  # the counter counts up as it rolls
+
+
+def test_noise_is_seeded_as_stated_and_reproducible(robust: Scenario) -> None:
+    """A noisy reading is the exact one plus a normal draw of the stated deviation, from a
+    generator seeded by `[sensing] seed` and the sensor's place: the same seed gives the same
+    run, another seed another, and the draws' deviation is the datasheet's."""
+    base = variant(robust, duration_s=0.1)
+    noisy = sensor("edge", "lateral-edge", side="left", y_m=0.03, noise=5e-6)
+    exact = sensed(base, "", sensor("edge", "lateral-edge", side="left", y_m=0.03))
+    runs = [run_analytic(sensed(base, f"seed = {seed}", noisy)) for seed in (7, 7, 8)]
+    first, again, other = (r.trajectory.measured["edge"] for r in runs)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
+    draws = first - run_analytic(exact).trajectory.measured["edge"]
+    assert np.std(draws) == pytest.approx(5e-6, rel=0.1) and abs(np.mean(draws)) < 1e-6
+
+
+def test_rate_latency_and_resolution_are_the_datasheets(robust: Scenario) -> None:
+    """A 1 kHz sensor with 1 ms latency holds each reading for five control periods and
+    delivers it five periods late (NaN before its first); an encoder's count truncates; a
+    quantum rounds."""
+    base = variant(robust, duration_s=0.05)
+    every = sensor("edge", "lateral-edge", side="left", y_m=0.03)
+    slow = sensor("slow", "lateral-edge", side="left", y_m=0.03, rate_hz=1000.0, delay_s=1e-3)
+    coarse = sensor("coarse", "lateral-edge", side="left", y_m=0.03, quantum=1e-4)
+    counts = sensor("wheel1", "wheel-encoder", wheel=1, counts_per_rev=1000)
+    tr = run_analytic(sensed(base, "", every + slow + coarse + counts)).trajectory
+    m = tr.measured
+    assert np.isnan(m["slow"][:5]).all()
+    np.testing.assert_array_equal(m["slow"][5:], np.repeat(m["edge"][0:-5:5], 5)[: len(tr) - 5])
+    np.testing.assert_allclose(m["coarse"], np.round(m["edge"] / 1e-4) * 1e-4, rtol=0, atol=1e-15)
+    step = 2 * math.pi / 1000
+    np.testing.assert_allclose(m["wheel1"], np.floor(tr.p[:, 4] / step) * step, atol=1e-12)
+
+
+def test_the_edge_observer_reproduces_the_truth_from_noiseless_sensors(robust: Scenario) -> None:
+    """Noiseless, delay-free sensors read every period on the analytic plant (no creep): the
+    edge observer's estimate closes the loop (the creep-robust controller sees only it) and
+    stays within 5 um of x, 2e-5 rad of phi and 1e-8 m of delta all run long, and within one
+    sample's travel (V T = 0.1 mm, where the lead edge's arrival is known to) of y once the
+    lead edge has arrived (measured: 1.4 um, 16 um, 2.3 urad, 1e-12 m)."""
+    scenario = sensed(robust, 'observer = "edge-observer"', SHEET + encoders(),
+                      duration_s=0.4)  # fmt: skip
+    result = run_analytic(scenario)
+    tr = result.trajectory
+    assert result.completed and tr.estimate_p is not None
+    err = np.abs(tr.estimate_p[:, :4] - tr.p[:, :4])
+    arrived = np.argmax(tr.measured["lead"] >= 0.5)
+    assert arrived > 0
+    assert err[:, 0].max() < 5e-6 and err[:, 2].max() < 2e-5 and err[:, 3].max() < 1e-8
+    assert err[arrived:, 1].max() < 0.5 * 2e-4  # V T = 0.5 m/s x 0.2 ms
+    from twin.outputs.report import run_summary
+
+    summary = run_summary(result)
+    assert summary.estimation is not None
+    assert summary.estimation.max_abs_error.x_m == pytest.approx(err[:, 0].max())
+
+
+@pytest.mark.parametrize("k_n", [100.0, 1000.0])
+def test_the_encoders_buckle_drifts_by_the_creep(robust: Scenario, k_n: float) -> None:
+    """With only the encoders (and w starting at 0) the edge observer is the encoders
+    integrated through the no-slip kinematics; on the creeping analytic plant, held at its
+    rolling equilibrium by the creep-robust controller (which sees the truth: the observer is
+    only judged), that buckle drifts at the creep law's 2 V P(delta) / K_across, each nip's
+    material creeping out at V P / K (measured: 0.9998 of it)."""
+    table = ('observer = "edge-observer"\ncontroller_sees = "truth"\n'
+             "observer_params = {creep_from_prior = false}")  # fmt: skip
+    roller = {"analytic.creep": "linear", "analytic.buckle_convention": "material",
+              "contact.creep_coefficient_along_n": k_n,
+              "contact.creep_coefficient_across_n": k_n}  # fmt: skip
+    scenario = sensed(robust, table, encoders(), duration_s=0.3, **roller)
+    result = run_analytic(scenario)
+    tr = result.trajectory
+    assert result.completed and tr.estimate_p is not None
+    late = tr.time_s >= 0.2
+    slope = np.polyfit(tr.time_s[late], (tr.estimate_p - tr.p)[late, 3], 1)[0]
+    law = CreepLaw.from_scenario(scenario)
+    predicted = 2 * scenario.initial.speed_m_s * law.push_n(float(tr.p[late, 3].mean()))
+    assert slope == pytest.approx(predicted / law.k_across_n, rel=0.1)
+
+
+class Failing:
+    """An observer whose step raises (a user's, loaded as "module:Class")."""
+
+    def __init__(self, model: object, sensors: object, sheet: object, prior: Observation,
+                 **params: object) -> None:  # fmt: skip
+        self.prior = prior
+
+    def reset(self, readings: object) -> Observation:
+        return self.prior
+
+    def step(self, readings: object, period_s: float) -> Observation:
+        raise RuntimeError("lost the sheet")
+
+
+class Shapeless(Failing):
+    def step(self, readings: object, period_s: float) -> Observation:
+        return Observation(0.0, np.zeros(3), np.zeros(8))
+
+
+@pytest.mark.parametrize(("cls", "problem"), [
+    ("Failing", r"observer 'tests\.test_sensing:Failing': step raised RuntimeError: lost the"),
+    ("Shapeless", r"returned p \(3,\) and pdot \(8,\), not \(8,\) each"),
+])  # fmt: skip
+def test_an_observer_that_fails_ends_the_run_as_a_controller_does(
+    robust: Scenario, cls: str, problem: str
+) -> None:
+    """The run stops at the failing period with the error naming the observer; everything up
+    to it is kept."""
+    result = run_analytic(sensed(robust, f'observer = "tests.test_sensing:{cls}"', encoders()))
+    assert not result.completed and result.error is not None
+    assert len(result.trajectory) == 1
+    assert result.error.time_s == pytest.approx(2e-4) or result.error.time_s == 0.0
+    with pytest.raises(type(result.error), match=problem):
+        raise result.error
+
+
+def test_a_sensed_run_records_its_readings_and_estimate(robust: Scenario, tmp_path: Path) -> None:
+    """trajectory.npz holds estimate_p, estimate_pdot and measured.<name>; the MCAP file the
+    /estimate and /sensors channels; summary.json the estimation block, which a requirement
+    judges."""
+    import twin
+    from twin.outputs.recording import read_recording
+
+    scenario = sensed(robust, 'observer = "edge-observer"', SHEET + encoders())
+    data = tomllib.loads(scenario.source_text)
+    data["name"] = "sensed"
+    data["requirements"].append(
+        {"name": "observes x", "metric": "estimation.max_abs_error.x_m", "max": 1e-3}
+    )
+    path = tmp_path / "sensed.toml"
+    path.write_text(tomli_w.dumps(data))
+    done = twin.run(str(path), plant="analytic", out=tmp_path / "out", figures="none")
+    with np.load(tmp_path / "out" / "trajectory.npz") as data:
+        assert {"estimate_p", "estimate_pdot", "measured.edge_a", "measured.ruck"} <= set(data)
+        assert data["estimate_p"].shape == data["p"].shape
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert set(summary["estimation"]) == {"max_abs_error", "rms_error"}
+    verdicts = {v["name"]: v["passed"] for v in summary["requirements"]}
+    assert verdicts["observes x"] is True
+    rec = read_recording(tmp_path / "out" / "sensed.mcap")
+    assert {"/estimate", "/sensors"} <= set(rec.messages)
+    assert set(rec.messages["/sensors"][0]) == set(done.trajectory.measured)
+    np.testing.assert_allclose(rec.column("/estimate", "x_m"), done.trajectory.estimate_p[:, 0])

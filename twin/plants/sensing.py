@@ -1,0 +1,74 @@
+"""What each `[sensing]` sensor reads on a plant, exactly: before its noise, resolution, rate
+and latency, which `twin.engine.sensing` adds the same way on every plant.
+
+The readings come from the plant's own geometry (`twin.config.sensing` says what each kind
+reads):
+
+- the analytic plant's sheet is rigid and flat at its pose p, its ruck as the ruck law
+  stands it (`twin.core.sheet_geometry.RigidSheet`, which the observers share);
+- the twin's sheet is its strips (`twin.plants.mujoco.sheets.strips.StripSheet`): the edge
+  strips' outer edges, the strips' leading ends, the top face under the distance sensor.
+
+Both read the wheels' encoders from p (rolling angle th_k, steering angle phi_k) and their
+drives' rates from pdot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.config import Scenario, SensorConfig, SensorKind
+from twin.core.contact_theory import bending_rigidity_n_m
+from twin.core.sheet_geometry import SheetShape
+
+FloatArray = NDArray[np.float64]
+GRAVITY_M_S2 = 9.81
+
+
+class SheetGeometry(Protocol):
+    """Where a plant's sheet is, as its sensors see it."""
+
+    def edge_x(self, side: str, y_m: float) -> float:
+        """World x of the `side` edge where it crosses world y = y_m; NaN where it does not."""
+        ...
+
+    def lead_past(self, x_m: float, y_m: float) -> float:
+        """How far (m) the leading edge is past world y = y_m at world x = x_m (negative before
+        it arrives); NaN where x_m is beyond the sheet's width."""
+        ...
+
+    def height_at(self, x_m: float) -> float:
+        """The sheet's height above the platen at world x = x_m on the nip line (m)."""
+        ...
+
+
+def readings(sensors: Sequence[SensorConfig], p: FloatArray, pdot: FloatArray,
+             sheet: SheetGeometry) -> FloatArray:  # fmt: skip
+    """Each sensor's exact reading of a plant at (p, pdot) with this sheet geometry."""
+    out = np.empty(len(sensors))
+    for i, s in enumerate(sensors):
+        if s.kind is SensorKind.LATERAL_EDGE:
+            out[i] = sheet.edge_x(str(s.side), float(s.y_m))  # type: ignore[arg-type]
+        elif s.kind is SensorKind.LEAD_EDGE:
+            out[i] = sheet.lead_past(float(s.x_m), float(s.y_m))  # type: ignore[arg-type]
+        elif s.kind is SensorKind.BUCKLE_HEIGHT:
+            out[i] = sheet.height_at(float(s.x_m))  # type: ignore[arg-type]
+        else:
+            k = int(s.wheel) - 1  # type: ignore[arg-type]
+            source, at = (p, 4) if s.kind is SensorKind.WHEEL_ENCODER else (p, 6)
+            if s.kind in (SensorKind.WHEEL_RATE, SensorKind.STEER_RATE):
+                source, at = pdot, 4 if s.kind is SensorKind.WHEEL_RATE else 6
+            out[i] = source[at + k]
+    return out
+
+
+def sheet_shape(scenario: Scenario) -> SheetShape:
+    """The scenario's sheet as the rigid geometry takes it."""
+    sh = scenario.sheet
+    rigidity = bending_rigidity_n_m(sh.youngs_modulus_pa, sh.thickness_m, sh.poisson_ratio)
+    return SheetShape(sh.width_m, sh.length_m, sh.reference_from_leading_edge_m, rigidity,
+                      sh.grammage_g_m2 * 1e-3 * GRAVITY_M_S2)  # fmt: skip
