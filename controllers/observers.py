@@ -91,8 +91,10 @@ class Observer(Protocol):
 class EdgeObserverParams:
     """`[sensing] observer_params` of the edge observer, with their defaults."""
 
-    #: The wheels' and steering's Luenberger observers: their poles' bandwidth (Hz).
-    encoder_bandwidth_hz: float = 300.0
+    #: How far a wheel's or a steering's acceleration may be from the commanded one (rad/s^2,
+    #: one standard deviation): the servo's tracking error, which sets the encoder observers'
+    #: gains against each encoder's resolution (`alpha_beta`).
+    servo_acceleration_error_rad_s2: float = 2000.0
     #: The random walk of the sheet's unmodelled rates w (the creep; m/s per sqrt(s), rad/s
     #: per sqrt(s) for phi): how fast the observer lets its estimate of them move, across
     #: (x, delta), in skew (phi) and along (y). Along, 0: only a lead edge's arrival sees y,
@@ -143,6 +145,18 @@ def _params(params: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def alpha_beta(acceleration_sd: float, interval_s: float, reading_sd: float) -> tuple[float, float]:
+    """The steady-state Kalman gains of a double integrator driven by white acceleration of
+    `acceleration_sd`, read every `interval_s` with error `reading_sd`: the alpha-beta filter
+    of tracking index lambda = sigma_a T^2 / sigma_v (P. R. Kalata, "The tracking index: a
+    generalized parameter for alpha-beta and alpha-beta-gamma target trackers", IEEE Trans.
+    AES 20(2), 1984). A fine encoder (large lambda) is trusted, alpha -> 1, beta -> 2."""
+    lam = acceleration_sd * interval_s**2 / reading_sd
+    r = (4.0 + lam - math.sqrt(8.0 * lam + lam * lam)) / 4.0
+    alpha = 1.0 - r * r
+    return alpha, 2.0 * (2.0 - alpha) - 4.0 * math.sqrt(1.0 - alpha)
+
+
 #: The wheel channels (th1, th2, phi1, phi2) an encoder or a drive's rate reads, by wheel.
 _CHANNEL = {("wheel-encoder", 1): 0, ("wheel-encoder", 2): 1,
             ("steer-encoder", 1): 2, ("steer-encoder", 2): 3}  # fmt: skip
@@ -155,8 +169,10 @@ class EdgeObserver:
     observers of the wheels.
 
     - Wheels: each of th1, th2, phi1, phi2 is a double integrator driven by its commanded
-      acceleration (J eta_dot = u, eq 14), corrected by its encoder with fixed gains (poles at
-      `encoder_bandwidth_hz`); a channel without an encoder runs on the command alone.
+      acceleration (J eta_dot = u, eq 14), corrected by its encoder with the steady-state
+      Kalman gains of that model (`alpha_beta`: the servo's acceleration error against the
+      encoder's resolution), or set by a drive's rate; a channel without either runs on the
+      command alone.
     - Sheet: the state (x, y, phi, delta) and the rates the kinematics do not explain,
       w = pdot - G(p) eta (the nips' creep), a random walk; predicted by pdot = G(p) eta + w
       (eq 13 plus w), corrected by each fresh edge, lead-edge (at its 0 -> 1 arrival) and
@@ -263,10 +279,11 @@ class EdgeObserver:
             expected = self.angle[k] - (self.rate[k] * sensor.delay_s if comp else 0.0)
             # Encoder counts truncate: the count's middle is the best guess of the angle.
             residual = z + 0.5 * sensor.resolution - expected
-            interval = sensor.interval(period_s if period_s > 0 else 1.0)
-            omega = 2.0 * math.pi * self.params["encoder_bandwidth_hz"] * interval
-            self.angle[k] += min(2.0 * omega, 1.0) * residual
-            self.rate[k] += min(omega * omega, 1.0) / interval * residual
+            interval = sensor.interval(period_s)
+            alpha, beta = alpha_beta(self.params["servo_acceleration_error_rad_s2"], interval,
+                                     math.sqrt(sensor.variance() + 1e-30))  # fmt: skip
+            self.angle[k] += alpha * residual
+            self.rate[k] += beta / interval * residual
         for sensor in self.drives:  # a drive's rate replaces the encoder's estimate of it
             z = readings.values[sensor.name]
             if readings.fresh.get(sensor.name, False) and math.isfinite(z):
