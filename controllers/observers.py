@@ -138,9 +138,9 @@ def _params(params: Mapping[str, Any]) -> dict[str, Any]:
         elif (
             isinstance(value, bool)
             or not isinstance(value, int | float)
-            or not (math.isfinite(value) and value > 0)
+            or not (math.isfinite(value) and value >= 0)
         ):
-            raise ConfigError(f"edge-observer: {key} must be a number > 0, got {value!r}")
+            raise ConfigError(f"edge-observer: {key} must be a number >= 0, got {value!r}")
         out[key] = value
     return out
 
