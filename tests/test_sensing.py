@@ -249,6 +249,7 @@ def test_a_sensed_run_records_its_readings_and_estimate(robust: Scenario, tmp_pa
     assert set(summary["estimation"]) == {"max_abs_error", "rms_error"}
     verdicts = {v["name"]: v["passed"] for v in summary["requirements"]}
     assert verdicts["observes x"] is True
+    assert (tmp_path / "out" / "sensed.rrd").stat().st_size > 0  # its plots replayed too
     rec = read_recording(tmp_path / "out" / "sensed.mcap")
     assert {"/estimate", "/sensors"} <= set(rec.messages)
     assert set(rec.messages["/sensors"][0]) == set(done.trajectory.measured)
