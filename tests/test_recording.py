@@ -142,6 +142,32 @@ def test_replay_from_the_archive_verifies(analytic_run: Path, tmp_path: Path) ->
         assert done.returncode == 0, done.stderr
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("started", ["foreground", "background"])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_served_replay_stops_on_ctrl_c_however_it_was_started(
+    analytic_run: Path, started: str, signum: int
+) -> None:
+    """`replay --serve` ends cleanly (exit 0) on SIGINT or SIGTERM, also when started as a
+    background job, whose shell hands it SIGINT ignored (Python then keeps it ignored: the
+    server once served on, until killed, when CI started the suite in the background)."""
+    disposition = signal.SIG_DFL if started == "foreground" else signal.SIG_IGN
+    with subprocess.Popen(
+        [sys.executable, "-m", "twin.cli", "replay", str(analytic_run / "paper.mcap"),
+         "--serve", "--web-port", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, disposition),
+    ) as server:  # fmt: skip
+        try:
+            assert server.stdout is not None
+            assert "in a browser" in server.stdout.readline()
+            server.send_signal(signum)
+            assert server.wait(timeout=30) == 0
+        finally:
+            if server.poll() is None:
+                server.kill()
+
+
 def test_info_prints_the_run(analytic_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert _run(["info", str(analytic_run / "paper.mcap")]) == 0
     out = capsys.readouterr().out

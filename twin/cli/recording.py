@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
-import signal
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +17,7 @@ from twin.cli.common import (
     print_table,
 )
 from twin.core.errors import ConfigError
+from twin.engine.stop import stop_on_signals, stop_requested
 from twin.outputs.outdir import check_output_file
 
 
@@ -59,11 +59,15 @@ def _replay(args: argparse.Namespace) -> int:
               file=sys.stderr)  # fmt: skip
     if args.serve:
         viewer, stream = serve(recording, args.web_port)
-        print(f"serving {args.file} to the web viewer: open {viewer} in a browser on this "
-              "machine; Ctrl-C to stop", flush=True)  # fmt: skip
-        with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is how a user stops serving
-            while True:  # the relay lives as long as `stream`
-                signal.pause()
+        # Ctrl-C (or SIGTERM) stops serving, as it stops `twin run`: handled here, from before
+        # the line that says the viewer is ready, not left to Python's default, which a process
+        # started as a background job never gets (its shell hands it SIGINT ignored, and
+        # Python then keeps it ignored).
+        with stop_on_signals():
+            print(f"serving {args.file} to the web viewer: open {viewer} in a browser on this "
+                  "machine; Ctrl-C to stop", flush=True)  # fmt: skip
+            while not stop_requested():  # the relay lives as long as `stream`
+                time.sleep(0.2)
         stream.disconnect()
         return EXIT_OK
     if args.spawn:

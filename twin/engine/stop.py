@@ -58,6 +58,11 @@ def stop_on_signals() -> Iterator[None]:
             signal.signal(s, handler)
 
 
+def stop_requested() -> bool:
+    """Whether a stopping signal arrived (inside `stop_on_signals`)."""
+    return _stop["signum"] is not None
+
+
 def check_stop(time_s: float) -> None:
     """Raise `Interrupted` if a stopping signal arrived (inside `stop_on_signals`)."""
     if _stop["signum"] is not None:
