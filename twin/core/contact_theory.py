@@ -28,6 +28,7 @@ from twin.core.errors import ConfigError
 
 __all__ = [
     "DEFAULT_NIP_FORCE_N",
+    "GRAVITY_M_S2",
     "KALKER_CIRCULAR_C11",
     "KALKER_CIRCULAR_C22",
     "KALKER_CIRCULAR_POISSON",
@@ -58,6 +59,7 @@ __all__ = [
     "ruck_length_m",
     "ruck_mass_kg",
     "ruck_shape",
+    "sheet_weight_n_m2",
 ]
 
 
@@ -315,6 +317,15 @@ RUCK_HEIGHT_COEFF = (TAN_ROOT**2 / 2.0 + 1.0 + math.sqrt(1.0 + TAN_ROOT**2)) / (
 #: Delta = RUCK_EXCESS_COEFF * q^2 l^7 / D^2, with RUCK_EXCESS_COEFF = 5 / (768 x1^4)
 #: = 1.5970...e-5 (about 1 / 62617).
 RUCK_EXCESS_COEFF = 5.0 / (768.0 * TAN_ROOT**4)
+
+
+#: Standard gravity (m/s^2): a sheet's weight on the platen.
+GRAVITY_M_S2 = 9.81
+
+
+def sheet_weight_n_m2(grammage_g_m2: float) -> float:
+    """A sheet's weight per area q (N/m^2) from its grammage: the ruck law's load."""
+    return grammage_g_m2 * 1e-3 * GRAVITY_M_S2
 
 
 def bending_rigidity_n_m(

@@ -53,7 +53,13 @@ from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 from twin.config import InitialState, Scenario
-from twin.core.contact_theory import bending_rigidity_n_m, ruck, ruck_damping_n_s_m, ruck_mass_kg
+from twin.core.contact_theory import (
+    bending_rigidity_n_m,
+    ruck,
+    ruck_damping_n_s_m,
+    ruck_mass_kg,
+    sheet_weight_n_m2,
+)
 from twin.core.errors import ConfigError, SimulationError
 from twin.core.integrate import rk4_step
 from twin.core.kernel import jit_kernels, use_source_keyed_cache
@@ -80,7 +86,6 @@ N_STATE = 16
 #: patches' deflections (4).
 N_SAMPLED = 12
 N_SAMPLED_CREEP = 20
-GRAVITY_M_S2 = 9.81
 
 #: Status codes of the compiled plant kernel.
 OK, COLLAPSED, NON_FINITE = 0, 3, 4
@@ -144,7 +149,7 @@ class CreepLaw:
     def from_scenario(cls, scenario: Scenario) -> CreepLaw:
         sh, ct = scenario.sheet, scenario.contact
         rigidity = bending_rigidity_n_m(sh.youngs_modulus_pa, sh.thickness_m, sh.poisson_ratio)
-        weight = sh.grammage_g_m2 * 1e-3 * GRAVITY_M_S2
+        weight = sheet_weight_n_m2(sh.grammage_g_m2)
         at = 1e-6  # P ~ delta^(-2/7) exactly (small-slope ruck): the coefficient from one point
         push = ruck(at, rigidity, weight, sh.length_m).push_n * at ** (2.0 / 7.0)
         mass = sh.grammage_g_m2 * 1e-3 * sh.width_m * sh.length_m

@@ -22,11 +22,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.config import Scenario, SensorConfig, SensorKind
-from twin.core.contact_theory import bending_rigidity_n_m
+from twin.core.contact_theory import bending_rigidity_n_m, sheet_weight_n_m2
 from twin.core.sheet_geometry import SheetShape
 
 FloatArray = NDArray[np.float64]
-GRAVITY_M_S2 = 9.81
 
 
 class SheetGeometry(Protocol):
@@ -71,4 +70,4 @@ def sheet_shape(scenario: Scenario) -> SheetShape:
     sh = scenario.sheet
     rigidity = bending_rigidity_n_m(sh.youngs_modulus_pa, sh.thickness_m, sh.poisson_ratio)
     return SheetShape(sh.width_m, sh.length_m, sh.reference_from_leading_edge_m, rigidity,
-                      sh.grammage_g_m2 * 1e-3 * GRAVITY_M_S2)  # fmt: skip
+                      sheet_weight_n_m2(sh.grammage_g_m2))  # fmt: skip

@@ -149,13 +149,19 @@ def medium(grammage_g_m2: float, nip_force_n: float) -> dict[str, Any]:
     proportion to grammage), the nip force, and the buckle `operating_point` chooses for it;
     with whether it is feasible and why not. Its strips are the printer's, fewer where the
     stiffer sheet's zig-zag mode would turn past `ZIGZAG_STEP_LIMIT` a step."""
-    from twin.core.contact_theory import TYPICAL_ROLLER, bending_rigidity_n_m, operating_point, ruck
+    from twin.core.contact_theory import (
+        TYPICAL_ROLLER,
+        bending_rigidity_n_m,
+        operating_point,
+        ruck,
+        sheet_weight_n_m2,
+    )
 
     printer = load_scenario("printer")
     sh = printer.sheet
     thickness = sh.thickness_m * grammage_g_m2 / 80.0
     rigidity = bending_rigidity_n_m(sh.youngs_modulus_pa, thickness, sh.poisson_ratio)
-    weight = grammage_g_m2 * 1e-3 * 9.81
+    weight = sheet_weight_n_m2(grammage_g_m2)
     point = operating_point(TYPICAL_ROLLER, rigidity, weight, sh.length_m,
                             printer.contact.wheel_friction, nip_force_n)  # fmt: skip
     buckle = math.ceil(point.buckle_m * 1e6) * 1e-6
