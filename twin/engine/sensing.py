@@ -34,7 +34,7 @@ from twin.core.errors import USER_FAILURES, SimulationError, describe_failure
 from twin.core.model import NipModel
 from twin.engine.guard import ControllerError
 from twin.engine.stop import in_user_code
-from twin.plants.sensing import readings, sheet_shape
+from twin.plants.sensing import reading, sheet_shape
 
 FloatArray = NDArray[np.float64]
 #: Two instants within this of each other are the same (sample and arrival times).
@@ -105,11 +105,11 @@ class Sensing:
         """Sample i at time t of the plant at (p, pdot) with this sheet `geometry`: the
         controller's observation, the observer's estimate (the truth under the truth
         observer) and each reading as it has arrived (n,)."""
-        exact = readings(self.sensors, p, pdot, geometry)
         fresh = np.zeros(len(self.sensors), dtype=bool)
         for k, s in enumerate(self.sensors):
-            if t >= self._due[k] - _EPS_S:
-                self._queue[k].append((t + s.delay_s, self._reading(k, float(exact[k]))))
+            if t >= self._due[k] - _EPS_S:  # read the plant only when the sensor samples it
+                exact = reading(s, p, pdot, geometry)
+                self._queue[k].append((t + s.delay_s, self._reading(k, exact)))
                 interval = self.period_s if s.rate_hz is None else 1.0 / s.rate_hz
                 while self._due[k] <= t + _EPS_S:
                     self._due[k] += interval
@@ -120,10 +120,10 @@ class Sensing:
         truth = Observation(t, p.copy(), pdot.copy())
         if self.observer is None:
             return truth, truth, self.held.copy()
-        reading = Readings(t, dict(zip(self.names, self.held.tolist(), strict=True)),
+        arrived = Readings(t, dict(zip(self.names, self.held.tolist(), strict=True)),
                            dict(zip(self.names, fresh.tolist(), strict=True)),
                            np.asarray(u_last, dtype=float).copy())  # fmt: skip
-        estimate = self._estimate(i, t, reading)
+        estimate = self._estimate(i, t, arrived)
         return (truth if self.truth_to_controller else estimate), estimate, self.held.copy()
 
     def _estimate(self, i: int, t: float, reading: Readings) -> Observation:

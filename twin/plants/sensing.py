@@ -15,7 +15,6 @@ drives' rates from pdot.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
@@ -45,24 +44,21 @@ class SheetGeometry(Protocol):
         ...
 
 
-def readings(sensors: Sequence[SensorConfig], p: FloatArray, pdot: FloatArray,
-             sheet: SheetGeometry) -> FloatArray:  # fmt: skip
-    """Each sensor's exact reading of a plant at (p, pdot) with this sheet geometry."""
-    out = np.empty(len(sensors))
-    for i, s in enumerate(sensors):
-        if s.kind is SensorKind.LATERAL_EDGE:
-            out[i] = sheet.edge_x(str(s.side), float(s.y_m))  # type: ignore[arg-type]
-        elif s.kind is SensorKind.LEAD_EDGE:
-            out[i] = sheet.lead_past(float(s.x_m), float(s.y_m))  # type: ignore[arg-type]
-        elif s.kind is SensorKind.BUCKLE_HEIGHT:
-            out[i] = sheet.height_at(float(s.x_m))  # type: ignore[arg-type]
-        else:
-            k = int(s.wheel) - 1  # type: ignore[arg-type]
-            source, at = (p, 4) if s.kind is SensorKind.WHEEL_ENCODER else (p, 6)
-            if s.kind in (SensorKind.WHEEL_RATE, SensorKind.STEER_RATE):
-                source, at = pdot, 4 if s.kind is SensorKind.WHEEL_RATE else 6
-            out[i] = source[at + k]
-    return out
+#: The joint sensors: which of (p, pdot) they read, and the wheel's first index in it.
+_JOINTS = {SensorKind.WHEEL_ENCODER: (0, 4), SensorKind.STEER_ENCODER: (0, 6),
+           SensorKind.WHEEL_RATE: (1, 4), SensorKind.STEER_RATE: (1, 6)}  # fmt: skip
+
+
+def reading(s: SensorConfig, p: FloatArray, pdot: FloatArray, sheet: SheetGeometry) -> float:
+    """A sensor's exact reading of a plant at (p, pdot) with this sheet geometry."""
+    if s.kind is SensorKind.LATERAL_EDGE:
+        return sheet.edge_x(str(s.side), float(s.y_m))  # type: ignore[arg-type]
+    if s.kind is SensorKind.LEAD_EDGE:
+        return sheet.lead_past(float(s.x_m), float(s.y_m))  # type: ignore[arg-type]
+    if s.kind is SensorKind.BUCKLE_HEIGHT:
+        return sheet.height_at(float(s.x_m))  # type: ignore[arg-type]
+    source, first = _JOINTS[s.kind]
+    return float((p, pdot)[source][first + int(s.wheel) - 1])  # type: ignore[arg-type]
 
 
 def sheet_shape(scenario: Scenario) -> SheetShape:
