@@ -44,26 +44,20 @@ def _recording_id(recording: Recording) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
+#: The time-series views (origin, title): every run's, the twin's own, and with `[sensing]`.
+_VIEWS = (("/fig5", "Fig. 5 position errors"), ("/fig6", "Fig. 6 steering angles [deg]"),
+          ("/fig7", "Fig. 7 wheel speeds [rad/s]"), ("/fig8", "Fig. 8 buckle delta [um]"),
+          ("/controller", "controller: u and its signals (SI)"))  # fmt: skip
+_TWIN_VIEWS = (("/slip", "slip at the nips [mm/s]"), ("/traction", "traction at the nips [N]"),
+               ("/divergence", "twin - no-slip kinematics"),
+               ("/residual", "twin - slip reconstruction"))  # fmt: skip
+_SENSED_VIEWS = (("/estimate", "observed - truth (um, urad)"),
+                 ("/sensors", "sensors: readings as they arrived (SI)"))  # fmt: skip
+
+
 def blueprint(twin: bool, sensed: bool = False) -> rrb.Blueprint:
-    series = [
-        rrb.TimeSeriesView(origin="/fig5", name="Fig. 5 position errors"),
-        rrb.TimeSeriesView(origin="/fig6", name="Fig. 6 steering angles [deg]"),
-        rrb.TimeSeriesView(origin="/fig7", name="Fig. 7 wheel speeds [rad/s]"),
-        rrb.TimeSeriesView(origin="/fig8", name="Fig. 8 buckle delta [um]"),
-        rrb.TimeSeriesView(origin="/controller", name="controller: u and its signals (SI)"),
-    ]
-    if twin:
-        series += [
-            rrb.TimeSeriesView(origin="/slip", name="slip at the nips [mm/s]"),
-            rrb.TimeSeriesView(origin="/traction", name="traction at the nips [N]"),
-            rrb.TimeSeriesView(origin="/divergence", name="twin - no-slip kinematics"),
-            rrb.TimeSeriesView(origin="/residual", name="twin - slip reconstruction"),
-        ]
-    if sensed:
-        series += [
-            rrb.TimeSeriesView(origin="/estimate", name="observed - truth (um, urad)"),
-            rrb.TimeSeriesView(origin="/sensors", name="sensors: readings as they arrived (SI)"),
-        ]
+    views = (*_VIEWS, *(_TWIN_VIEWS if twin else ()), *(_SENSED_VIEWS if sensed else ()))
+    series = [rrb.TimeSeriesView(origin=origin, name=name) for origin, name in views]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="/world", name="steerable nips"),
