@@ -254,3 +254,27 @@ def test_a_sensed_run_records_its_readings_and_estimate(robust: Scenario, tmp_pa
     assert {"/estimate", "/sensors"} <= set(rec.messages)
     assert set(rec.messages["/sensors"][0]) == set(done.trajectory.measured)
     np.testing.assert_allclose(rec.column("/estimate", "x_m"), done.trajectory.estimate_p[:, 0])
+
+
+@pytest.mark.parametrize(("acceleration", "interval", "reading"), [
+    (2000.0, 2e-4, 1e-4), (2000.0, 2e-4, 1e-6), (100.0, 1e-3, 1e-3), (2000.0, 2e-4, 1e-8),
+])  # fmt: skip
+def test_the_encoder_gains_are_the_steady_state_kalman_gains(
+    acceleration: float, interval: float, reading: float
+) -> None:
+    """Kalata's alpha-beta gains (the edge observer's wheels) are those the Kalman filter of a
+    double integrator under white acceleration, read with that error, settles to: its Riccati
+    recursion iterated to convergence gives the same alpha and beta to 1e-9."""
+    from controllers.observers import alpha_beta
+
+    f = np.array([[1.0, interval], [0.0, 1.0]])
+    g = np.array([[interval**2 / 2.0], [interval]])
+    q, h = acceleration**2 * g @ g.T, np.array([[1.0, 0.0]])
+    cov = np.eye(2)
+    for _ in range(20_000):
+        cov = f @ cov @ f.T + q
+        gain = cov @ h.T / (h @ cov @ h.T + reading**2)
+        cov = (np.eye(2) - gain @ h) @ cov
+    alpha, beta = alpha_beta(acceleration, interval, reading)
+    assert alpha == pytest.approx(gain[0, 0], abs=1e-9)
+    assert beta == pytest.approx(gain[1, 0] * interval, abs=1e-9)
