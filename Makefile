@@ -20,10 +20,10 @@ setup: $(STAMP)
 # replaced whole); exit 3 (a requirement of the scenario failed: a finding, reported with the
 # run) does not fail the job, any other failure does.
 run: $(STAMP)  ## the main job: the paper's scenario in the twin with both controllers (creep-robust also on a printer's sensors; and analytic), in $(OUT)/
-	$(BIN)/twin run paper --plant mujoco --out $(OUT)/paper --force --junit $(OUT)/paper/junit.xml || [ $$? -eq 3 ]
-	$(BIN)/twin run paper-creep-robust --plant mujoco --out $(OUT)/paper-creep-robust --force --junit $(OUT)/paper-creep-robust/junit.xml || [ $$? -eq 3 ]
-	$(BIN)/twin run paper-sensed --plant mujoco --out $(OUT)/paper-sensed --force --junit $(OUT)/paper-sensed/junit.xml || [ $$? -eq 3 ]
-	$(BIN)/twin run paper --plant analytic --out $(OUT)/paper-analytic --force --junit $(OUT)/paper-analytic/junit.xml || [ $$? -eq 3 ]
+	$(BIN)/twin run paper --plant mujoco --out $(OUT)/paper --force --figures all --junit $(OUT)/paper/junit.xml || [ $$? -eq 3 ]
+	$(BIN)/twin run paper-creep-robust --plant mujoco --out $(OUT)/paper-creep-robust --force --figures all --junit $(OUT)/paper-creep-robust/junit.xml || [ $$? -eq 3 ]
+	$(BIN)/twin run paper-sensed --plant mujoco --out $(OUT)/paper-sensed --force --figures all --junit $(OUT)/paper-sensed/junit.xml || [ $$? -eq 3 ]
+	$(BIN)/twin run paper --plant analytic --out $(OUT)/paper-analytic --force --figures all --junit $(OUT)/paper-analytic/junit.xml || [ $$? -eq 3 ]
 
 test: $(STAMP)  ## the default suite (fast; what CI runs): one worker per core, a test file per worker
 	MPLBACKEND=Agg $(BIN)/python -m pytest -m "not slow" -q -n auto --dist loadfile

@@ -16,7 +16,7 @@ from twin.config import with_overrides
 
 def test_run_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     junit = tmp_path / "report" / "junit.xml"
-    out = ["--out", str(tmp_path), "--junit", str(junit)]
+    out = ["--out", str(tmp_path), "--junit", str(junit), "--figures", "paper"]
     assert main(["run", "paper", "--plant", "analytic", *out]) == 0
     printed = capsys.readouterr().out
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -96,6 +96,31 @@ def test_console_script_runs(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "summary.json").read_text())["scenario"] == "paper-x10"
 
 
+def test_the_replay_is_made_by_the_writer_and_figures_only_when_asked(tmp_path: Path) -> None:
+    """`twin run` without --figures draws none, and its process never imports Rerun: the
+    recording's writer process makes the .rrd from the blocks it wrote, equal (`rerun rrd
+    compare`) to the replay of the MCAP file made afterwards; --figures paper draws Figs 5-8."""
+    code = ("import sys; from twin.cli import main; code = main(sys.argv[1:]); "
+            "print('rerun imported:', 'rerun' in sys.modules); sys.exit(code)")  # fmt: skip
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-c", code, "run", "paper", "--plant", "mujoco", "--quiet",
+         "--out", str(out)], capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 3, done.stderr  # the paper's law on the typical roller
+    assert "rerun imported: False" in done.stdout
+    assert not list(out.glob("*.png")) and not list(out.glob("*.partial"))
+    rerun = Path(sys.executable).with_name("rerun")
+    again = tmp_path / "again.rrd"
+    assert main(["replay", str(out / "paper.mcap"), "--save", str(again)]) == 0
+    same = subprocess.run([str(rerun), "rrd", "compare", str(out / "paper.rrd"), str(again)],
+                          capture_output=True, text=True, check=False)  # fmt: skip
+    assert same.returncode == 0, same.stdout + same.stderr
+    assert main(["run", "paper", "--out", str(tmp_path / "figs"), "--figures", "paper"]) == 0
+    assert {p.name for p in (tmp_path / "figs").glob("*.png")} == {
+        "fig5.png", "fig6.png", "fig7.png", "fig8.png"}  # fmt: skip
+
+
 def test_the_command_ends_without_the_teardown_once_its_outputs_are_out(
     tmp_path: Path,
 ) -> None:
@@ -161,7 +186,8 @@ def test_run_mujoco_writes_twin_outputs(tmp_path: Path) -> None:
     # Exit 3: on the typical roller the paper's law loses the buckle (the sheet pulled taut,
     # past the strips' -10 nm floor) and a nip slides
     # (docs/ci.md; creep-robust holds it: test_twin).
-    assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path)]) == 3
+    assert main(["run", "paper", "--plant", "mujoco", "--out", str(tmp_path),
+                 "--figures", "all"]) == 3  # fmt: skip
     summary = json.loads((tmp_path / "summary.json").read_text())
     verdicts = {r["name"]: r["passed"] for r in summary["requirements"]}
     assert verdicts == {"registers laterally": False, "registers in skew": True,

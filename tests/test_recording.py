@@ -206,7 +206,8 @@ def test_a_run_that_fails_half_way_leaves_a_closed_recording(
 
 def _start_twin_run(out: Path) -> subprocess.Popen[bytes]:
     return subprocess.Popen(
-        [sys.executable, "-m", "twin.cli", "run", "paper", "--plant", "mujoco", "--out", str(out)],
+        [sys.executable, "-m", "twin.cli", "run", "paper", "--plant", "mujoco", "--out", str(out),
+         "--figures", "paper"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
 

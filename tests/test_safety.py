@@ -56,7 +56,7 @@ def test_a_rerun_of_another_scenario_replaces_the_directory_whole(
     a, b = _short(tmp_path, paper_text, "first"), _short(tmp_path, paper_text, "second")
     assert cli(["run", str(a), "--out", str(out)], capsys)[0] == 0
     assert {"first.mcap", "first.rrd", "summary.json"} <= _outputs(out)
-    assert cli(["run", str(b), "--out", str(out)], capsys)[0] == 0
+    assert cli(["run", str(b), "--out", str(out), "--figures", "paper"], capsys)[0] == 0
     names = _outputs(out)
     assert not any(n.startswith("first") for n in names), names
     assert {"second.mcap", "second.rrd", "summary.json", "trajectory.npz", "fig8.png"} <= names
@@ -390,7 +390,7 @@ def test_runs_killed_at_random_points_leave_files_every_command_reads(
         out = tmp_path / f"run{k}"
         proc = subprocess.Popen(
             [sys.executable, "-m", "twin.cli", "run", "paper", "--plant", "mujoco",
-             "--out", str(out)],
+             "--out", str(out), "--figures", "all"],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         )  # fmt: skip
         staging = out / f".staging-{proc.pid}"

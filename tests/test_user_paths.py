@@ -549,15 +549,15 @@ def test_sigterm_after_the_loop_still_publishes_the_run(
 ) -> None:
     """A SIGTERM while the replay is built (after the loop, before the publish) is noted: the
     finished run is published whole, not stranded in its staging folder."""
-    import twin.outputs.rerun_view as rerun_view
+    from twin.outputs.recording import McapRecorder
 
-    write = rerun_view.write_rrd
+    wait = McapRecorder.wait_replay
 
-    def terminated_meanwhile(*args: object, **kwargs: object) -> None:
+    def terminated_meanwhile(self: McapRecorder) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
-        write(*args, **kwargs)  # type: ignore[arg-type]
+        wait(self)
 
-    monkeypatch.setattr(rerun_view, "write_rrd", terminated_meanwhile)
+    monkeypatch.setattr(McapRecorder, "wait_replay", terminated_meanwhile)
     path = tmp_path / "short.toml"
     path.write_text(with_overrides(paper_text_free, {"duration_s": 0.01}))
     out = tmp_path / "out"

@@ -10,8 +10,8 @@ the sweeps' key grammar (`"section.key"`, `"controller.k[3]"`), checks the contr
 parameters, the run's budget and the requirements against the plant before anything runs,
 and runs it. Without `out` nothing is written; with `out` it writes the same directory as
 `twin run --out` (claimed, locked, staged and published whole: summary.json, scenario.toml,
-trajectory.npz, the figures, the MCAP recording and its Rerun replay), and a run that fails
-half-way still leaves them, closed, up to the failure.
+trajectory.npz, the MCAP recording and its Rerun replay, and the figures asked for), and a run
+that fails half-way still leaves them, closed, up to the failure.
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ def run(
     out: str | Path | None = None,
     overrides: Mapping[str, Any] | None = None,
     sheet: str | None = None,
-    figures: str = "all",
+    figures: str = "none",
     force: bool = False,
     progress: bool = False,
     budget_gib: float = BUDGET_GIB,
@@ -120,6 +120,10 @@ def run(
     `out`, one of the run's files, published and replaced with them). A run that fails
     half-way returns normally, its result carrying the error (`Run.completed` False); bad
     input raises `ConfigError` before anything runs."""
+    if out is not None:  # the recording's writer server boots while the rest is imported
+        from twin.outputs.recording import server
+
+        server.start()
     sc = scenario_for(scenario, overrides, sheet)
     estimate = prepare(sc, plant, budget_gib, max_steps)
     report = None if junit is None else Path(junit)
@@ -180,11 +184,9 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
                   report: Path | None) -> Run:  # fmt: skip
     from twin.core.errors import published_name, writing
     from twin.engine.stop import stop_on_signals
-    from twin.outputs.recording import McapRecorder, server
-    from twin.outputs.report import FigureDrawing, write_records
-    from twin.outputs.rerun_view import write_rrd
+    from twin.outputs.recording import McapRecorder
+    from twin.outputs.report import FigureDrawing, run_summary, write_records
 
-    server.start()  # the recording's writer server boots while the rest is imported
     # SIGINT and SIGTERM are noted from the claim to the publish: the loop ends at the next
     # sample, and once it has ended the outputs are finished and published whole.
     with (
@@ -197,19 +199,21 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
                   "written (a recording so far, `twin info` reads it); kept",
                   file=sys.stderr)  # fmt: skip
         mcap = claimed.staging / f"{scenario.name}.mcap"
-        with McapRecorder.for_scenario(mcap, scenario, plant) as recorder:
+        rrd = claimed.staging / f"{scenario.name}.rrd"
+        with McapRecorder.for_scenario(mcap, scenario, plant, replay=rrd) as recorder:
             result = _simulate(scenario, plant, estimate, progress, [recorder])
-            summary = write_records(result, claimed.staging)
-            # Drawn by forked workers while the replay is built (before Rerun starts its
-            # threads).
-            drawing = FigureDrawing(result, claimed.staging, figures)
+            summary = run_summary(result)
+            # Closed first: its writer process then builds the replay while this one writes
+            # the other records and forked workers draw the figures.
             recorder.close(summary)
+            write_records(result, claimed.staging, summary)
+            drawing = FigureDrawing(result, claimed.staging, figures)
         done = Run(result, summary, out)
         try:
             if report is not None and inside(report, out):
                 write_report(done, claimed.staging / report.resolve().relative_to(out.resolve()))
-            # The replay from what the recorder wrote (equal to reading the file back).
-            write_rrd(recorder.recording(), claimed.staging / f"{scenario.name}.rrd")
+            # The replay, from the blocks the writer was sent (equal to reading the file back).
+            recorder.wait_replay()
             drawing.wait()
         except OSError as exc:  # the outputs after the summary (a full disk): it says so
             drawing.cancel()

@@ -52,8 +52,9 @@ def add(sub: Any) -> None:
     run.add_argument("--junit", type=Path, metavar="FILE", help=JUNIT_HELP)
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument(
-        "--figures", choices=FIGURES, default="all",
-        help="PNG figures to draw: none, the paper's Figs 5-8, or those and the twin's (default)",
+        "--figures", choices=FIGURES, default="none",
+        help="PNG figures to draw: none (default: the MCAP and its Rerun replay hold every "
+             "signal), the paper's Figs 5-8, or those and the twin's (about 0.4 s each)",
     )  # fmt: skip
     run.add_argument(
         "--budget-gib",

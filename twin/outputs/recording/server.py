@@ -22,6 +22,7 @@ finishes its file (`twin.outputs.recording.writer._serve`).
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 import pickle
@@ -30,6 +31,7 @@ import socket
 import struct
 import sys
 import threading
+from collections.abc import Callable
 from typing import Any
 
 from twin.outputs.recording.schema import RecordingError
@@ -69,6 +71,9 @@ class _Server:
         self.sock = ours
         self.owner = os.getpid()
         self.returncode: int | None = None
+        #: Requests sent, and the answers (writer pids) read so far, in the order sent.
+        self._asked = 0
+        self._pids: list[int] = []
 
     def alive(self) -> bool:
         """Whether the server still runs (reaped once it has ended)."""
@@ -85,15 +90,28 @@ class _Server:
             self.returncode = os.waitstatus_to_exitcode(os.waitpid(self.pid, 0)[1])
 
     def fork_writer(self, fds: list[int], request: tuple[Any, ...]) -> int:
+        """The request sent (its descriptors in flight with it, so the caller may close its
+        own): its ticket for `answer`."""
         payload = pickle.dumps(request, protocol=5)
         try:
             socket.send_fds(self.sock, [_LENGTH.pack(len(payload)) + payload], fds)
-            answer = self.sock.recv(_PID.size, socket.MSG_WAITALL)
         except OSError as exc:
             raise _Gone(str(exc)) from exc
-        if len(answer) < _PID.size:
-            raise _Gone("it closed the socket")
-        return int(_PID.unpack(answer)[0])
+        self._asked += 1
+        return self._asked - 1
+
+    def answer(self, ticket: int) -> int:
+        """The process id the server answered to request `ticket` (answers are read in the
+        order the requests were sent; this waits for the server to have booted)."""
+        while len(self._pids) <= ticket:
+            try:
+                answer = self.sock.recv(_PID.size, socket.MSG_WAITALL)
+            except OSError as exc:
+                raise _Gone(str(exc)) from exc
+            if len(answer) < _PID.size:
+                raise _Gone("it closed the socket")
+            self._pids.append(int(_PID.unpack(answer)[0]))
+        return self._pids[ticket]
 
 
 class _Gone(Exception):
@@ -130,28 +148,53 @@ def stop() -> None:
         _server = None
 
 
-def fork_writer(fds: list[int], request: tuple[Any, ...]) -> int:
+def fork_writer(fds: list[int], request: tuple[Any, ...]) -> Callable[[], int]:
     """A writer process forked from the server, given copies of `fds` (the server sends
     them on to it as its descriptors) and `request` (`twin.outputs.recording.writer.serve_forked`'s
-    arguments): its process id. A server that has gone is replaced once."""
+    arguments). Returns at once, once the request is sent: the server may still be booting
+    (0.3-0.5 s from `start`, which the run would otherwise wait for before its first
+    sample); what is returned gives the writer's process id when called, waiting for the
+    server's answer then. A server that has gone is replaced once."""
     for attempt in (1, 2):
         start()
         with _lock:
-            assert _server is not None
+            server = _server
+            assert server is not None
             try:
-                return _server.fork_writer(fds, request)
+                ticket = server.fork_writer(fds, request)
+                return functools.partial(_answered, server, ticket)
             except _Gone as exc:
-                _server.close()
+                server.close()
                 if attempt == 2:
-                    raise RecordingError(
-                        f"the recording's writer server ended ({exc}; exit code "
-                        f"{_server.returncode}): see the error above"
-                    ) from exc
+                    raise _ended(server, exc) from exc
     raise AssertionError("unreachable")
 
 
+def _answered(server: _Server, ticket: int) -> int:
+    with _lock:
+        try:
+            return server.answer(ticket)
+        except _Gone as exc:
+            raise _ended(server, exc) from exc
+
+
+def _ended(server: _Server, exc: _Gone) -> RecordingError:
+    if server.returncode is None:
+        server.alive()
+    return RecordingError(f"the recording's writer server ended ({exc}; exit code "
+                          f"{server.returncode}): see the error above")  # fmt: skip
+
+
 def _receive(sock: socket.socket) -> tuple[bytes, list[int]] | None:
-    """One request (None once the twin process has closed its end)."""
+    """One request (None once the twin process has closed its end: a twin process that
+    never read the answer to its last request resets the socket as it closes it)."""
+    try:
+        return _request(sock)
+    except ConnectionResetError:
+        return None
+
+
+def _request(sock: socket.socket) -> tuple[bytes, list[int]] | None:
     data, fds, _, _ = socket.recv_fds(sock, 1 << 16, _MAX_FDS)
     if not data:
         return None

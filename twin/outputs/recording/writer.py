@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import importlib
 import math
 import mmap
 import multiprocessing
@@ -15,6 +16,7 @@ import signal
 import struct
 import subprocess
 import tempfile
+import threading
 from collections.abc import Callable
 from importlib import metadata
 from multiprocessing.connection import Connection
@@ -378,6 +380,41 @@ def scene(t_ns: int, section: FloatArray, b: float, r: float) -> dict[str, Any]:
 ORPHANED = "the twin process ended before it closed the recording (killed?)"
 
 
+class Replay:
+    """A run's Rerun replay (`twin.outputs.rerun_view.write_rrd`), made in its writer process
+    from the blocks the writer was sent, once the MCAP is finished: the twin process never
+    imports Rerun (0.5-0.6 s) nor builds the replay (0.07-0.25 s). Rerun is imported on a
+    thread from the writer's start, while the run goes on (the writer is otherwise idle
+    between blocks), so only the replay's building is left when the run closes."""
+
+    def __init__(self, path: Path, mcap: Path, metadata: dict[str, dict[str, str]], plant: str,
+                 b: float, r: float, versions: dict[str, str]) -> None:  # fmt: skip
+        self.path, self.mcap, self.plant, self.b, self.r = path, mcap, plant, b, r
+        self.metadata = {**metadata, "versions": versions}
+        self.blocks: list[dict[str, Any]] = []
+        self._import = threading.Thread(target=importlib.import_module,
+                                        args=("twin.outputs.rerun_view",), daemon=True)  # fmt: skip
+        self._import.start()
+
+    def write(self, closing: dict[str, dict[str, str]]) -> Exception | None:
+        """The .rrd of the recording as it was closed with `closing` (the summary, the
+        failure); the error that kept it from being written, for the twin process to raise
+        (an `OSError` naming the .rrd, a `RecordingError`), or None."""
+        recording = mirror(self.mcap, {**self.metadata, **closing}, self.blocks, self.plant,
+                           self.b, self.r)  # fmt: skip
+        recording.complete = True
+        self._import.join()
+        from twin.outputs.rerun_view import write_rrd
+
+        try:
+            write_rrd(recording, self.path)
+        except OSError as exc:
+            return OSError(exc.errno, exc.strerror, exc.filename or str(self.path))
+        except Exception as exc:
+            return RecordingError(f"the run's replay {str(self.path)!r} failed: {exc!r}")
+        return None
+
+
 class _Pipe:
     """The pipe between the twin process and its writer: a block goes as its arrays' bytes
     (`pack`, tag ``B``), any other message pickled (tag ``P``)."""
@@ -406,20 +443,24 @@ def serve_forked(fds: list[int], request: tuple[Any, ...], versions: dict[str, s
     pipe, the file and the counter of blocks written (`McapRecorder`), `request` the
     encoder's arguments."""
     pipe, file, counter = fds
-    metadata, plant, b, r, path = request
+    metadata, plant, b, r, path, replay = request
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the twin process stops the run and closes
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     release_inherited((pipe, file, counter))  # the server's socket
     written = mmap.mmap(counter, 8)  # (its own copy of the descriptor)
     os.close(counter)
+    keep = None if replay is None else Replay(Path(replay), Path(path), metadata, plant, b, r,
+                                              versions)  # fmt: skip
     start = functools.partial(_Encoder, os.fdopen(file, "wb"), metadata, plant, b, r, versions)
-    _serve(start, _Pipe(Connection(pipe)), written, Path(path))
+    _serve(start, _Pipe(Connection(pipe)), written, Path(path), keep)
 
 
-def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path: Path) -> None:
+def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path: Path,
+           replay: Replay | None = None) -> None:  # fmt: skip
     """The writer process: the file's header and metadata, then blocks in, each written and
     flushed and counted in `written`; "sync" answered once everything before it is written,
-    "close" once the file is finished. If the twin process goes away (its end of the pipe
+    "close" once the file is finished, and then, with a `replay`, "replayed" once the
+    run's .rrd is written (`Replay`). If the twin process goes away (its end of the pipe
     closes), what it sent is finished as a valid, closed MCAP without a summary
     (`ORPHANED`)."""
     try:
@@ -430,6 +471,8 @@ def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path:
             except (EOFError, OSError):
                 break
             reply = _answer(encoder, message, written)
+            if replay is not None and message[0] == "block":
+                replay.blocks.append(message[1])
             if reply is None:
                 continue
             try:
@@ -437,6 +480,9 @@ def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path:
             except OSError:
                 break
             if reply[0] == "done":
+                if replay is not None:
+                    with contextlib.suppress(OSError):  # the twin process may be gone
+                        conn.send(("replayed", replay.write(message[1])))
                 return
         encoder.finish({"failure": {"error": ORPHANED}})
     except OSError as exc:  # a full disk, say: named with the file, for `twin.core.errors.writing`
@@ -524,8 +570,13 @@ class McapRecorder:
     """
 
     def __init__(self, path: Path, *, scenario_text: str, plant: str, sheet: str,
-                 nip_half_span_m: float, wheel_radius_m: float) -> None:  # fmt: skip
+                 nip_half_span_m: float, wheel_radius_m: float,
+                 replay: Path | None = None) -> None:  # fmt: skip
         self.path = path
+        #: Where the run's Rerun replay goes once the file is closed (`Replay`, made by the
+        #: writer; `wait_replay`), or None.
+        self.replay = replay
+        self._replay_waited = replay is None
         #: Written here, renamed to `path` when closed: a complete recording is never replaced
         #: by a partial one, and a killed process leaves `NAME.mcap.partial` (readable).
         self.partial_path = path.with_name(path.name + PARTIAL_SUFFIX)
@@ -537,8 +588,7 @@ class McapRecorder:
         }  # fmt: skip
         path.parent.mkdir(parents=True, exist_ok=True)
         file = self.partial_path.open("wb")
-        #: The writer's process id (None when it writes in this process).
-        self.writer_pid: int | None = None
+        self._writer_pid: Callable[[], int] | None = None  # `writer_pid`, once answered
         self._conn: Any
         if multiprocessing.current_process().daemon:
             # a pool worker: the pool's processes already use every core; written here
@@ -552,9 +602,10 @@ class McapRecorder:
                 self._written = mmap.mmap(counter.fileno(), 8)  # shared with it (`_count`)
                 ours, theirs = multiprocessing.Pipe()
                 with theirs:
-                    self.writer_pid = fork_writer(
+                    self._writer_pid = fork_writer(
                         [theirs.fileno(), file.fileno(), counter.fileno()],
-                        (self._metadata, plant, nip_half_span_m, wheel_radius_m, str(path)),
+                        (self._metadata, plant, nip_half_span_m, wheel_radius_m, str(path),
+                         None if replay is None else str(replay)),
                     )  # fmt: skip
                 self._conn = _Pipe(ours)
         self._layouts = _Layouts(plant)  # the controller's layout checked here, at once
@@ -566,11 +617,26 @@ class McapRecorder:
         self._closing: dict[str, dict[str, str]] | None = None  # the metadata close wrote
         self.closed = False
 
+    @property
+    def writer_pid(self) -> int | None:
+        """The writer's process id (None when it writes in this process)."""
+        return None if self._writer_pid is None else self._writer_pid()
+
+    def _pid_text(self) -> str:
+        """The writer's pid for a message about it ("unknown" if its server never answered)."""
+        try:
+            return str(self.writer_pid)
+        except RecordingError:
+            return "unknown"
+
     @classmethod
-    def for_scenario(cls, path: Path, scenario: Scenario, plant: str) -> McapRecorder:
-        """The recorder of a run of `scenario` on `plant` ("analytic" or "mujoco")."""
+    def for_scenario(cls, path: Path, scenario: Scenario, plant: str,
+                     replay: Path | None = None) -> McapRecorder:  # fmt: skip
+        """The recorder of a run of `scenario` on `plant` ("analytic" or "mujoco"), with its
+        Rerun replay at `replay` once closed (None: none)."""
         return cls(
             path,
+            replay=replay,
             scenario_text=scenario.source_text,
             plant=plant,
             sheet=scenario.sheet.kind.value if plant == "mujoco" else "none",
@@ -630,7 +696,7 @@ class McapRecorder:
 
     def _gone(self) -> RecordingError:
         self._abandon()
-        return RecordingError(f"the recording's writer process (pid {self.writer_pid}) ended "
+        return RecordingError(f"the recording's writer process (pid {self._pid_text()}) ended "
                               f"before {str(self.partial_path)!r} was closed")  # fmt: skip
 
     def _abandon(self) -> None:
@@ -665,10 +731,39 @@ class McapRecorder:
         closing = {} if error is None else {"failure": {"error": error}}
         closing["summary"] = {"json": json_text(clean, indent=None)}
         self._versions = self._ask(("close", closing), "done")
-        # The file is finished: the writer exits on its own, reaped later (multiprocessing
-        # does at the next start and at exit), its exit (3-5 ms) off the run's path.
+        # The file is finished: the writer exits on its own (once it has written the replay),
+        # reaped later (multiprocessing does at the next start and at exit), its exit
+        # (3-5 ms) off the run's path.
         self.closed = True
-        self._conn.close()
+        if self._replay_waited or not isinstance(self._conn, _Pipe):
+            self._conn.close()
         self._written.close()
         os.replace(self.partial_path, self.path)
         self._closing = closing
+
+    def wait_replay(self) -> None:
+        """The run's replay written at `replay` (after `close`): by the writer process, which
+        built it while this process went on (`Replay`), or here when the writer is this
+        process. Raises what kept it from being written (an `OSError` naming the file, a
+        `RecordingError`)."""
+        if self._replay_waited:
+            return
+        assert self.replay is not None
+        self._replay_waited = True
+        if not isinstance(self._conn, _Pipe):
+            from twin.outputs.rerun_view import write_rrd
+
+            write_rrd(self.recording(), self.replay)
+            return
+        try:
+            reply = self._conn.recv()
+        except (EOFError, OSError) as exc:
+            raise RecordingError(
+                f"the recording's writer process (pid {self._pid_text()}) "
+                f"ended before it wrote {str(self.replay)!r}"
+            ) from exc
+        finally:
+            self._conn.close()
+        assert reply[0] == "replayed", reply[0]
+        if reply[1] is not None:
+            raise reply[1]
