@@ -19,6 +19,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from multiprocessing.reduction import DupFd
 from pathlib import Path
 from typing import Any
@@ -51,10 +52,10 @@ def use_forkserver() -> None:
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["bench._forkserver_preload"])
 
-    def fork_writer(fds: list[int], request: tuple[Any, ...]) -> int:
+    def fork_writer(fds: list[int], request: tuple[Any, ...]) -> Callable[[], int]:
         process = context.Process(target=_writer_main, args=([DupFd(fd) for fd in fds], request))
         process.start()
-        return int(process.pid or 0)
+        return lambda: int(process.pid or 0)
 
     writer.fork_writer = fork_writer
 
@@ -72,6 +73,7 @@ def measure(repeats: int) -> dict[str, float]:
         for _ in range(repeats + 1):
             start = time.perf_counter()
             recorder = McapRecorder.for_scenario(path, short, "mujoco")
+            assert recorder.writer_pid  # the server's answer: the writer forked
             starts.append(time.perf_counter() - start)
             recorder.close(None)
         run_mujoco(paper)  # warm
