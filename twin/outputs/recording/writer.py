@@ -286,14 +286,17 @@ class _Encoder:
         self._file.close()
 
 
-def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[str, Any]],
-           plant: str, b: float, r: float) -> Recording:  # fmt: skip
-    """The recording of these blocks as `read_recording` reads the file `_Encoder` writes
-    of them back (tested equal), built from the blocks: the replay needs no second pass
-    over the file."""
-    rec = Recording(path=path, complete=False, metadata={k: dict(v) for k, v in metadata.items()})
-    layouts = _Layouts(plant)
-    for block in blocks:
+class Mirror:
+    """The recording of a run's blocks as `read_recording` reads the file `_Encoder` writes
+    of them back (tested equal), built block by block as they are written (`add`): the
+    replay needs no second pass over the file."""
+
+    def __init__(self, path: Path, plant: str, b: float, r: float) -> None:
+        self.rec = Recording(path=path, complete=False)
+        self.layouts, self.b, self.r = _Layouts(plant), b, r
+
+    def add(self, block: dict[str, Any]) -> None:
+        rec, layouts = self.rec, self.layouts
         layouts.first(block)
         n = len(block["time_s"])
         times = _times_ns(block)
@@ -302,11 +305,17 @@ def mirror(path: Path, metadata: dict[str, dict[str, str]], blocks: list[dict[st
             values = _values(layouts.layouts[topic], per_topic[topic], n)
             rec.messages.setdefault(topic, []).extend(_messages(layouts.layouts[topic], values))
             rec.times_ns.setdefault(topic, []).extend(times)
-        for i, messages in _scenes(block, times, b, r).items():
+        for i, messages in _scenes(block, times, self.b, self.r).items():
             for topic, message in messages:
                 rec.messages.setdefault(topic, []).append(message)
                 rec.times_ns.setdefault(topic, []).append(times[i])
-    return rec
+
+    def recording(self, metadata: dict[str, dict[str, str]]) -> Recording:
+        """The recording, closed with `metadata` (all of it: the run's, the versions, the
+        closing)."""
+        self.rec.metadata = {k: dict(v) for k, v in metadata.items()}
+        self.rec.complete = True
+        return self.rec
 
 
 def _half_turn(angle: float) -> tuple[float, float]:
@@ -389,9 +398,9 @@ class Replay:
 
     def __init__(self, path: Path, mcap: Path, metadata: dict[str, dict[str, str]], plant: str,
                  b: float, r: float, versions: dict[str, str]) -> None:  # fmt: skip
-        self.path, self.mcap, self.plant, self.b, self.r = path, mcap, plant, b, r
-        self.metadata = {**metadata, "versions": versions}
-        self.blocks: list[dict[str, Any]] = []
+        self.path, self.metadata = path, {**metadata, "versions": versions}
+        #: The recording so far, a block at a time as the writer writes them.
+        self.mirror = Mirror(mcap, plant, b, r)
         self._import = threading.Thread(target=importlib.import_module,
                                         args=("twin.outputs.rerun_view",), daemon=True)  # fmt: skip
         self._import.start()
@@ -400,9 +409,7 @@ class Replay:
         """The .rrd of the recording as it was closed with `closing` (the summary, the
         failure); the error that kept it from being written, for the twin process to raise
         (an `OSError` naming the .rrd, a `RecordingError`), or None."""
-        recording = mirror(self.mcap, {**self.metadata, **closing}, self.blocks, self.plant,
-                           self.b, self.r)  # fmt: skip
-        recording.complete = True
+        recording = self.mirror.recording({**self.metadata, **closing})
         self._import.join()
         from twin.outputs.rerun_view import write_rrd
 
@@ -472,7 +479,7 @@ def _serve(start: Callable[[], _Encoder], conn: _Pipe, written: mmap.mmap, path:
                 break
             reply = _answer(encoder, message, written)
             if replay is not None and message[0] == "block":
-                replay.blocks.append(message[1])
+                replay.mirror.add(message[1])
             if reply is None:
                 continue
             try:
@@ -706,14 +713,16 @@ class McapRecorder:
 
     def recording(self) -> Recording:
         """The recording as `read_recording` would read the file back (tested equal), for
-        the replay, built from the blocks written (`mirror`): no second pass over the file.
+        the replay, built from the blocks written (`Mirror`): no second pass over the file.
         Known once the file is closed."""
         if not self.closed or self._closing is None:
             raise RecordingError(f"{str(self.path)!r} is not closed")
         if self._mirror is None:
             meta = {**self._metadata, "versions": self._versions, **self._closing}
-            self._mirror = mirror(self.path, meta, self._blocks, self._plant, self._b, self._r)
-            self._mirror.complete = True
+            built = Mirror(self.path, self._plant, self._b, self._r)
+            for block in self._blocks:
+                built.add(block)
+            self._mirror = built.recording(meta)
         return self._mirror
 
     def close(self, summary: Summary | None, error: str | None = None) -> None:
