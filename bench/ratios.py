@@ -6,9 +6,12 @@ in the same run (absolute times depend on the machine; the ratios are what is tr
    held at their t = 0 values: the physics alone). Target <= 1.3. Printed beside it: the time
    the loop spends inside MuJoCo's own calls on its own trajectory, the floor of the ratio.
 2. recording overhead: the same loop with the MCAP recorder against without. Target <= 5 %.
-3. command / loop: the whole `twin run paper --plant mujoco` (a fresh process: imports,
-   building, settling, the loop, the outputs, exit) against the loop's own wall time, as the
-   command's summary reports it. Target <= 2. Also with `--figures none`.
+3. the command: the whole `twin run paper --plant mujoco --out DIR` (a fresh process:
+   imports, building, settling, the loop, the outputs and the replay, exit), its default (no
+   figures). Targets: at most 1.5 s, and at most its loop + 1.5 s (the loop's own wall time, as
+   the command's summary reports it). Beside it the floor, a fresh interpreter that imports
+   what every twin run needs and exits (`FLOOR`), and the command with `--figures all` (what
+   `make run` asks for), measured in turn with it; command / loop is reported (target <= 2).
 4. sweep overhead / integration: an analytic sweep's wall time per run on one worker, less
    the run's own integration time, against that integration time. Target <= 0.5.
 
@@ -28,7 +31,11 @@ from pathlib import Path
 from typing import Any
 
 TARGETS = {"loop_over_raw": 1.3, "recording_overhead": 0.05, "command_over_loop": 2.0,
+           "command_s": 1.5, "command_fixed_s": 1.5,
            "sweep_overhead_over_integration": 0.5}  # fmt: skip
+#: The command's floor: an interpreter importing what every twin run needs (the command line,
+#: numpy, MuJoCo, numba), then exiting.
+FLOOR = "import numpy, mujoco, numba, twin.cli"
 
 
 def _loop_and_recording(repeats: int) -> dict[str, float]:
@@ -52,25 +59,34 @@ def _loop_and_recording(repeats: int) -> dict[str, float]:
     }
 
 
-def _command(repeats: int, figures: str = "all") -> dict[str, float]:
-    walls, loops = [], []
+def _timed(argv: list[str]) -> float:
+    start = time.perf_counter()
+    done = subprocess.run(argv, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - start
+    if done.returncode not in (0, 3):
+        raise RuntimeError(f"{argv[1:]} failed: {done.stderr}")
+    return wall
+
+
+def _command(repeats: int) -> dict[str, float]:
+    """The command (default, and with every figure) and its floor, taken in turn so that
+    the machine's drift reaches them alike; medians."""
+    walls: dict[str, list[float]] = {"floor": [], "command": [], "all": []}
+    loops = []
     for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            start = time.perf_counter()
-            done = subprocess.run(
-                [sys.executable, "-m", "twin.cli", "run", "paper", "--plant", "mujoco",
-                 "--out", str(Path(tmp) / "out"), "--quiet", "--figures", figures],
-                capture_output=True, text=True, check=False,
-            )  # fmt: skip
-            walls.append(time.perf_counter() - start)
-            if done.returncode not in (0, 3):
-                raise RuntimeError(f"twin run failed: {done.stderr}")
-            summary = json.loads((Path(tmp) / "out" / "summary.json").read_text())
-            loops.append(summary["wall_time_s"])
-    wall, loop = statistics.median(walls), statistics.median(loops)
-    suffix = "" if figures == "all" else f"_figures_{figures}"
-    return {f"command{suffix}_s": wall, f"command{suffix}_loop_s": loop,
-            f"command{suffix}_over_loop": wall / loop}  # fmt: skip
+        walls["floor"].append(_timed([sys.executable, "-c", FLOOR]))
+        for key, extra in (("command", []), ("all", ["--figures", "all"])):
+            with tempfile.TemporaryDirectory() as tmp:
+                out = Path(tmp) / "out"
+                walls[key].append(_timed([sys.executable, "-m", "twin.cli", "run", "paper",
+                                          "--plant", "mujoco", "--out", str(out), "--quiet",
+                                          *extra]))  # fmt: skip
+                if key == "command":
+                    loops.append(json.loads((out / "summary.json").read_text())["wall_time_s"])
+    wall, loop = statistics.median(walls["command"]), statistics.median(loops)
+    return {"command_s": wall, "command_loop_s": loop, "command_over_loop": wall / loop,
+            "command_fixed_s": wall - loop, "command_floor_s": statistics.median(walls["floor"]),
+            "command_figures_all_s": statistics.median(walls["all"])}  # fmt: skip
 
 
 def _sweep(n: int) -> dict[str, float]:
@@ -101,8 +117,7 @@ def _sweep(n: int) -> dict[str, float]:
 
 
 def bench(repeats: int = 3, sweep_runs: int = 400) -> dict[str, Any]:
-    return {**_loop_and_recording(repeats), **_command(repeats), **_command(repeats, "none"),
-            **_sweep(sweep_runs)}  # fmt: skip
+    return {**_loop_and_recording(repeats), **_command(max(repeats, 5)), **_sweep(sweep_runs)}
 
 
 def main() -> None:
@@ -117,6 +132,8 @@ def main() -> None:
         ("recording overhead", "recording_overhead", "MCAP recorder on the loop"),
         ("command / loop", "command_over_loop",
          f"{res['command_s']:.2f} s / {res['command_loop_s']:.2f} s"),
+        ("command [s]", "command_s", "`twin run paper --plant mujoco --out DIR`"),
+        ("command - loop [s]", "command_fixed_s", "what the command costs besides its loop"),
         ("sweep overhead / integration", "sweep_overhead_over_integration",
          f"{res['sweep_per_run_s'] * 1e3:.2f} ms a run, {res['integration_s'] * 1e3:.2f} ms "
          "integrating"),
@@ -135,8 +152,9 @@ def main() -> None:
         "(what the writer server saves: its writers are not forks of the twin)"
     )
     print(
-        f"  command with --figures none: {res['command_figures_none_s']:.2f} s, "
-        f"{res['command_figures_none_over_loop']:.2f}x its loop"
+        f"  the command's floor (an interpreter importing {FLOOR.removeprefix('import ')}): "
+        f"{res['command_floor_s']:.2f} s; the command with --figures all (make run's): "
+        f"{res['command_figures_all_s']:.2f} s"
     )
     if args.json:
         args.json.write_text(json.dumps(res, indent=2) + "\n")
