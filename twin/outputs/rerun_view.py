@@ -25,8 +25,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from twin.outputs.recording import Recording, RecordingError
-from twin.outputs.recording.schema import ESTIMATE_TOPIC, SENSORS_TOPIC, TWIN_ONLY
+from twin.outputs.recording.reader import Recording
+from twin.outputs.recording.schema import ESTIMATE_TOPIC, SENSORS_TOPIC, TWIN_ONLY, RecordingError
 
 TIMELINE = "sim_time"
 #: Slip arrows: 1 mm/s of slip draws 20 mm long.
