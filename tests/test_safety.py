@@ -291,9 +291,11 @@ def test_a_stretched_sheet_is_not_valid(tmp_path: Path, paper_text: str) -> None
     assert any("stretched" in w for w in summary.warnings)
     paper = parse_scenario(paper_text)
     assert ignored_keys(paper, "analytic") == []
-    assert (
-        "initial.delta_m = 0 m is not used by the mujoco plant" in ignored_keys(paper, "mujoco")[0]
-    )
+    assert ignored_keys(paper, "mujoco") == []  # the paper's zero start: the analytic plant's
+    started = parse_scenario(with_overrides(paper_text, {"initial.delta_m": 2e-6}))
+    assert "initial.delta_m = 2e-06 m is not used by the mujoco plant" in ignored_keys(
+        started, "mujoco")[0]  # fmt: skip
+    assert ignored_keys(started, "analytic") == []
 
 
 # ------------------------------------------------------------ what a crash leaves behind

@@ -85,9 +85,12 @@ def run_summary(result: RunResult) -> Summary:
 
 def ignored_keys(scenario: Scenario, plant: str) -> list[str]:
     """Warnings for scenario keys the plant does not use although they say something else
-    than what it does use."""
+    than what it does use. A zero `initial.delta_m` (the paper's start, which every shipped
+    scenario keeps for the analytic plant) is not one: no sheet can start on the twin without
+    a buckle (flat, it is already at the stretch limit), so zero cannot mean that there."""
     out = []
-    if plant == "mujoco" and scenario.initial.delta_m != scenario.sheet.initial_buckle_m:
+    if (plant == "mujoco" and scenario.initial.delta_m != 0.0
+            and scenario.initial.delta_m != scenario.sheet.initial_buckle_m):  # fmt: skip
         out.append(
             f"initial.delta_m = {scenario.initial.delta_m:g} m is not used by the mujoco plant: "
             f"its sheet starts buckled by sheet.initial_buckle_m = "
