@@ -185,7 +185,7 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
     from twin.core.errors import published_name, writing
     from twin.engine.stop import stop_on_signals
     from twin.outputs.recording import McapRecorder
-    from twin.outputs.report import FigureDrawing, run_summary, write_records
+    from twin.outputs.report import FigureDrawing, write_records
 
     # SIGINT and SIGTERM are noted from the claim to the publish: the loop ends at the next
     # sample, and once it has ended the outputs are finished and published whole.
@@ -202,12 +202,12 @@ def _to_directory(scenario: Scenario, plant: str, out: Path, estimate: Estimate,
         rrd = claimed.staging / f"{scenario.name}.rrd"
         with McapRecorder.for_scenario(mcap, scenario, plant, replay=rrd) as recorder:
             result = _simulate(scenario, plant, estimate, progress, [recorder])
-            summary = run_summary(result)
-            # Closed first: its writer process then builds the replay while this one writes
-            # the other records and forked workers draw the figures.
-            recorder.close(summary)
-            write_records(result, claimed.staging, summary)
+            # The records first (a full disk then fails on the outputs in one order: the
+            # replay after them), then the recording closed: its writer process finishes
+            # the replay while forked workers draw the figures.
+            summary = write_records(result, claimed.staging)
             drawing = FigureDrawing(result, claimed.staging, figures)
+            recorder.close(summary)
         done = Run(result, summary, out)
         try:
             if report is not None and inside(report, out):

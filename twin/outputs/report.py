@@ -112,11 +112,10 @@ def write_outputs(result: RunResult, out_dir: Path, figures: str = "all") -> Sum
     return summary
 
 
-def write_records(result: RunResult, out_dir: Path, summary: Summary | None = None) -> Summary:
-    """summary.json, scenario.toml and the trajectory's .npz files; returns the summary
-    (`summary`, when it is already made: `run_summary(result)`)."""
+def write_records(result: RunResult, out_dir: Path) -> Summary:
+    """summary.json, scenario.toml and the trajectory's .npz files; returns the summary."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    summary = run_summary(result) if summary is None else summary
+    summary = run_summary(result)
     result.trajectory.save_npz(out_dir / "trajectory.npz")
     if result.twin is not None:
         result.twin.save_npz(out_dir / "twin.npz")
