@@ -392,9 +392,10 @@ ORPHANED = "the twin process ended before it closed the recording (killed?)"
 class Replay:
     """A run's Rerun replay (`twin.outputs.rerun_view.write_rrd`), made in its writer process
     from the blocks the writer was sent, once the MCAP is finished: the twin process never
-    imports Rerun (0.5-0.6 s) nor builds the replay (0.07-0.25 s). Rerun is imported on a
-    thread from the writer's start, while the run goes on (the writer is otherwise idle
-    between blocks), so only the replay's building is left when the run closes."""
+    imports Rerun (0.5-0.6 s) nor builds the replay (0.16-0.22 s at the close, measured).
+    Rerun is imported on a thread from the writer's start and the recording is built block by
+    block (`mirror`) while the run goes on (the writer is otherwise idle between blocks), so
+    only Rerun's logging (0.06 s) is left when the run closes."""
 
     def __init__(self, path: Path, mcap: Path, metadata: dict[str, dict[str, str]], plant: str,
                  b: float, r: float, versions: dict[str, str]) -> None:  # fmt: skip
