@@ -100,6 +100,11 @@ class _Server:
         self._asked += 1
         return self._asked - 1
 
+    @property
+    def answered_any(self) -> bool:
+        """Whether the server has answered a request (it has booted)."""
+        return bool(self._pids)
+
     def answer(self, ticket: int) -> int:
         """The process id the server answered to request `ticket` (answers are read in the
         order the requests were sent; this waits for the server to have booted)."""
@@ -151,17 +156,21 @@ def stop() -> None:
 def fork_writer(fds: list[int], request: tuple[Any, ...]) -> Callable[[], int]:
     """A writer process forked from the server, given copies of `fds` (the server sends
     them on to it as its descriptors) and `request` (`twin.outputs.recording.writer.serve_forked`'s
-    arguments). Returns at once, once the request is sent: the server may still be booting
-    (0.3-0.5 s from `start`, which the run would otherwise wait for before its first
-    sample); what is returned gives the writer's process id when called, waiting for the
-    server's answer then. A server that has gone is replaced once."""
+    arguments). What is returned gives the writer's process id when called. To a server's
+    first request that is the answer, read then: the server may still be booting (0.3-0.5 s
+    from `start`, which the run would otherwise wait for before its first sample). A server
+    that has answered before answers at once (a few ms), and is asked here, so that one that
+    has gone since (killed) is found out and replaced, once."""
     for attempt in (1, 2):
         start()
         with _lock:
             server = _server
             assert server is not None
             try:
+                booted = server.answered_any
                 ticket = server.fork_writer(fds, request)
+                if booted:
+                    server.answer(ticket)
                 return functools.partial(_answered, server, ticket)
             except _Gone as exc:
                 server.close()
