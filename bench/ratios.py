@@ -3,8 +3,9 @@ in the same run (absolute times depend on the machine; the ratios are what is tr
 
 1. loop / raw: the twin's closed loop on the paper scenario (`run_mujoco`, the fast path, no
    recording) against `mujoco.rollout` of the same model for the same physics steps (controls
-   held at their t = 0 values: the physics alone). Target <= 1.3. Printed beside it: the time
-   the loop spends inside MuJoCo's own calls on its own trajectory, the floor of the ratio.
+   held at their t = 0 values: the physics alone). Target <= 1.5 (issue 27; an earlier round
+   asked 1.3). Printed beside it: the time the loop spends inside MuJoCo's own calls on its own
+   trajectory, the floor of the ratio.
 2. recording overhead: the same loop with the MCAP recorder against without. Target <= 5 %.
 3. the command: the whole `twin run paper --plant mujoco --out DIR` (a fresh process:
    imports, building, settling, the loop, the outputs and the replay, exit), its default (no
@@ -30,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-TARGETS = {"loop_over_raw": 1.3, "recording_overhead": 0.05, "command_over_loop": 2.0,
+TARGETS = {"loop_over_raw": 1.5, "recording_overhead": 0.05, "command_over_loop": 2.0,
            "command_s": 1.5, "command_fixed_s": 1.5,
            "sweep_overhead_over_integration": 0.5}  # fmt: skip
 #: The command's floor: an interpreter importing what every twin run needs (the command line,

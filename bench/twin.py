@@ -5,8 +5,9 @@ the same run, on one core.
 - twin: `run_mujoco(paper)`: the controller, the servo targets, the measurement of the sheet
   and the nips, the analytic side-by-side and the recording, every control period.
 - reference: the same run on the reference path (`run_mujoco(fast=False)`, Python).
-- physics in the loop: the time the fast loop spends inside MuJoCo's calls (mj_step1, mj_step2,
-  mj_referenceConstraint) on its own trajectory: the floor a loop with no work of its own has.
+- physics in the loop: the time the loop spends inside MuJoCo's calls (mj_step1, mj_step2) on
+  its own trajectory, timed with its periods stepped from Python: the floor a loop with no work
+  of its own has.
 - raw: the same model from the same initial state, the same number of physics steps, its
   controls held at their t = 0 values (no controller), stepped by `mujoco.rollout`.
 - solver: the twin on MuJoCo's own soft friction (no creep-law update per physics step).
@@ -52,11 +53,14 @@ def _raw_stepping(repeats: int) -> tuple[float, int]:
 
 
 def physics_in_loop(scenario: Scenario) -> tuple[float, float]:
-    """(seconds inside MuJoCo's physics calls, the loop's wall time) of one fast-path run:
-    what the loop would take with no work of its own, on the trajectory it really follows."""
+    """(seconds inside MuJoCo's physics calls, the loop's wall time) of one fast-path run with
+    its periods stepped from Python (`CompiledTwin.step_from_python`, bit-for-bit the run the
+    compiled periods make), each call timed: what the loop would take with no work of its
+    own, on the trajectory it really follows."""
     import twin.plants.mujoco.compiled as fast
 
     real, spent = fast.mujoco, [0.0]
+    compiled_step = fast.CompiledTwin.step
     timed = {"mj_step1", "mj_step2", "mj_referenceConstraint"}
 
     class Timed:
@@ -74,10 +78,12 @@ def physics_in_loop(scenario: Scenario) -> tuple[float, float]:
             return call
 
     fast.mujoco = Timed()
+    fast.CompiledTwin.step = fast.CompiledTwin.step_from_python  # type: ignore[method-assign]
     try:
         result = run_mujoco(scenario)
     finally:
         fast.mujoco = real
+        fast.CompiledTwin.step = compiled_step  # type: ignore[method-assign]
     return spent[0], result.wall_time_s
 
 

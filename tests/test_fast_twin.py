@@ -239,3 +239,58 @@ def test_the_shell_sheet_runs_on_the_reference_path() -> None:
     assert isinstance(plant.backend(fast=True), ReferenceBackend)  # the plant chooses
     controller = build_controller(scenario, scenario.simulation.controller_convention)
     assert run_loop(scenario, plant, controller).completed
+
+
+# ------------------------------------------------- the period in one call (MuJoCo by address)
+def test_the_data_layout_is_found_reads_back_and_a_wrong_one_is_refused() -> None:
+    """The offsets of MjData's moving fields (`twin.plants.mujoco.raw.DataLayout`), found on
+    the settled twin, read the bindings' views back after periods of the run (contacts and
+    rows moved and resized); one offset off by a word is refused, naming MuJoCo's version."""
+    import mujoco
+
+    from twin.core.errors import ModelError
+    from twin.plants.mujoco import raw
+    from twin.plants.mujoco.compiled import CompiledTwin
+
+    plant = MujocoPlant(_scenario())
+    twin = CompiledTwin(plant)
+    layout = raw.DataLayout.of(plant.model, plant.data)
+    np.testing.assert_array_equal(layout.offsets, twin.layout_offsets)
+    seen = set()
+    for _ in range(40):
+        twin.step(np.array([0.0, 0.0, 5.0, -5.0]))  # toe in: the contacts move
+        layout.check(plant.data)
+        seen.add((plant.data.ncon, plant.data.nefc))
+    assert len(seen) > 1, seen  # checked at more than one size
+    for name in (raw.O_NCON, raw.O_NEFC, raw.O_CONTACT, raw.O_EFC_R, raw.C_MU, raw.C_GEOM):
+        wrong = layout.offsets.copy()
+        wrong[name] += 8
+        with pytest.raises(ModelError, match=f"MuJoCo {mujoco.__version__}"):
+            raw.DataLayout(wrong).check(plant.data)
+
+
+def test_a_period_in_one_call_is_the_python_ordered_period_to_the_bit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """`CompiledTwin.step` (one compiled call a period, MuJoCo's step called by address)
+    against `step_from_python` (the same kernels and the bindings' mj_step2 and mj_step1,
+    ordered from Python), which is also what the backend falls back to once MuJoCo's arena
+    is half used (`ARENA_SHARE`, set to 0 here: every period)."""
+    import twin.plants.mujoco.compiled as compiled
+
+    scenario = _scenario("paper-creep-robust", duration_s=0.1)
+    calls = [0]
+    real = compiled.period
+
+    def counted(*args: Any) -> int:
+        calls[0] += 1
+        return int(real(*args))
+
+    monkeypatch.setattr(compiled, "period", counted)
+    one_call = run_mujoco(scenario)
+    assert calls[0] == len(one_call.trajectory) - 1 + 1  # every period, and warm_up's
+    monkeypatch.setattr(compiled, "ARENA_SHARE", 0.0)
+    calls[0] = 0
+    ordered = run_mujoco(scenario)
+    assert calls[0] == 0
+    assert_same_run(ordered, one_call)

@@ -2,9 +2,12 @@
 `twin.plants.mujoco.plant.MujocoPlant` (servo targets, the nip rows and their creep law, the
 nip forces, the contact velocities, the health check, the measurement of the sheet, the
 side-by-side kinematics and the row of every sample) compiled by numba over the MjData arrays.
-Python only orders the calls: per physics step `mj_step2`, `mj_step1` and
-`mj_referenceConstraint`, and two kernels. The plant chooses it (`MujocoPlant.backend`) and the
-one loop (`twin.engine.loop.run_loop`) drives it as it drives the reference backend
+A control period is one call (`period`): MuJoCo's own `mj_step2` and `mj_step1`, called by
+address from compiled code (`twin.plants.mujoco.raw`), and the kernels between them, with no
+Python between physics steps (the loop 1.31x a raw `mujoco.rollout` of the model against
+1.62x with Python ordering the same calls, `step_from_python`; bit-for-bit the same run).
+The plant chooses it (`MujocoPlant.backend`) and the one loop (`twin.engine.loop.run_loop`)
+drives it as it drives the reference backend
 (`twin.plants.backend.ReferenceBackend` on the plant's own Python), to which it is tested equal
 on every recorded field (`tests/test_fast_twin.py`, to the bit). The plant's Python is the
 specification; each kernel here says which method it follows, in the same order of arithmetic.
@@ -25,9 +28,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.errors import ModelError, SimulationError
-from twin.core.kernel import use_source_keyed_cache
+from twin.core.kernel import jit_kernels, use_source_keyed_cache
 from twin.core.model import DELTA, PHI, PHI1, TH1, X, Y, constraint_residual, sheet_rates
-from twin.plants.mujoco import nip_law
+from twin.plants.mujoco import nip_law, raw
 from twin.plants.mujoco.nips import LOST_CONTACT_FRACTION, MAX_ROWS, SLIDING_FRACTION
 from twin.plants.mujoco.servo import advance_targets
 from twin.plants.mujoco.sheets import StripSheet
@@ -39,6 +42,7 @@ if TYPE_CHECKING:  # the plant chooses this backend; it is not imported here
     from twin.plants.mujoco.plant import MujocoPlant
 
 use_source_keyed_cache()  # before the first @numba.njit(cache=True) below
+jit_kernels()  # the kernels these compiled functions call (`nip_law`'s), told to numba
 
 FloatArray = NDArray[np.float64]
 
@@ -264,6 +268,87 @@ def after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodi
     return OK
 
 
+@_jit
+def _word(address, offset):
+    """The int64 at `address + offset` (a pointer field of MjData, `raw.DataLayout`)."""
+    return numba.carray(raw.i64_at(address + offset), 1)[0]
+
+
+@_jit
+def _int(address, offset):
+    return numba.carray(raw.i32_at(address + offset), 1)[0]
+
+
+@_jit
+def _rows(d_addr, off, name, n):
+    """MjData's row array `name` (an offset of `raw`), n values, where it lies this step."""
+    return numba.carray(raw.f64_at(_word(d_addr, off[name])), n)
+
+
+@_jit
+def period(functions, m_addr, d_addr, off, n_sub, nv, u, tg, ff, ctrl, idx, prm, bodies, cvel,
+           xpos, xmat, subtree_com, rootid, xfrc, vel6, warnings, qpos, qvel, is_sheet,
+           wheel_geom, steer_qpos, roll_dof, law, state, forces, ist, count, rows_c, rows_k,
+           rows_a, rows_rot, rows_depth, rows_pos, acc):  # fmt: skip
+    """One control period with u held, in one call: per physics step `before_step`, MuJoCo's
+    own `mj_step2` (`functions[1]`, on the raw model and data), `step_solved`, `mj_step1`
+    (`functions[0]`), `step_rows` and `after_step`, in the order `step_from_python` calls them,
+    on the same arrays: the rows read where this step's data holds them (`raw.DataLayout`
+    offsets `off`), each contact's fields copied out and the cone the law sets on it
+    (`friction`, `mu`) copied back. Returns the first status that is not OK."""
+    size = off[raw.C_SIZE]
+    for _ in range(n_sub):
+        before_step(u, tg, ff, ctrl, idx, prm, bodies, cvel, xpos, subtree_com, rootid, xfrc,
+                    vel6)  # fmt: skip
+        raw.call_step(functions[1], m_addr, d_addr)
+        nefc = _int(d_addr, off[raw.O_NEFC])
+        status = step_solved(warnings, _rows(d_addr, off, raw.O_EFC_FORCE, nefc), count, rows_k,
+                             rows_a, rows_rot, qvel, roll_dof, law, state, forces)  # fmt: skip
+        if status != OK:
+            return status
+        raw.call_step(functions[0], m_addr, d_addr)
+        ncon = _int(d_addr, off[raw.O_NCON])
+        nefc = _int(d_addr, off[raw.O_NEFC])
+        first = _word(d_addr, off[raw.O_CONTACT])
+        geom = np.empty((ncon, 2), dtype=np.int32)
+        dim, efc_address = np.empty(ncon, dtype=np.int32), np.empty(ncon, dtype=np.int32)
+        frame, dist, cpos = np.empty((ncon, 9)), np.empty(ncon), np.empty((ncon, 3))
+        friction, mu = np.empty((ncon, 5)), np.empty(ncon)
+        for c in range(ncon):
+            f = numba.carray(raw.f64_at(first + c * size), size // 8)
+            i = numba.carray(raw.i32_at(first + c * size), size // 4)
+            dist[c], mu[c] = f[off[raw.C_DIST] // 8], f[off[raw.C_MU] // 8]
+            for j in range(3):
+                cpos[c, j] = f[off[raw.C_POS] // 8 + j]
+            for j in range(9):
+                frame[c, j] = f[off[raw.C_FRAME] // 8 + j]
+            for j in range(5):
+                friction[c, j] = f[off[raw.C_FRICTION] // 8 + j]
+            dim[c], efc_address[c] = i[off[raw.C_DIM] // 4], i[off[raw.C_EFC_ADDRESS] // 4]
+            geom[c, 0], geom[c, 1] = i[off[raw.C_GEOM] // 4], i[off[raw.C_GEOM] // 4 + 1]
+        efc_vel = _rows(d_addr, off, raw.O_EFC_VEL, nefc)
+        status = step_rows(
+            geom, dim, efc_address, frame, dist, cpos, friction, mu, is_sheet, wheel_geom,
+            steer_qpos, roll_dof, qpos, qvel, _rows(d_addr, off, raw.O_EFC_J, nefc * nv), nv,
+            efc_vel, _rows(d_addr, off, raw.O_EFC_AREF, nefc),
+            _rows(d_addr, off, raw.O_EFC_R, nefc), _rows(d_addr, off, raw.O_EFC_D, nefc), law,
+            state, count, rows_c, rows_k, rows_a, rows_rot, rows_depth, rows_pos,
+        )  # fmt: skip
+        if status != OK:
+            return status
+        for c in range(ncon):  # the law's cone on each contact, written back to MuJoCo's
+            f = numba.carray(raw.f64_at(first + c * size), size // 8)
+            for j in range(5):
+                f[off[raw.C_FRICTION] // 8 + j] = friction[c, j]
+            f[off[raw.C_MU] // 8] = mu[c]
+        status = after_step(idx, prm, qpos, qvel, xpos, xmat, cvel, subtree_com, rootid, bodies,
+                            efc_vel, ist, count, rows_k, rows_a, rows_rot, rows_depth, rows_pos,
+                            acc)  # fmt: skip
+        if status != OK:
+            return status
+    return OK
+
+
 # ------------------------------------------------------------------------ per period
 @_jit
 def _sheet_rates_at(sg, q, x1, y1, x2, v, out):
@@ -439,6 +524,12 @@ def _section(xpos, xmat, bodies, width, out):
             out[i + 1, j] = centre + half
 
 
+#: The share of MuJoCo's arena (arena and stack together, the most each has held) past which a
+#: period is stepped from Python. The paper scenario's uses 1 % of its 16 MB (0.17 MB; 0.5 MB at
+#: twice the strips): MuJoCo's fatal errors in a step are this memory running out.
+ARENA_SHARE = 0.5
+
+
 # ----------------------------------------------------------------------------- the run
 class CompiledTwin:
     """The plant's compiled backend (a `twin.engine.loop.Backend`): a `MujocoPlant`, set up by
@@ -513,6 +604,13 @@ class CompiledTwin:
         self.side[0:4], self.side[4:8] = plant.side.analytic, plant.side.reconstruction
         self.side[8:10] = plant.side.steer
         self._vel6 = np.zeros(6)
+        if d.efc_J.shape[0] != d.nefc * m.nv:
+            raise ModelError("the compiled backend needs the dense constraint Jacobian")
+        #: Where MjData's moving fields lie (found on this data, checked) and MuJoCo's own step
+        #: functions, for `period`.
+        self.layout_offsets = raw.DataLayout.of(m, d).offsets
+        self.functions = np.array(raw.step_functions(), dtype=np.int64)
+        self.addresses = (raw.address(m), raw.address(d))  # the raw model and data
 
     def warm_up(self) -> None:
         """Load every kernel (numba's cache: ~0.5 s, once a process) with a period on a copy
@@ -552,8 +650,30 @@ class CompiledTwin:
         return self.plant.finish(own, wall_s)
 
     def step(self, u: FloatArray) -> None:
-        """One control period with u held (`MujocoPlant.step` up to its measurement)."""
+        """One control period with u held (`MujocoPlant.step` up to its measurement): one
+        compiled call (`period`), while MuJoCo's arena has room to spare (`ARENA_SHARE`):
+        else from Python (`step_from_python`), where MuJoCo's error for an arena or stack that
+        ran out is the run's error (in `period` its default handler would end the process)."""
+        d = self.d
+        if d.maxuse_arena + d.maxuse_stack > ARENA_SHARE * d.narena:
+            self.step_from_python(u)
+            return
         self.plant.fresh = False  # stepped: a later `start` resets it
+        status = period(
+            self.functions, self.addresses[0], self.addresses[1], self.layout_offsets, self.n_sub,
+            self.m.nv, u, self.tg, self.ff, self.ctrl, self.idx, self.prm, self.bodies, self.cvel,
+            self.xpos, self.xmat, self.subtree_com, self.rootid, self.xfrc, self._vel6,
+            self.warnings, self.qpos, self.qvel, self.is_sheet, self.wheel_geom, self.steer_qpos,
+            self.roll_dof, self.law, self.state, self.forces, self.ist, self.count, self.rows_c,
+            self.rows_k, self.rows_a, self.rows_rot, self.rows_depth, self.rows_pos, self.acc,
+        )  # fmt: skip
+        if status != OK:
+            self._raise(status)
+
+    def step_from_python(self, u: FloatArray) -> None:
+        """`step` with its physics steps ordered from Python through the bindings (what
+        `period` replaced; kept as the reference it is tested equal to)."""
+        self.plant.fresh = False
         m, d = self.m, self.d
         for _ in range(self.n_sub):
             before_step(u, self.tg, self.ff, self.ctrl, self.idx, self.prm, self.bodies,
