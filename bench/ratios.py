@@ -43,12 +43,17 @@ def _loop_and_recording(repeats: int) -> dict[str, float]:
     from bench.recording import bench as recording
     from bench.twin import _raw_stepping, physics_in_loop
     from twin.config import load_scenario
+    from twin.engine.loop import run_mujoco
 
     rec = recording(15)  # paired runs: the overhead is a few percent of a drifting machine
-    raw, _ = _raw_stepping(repeats)
-    timed = [physics_in_loop(load_scenario("paper")) for _ in range(repeats)]
-    physics = statistics.median(t[0] for t in timed)
-    loop = statistics.median(t[1] for t in timed)
+    paper = load_scenario("paper")
+    raws, loops, physics_s = [], [], []
+    for _ in range(repeats):  # in turn: the machine's drift reaches all three alike
+        raws.append(_raw_stepping(1)[0])
+        loops.append(run_mujoco(paper).wall_time_s)
+        physics_s.append(physics_in_loop(paper)[0])
+    raw, loop = statistics.median(raws), statistics.median(loops)
+    physics = statistics.median(physics_s)
     return {
         "loop_s": loop,
         "raw_s": raw,
