@@ -150,8 +150,9 @@ def main() -> None:
         print(f"  {label:<30} {value:7.3f}  (<= {target:g}: {verdict}; {detail})")
     print("what bounds them:")
     print(
-        f"  MuJoCo's own calls inside the loop: {res['physics_in_loop_s']:.3f} s, "
-        f"{res['physics_in_loop_over_raw']:.2f}x the rollout (the loop's floor)"
+        f"  MuJoCo's calls on the loop's trajectory, each through the bindings and timed from "
+        f"Python: {res['physics_in_loop_s']:.3f} s, {res['physics_in_loop_over_raw']:.2f}x the "
+        "rollout (the loop's floor, from above: the loop calls them directly)"
     )
     print(
         f"  the loop beside an idle fork of its own process: {res['idle_fork_overhead']:.1%} "

@@ -152,8 +152,8 @@ def main() -> None:
     )
     print(f"  loop overhead: {res['loop_overhead']:.2f}x raw stepping")
     print(
-        f"  of which physics (MuJoCo's calls inside the loop): {res['physics_in_loop_s']:.3f} s, "
-        f"{res['physics_in_loop_over_raw']:.2f}x raw stepping"
+        f"  physics (MuJoCo's calls on its trajectory, timed through the bindings, from above): "
+        f"{res['physics_in_loop_s']:.3f} s, {res['physics_in_loop_over_raw']:.2f}x raw stepping"
     )
     print(
         f"  reference path (Python, fast=False): {res['reference_wall_s']:.3f} s: the fast path "
