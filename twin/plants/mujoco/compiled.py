@@ -604,11 +604,11 @@ class CompiledTwin:
         self.side[0:4], self.side[4:8] = plant.side.analytic, plant.side.reconstruction
         self.side[8:10] = plant.side.steer
         self._vel6 = np.zeros(6)
-        if d.efc_J.shape[0] != d.nefc * m.nv:
-            raise ModelError("the compiled backend needs the dense constraint Jacobian")
-        #: Where MjData's moving fields lie (found on this data, checked) and MuJoCo's own step
-        #: functions, for `period`.
-        self.layout_offsets = raw.DataLayout.of(m, d).offsets
+        #: Where MjData's moving fields lie (checked on this data) and MuJoCo's own step
+        #: functions, for `period`; without a layout that reads back, or with a sparse
+        #: constraint Jacobian, every period is stepped from Python.
+        layout = raw.DataLayout.for_data(m, d) if d.efc_J.shape[0] == d.nefc * m.nv else None
+        self.layout_offsets = None if layout is None else layout.offsets
         self.functions = np.array(raw.step_functions(), dtype=np.int64)
         self.addresses = (raw.address(m), raw.address(d))  # the raw model and data
 
@@ -653,9 +653,10 @@ class CompiledTwin:
         """One control period with u held (`MujocoPlant.step` up to its measurement): one
         compiled call (`period`), while MuJoCo's arena has room to spare (`ARENA_SHARE`):
         else from Python (`step_from_python`), where MuJoCo's error for an arena or stack that
-        ran out is the run's error (in `period` its default handler would end the process)."""
+        ran out is the run's error (in `period` its default handler would end the process);
+        from Python too where MjData's layout was not found (`raw.DataLayout.for_data`)."""
         d = self.d
-        if d.maxuse_arena + d.maxuse_stack > ARENA_SHARE * d.narena:
+        if self.layout_offsets is None or d.maxuse_arena + d.maxuse_stack > ARENA_SHARE * d.narena:
             self.step_from_python(u)
             return
         self.plant.fresh = False  # stepped: a later `start` resets it

@@ -172,6 +172,24 @@ class DataLayout:
             layout.check(state)
         return layout
 
+    @classmethod
+    def for_data(cls, m: mujoco.MjModel, d: mujoco.MjData) -> DataLayout | None:
+        """The layout for `d`: the one this process found already (the offsets are the
+        library's, whatever the model), checked on `d` (0.2 ms), else found on it (13 ms);
+        None where it cannot be found or does not read back (a MuJoCo laid out otherwise)."""
+        global _FOUND
+        if _FOUND is not None:
+            try:
+                _FOUND.check(d)
+                return _FOUND
+            except ModelError:
+                pass
+        try:
+            _FOUND = cls.of(m, d)
+        except ModelError:
+            return None
+        return _FOUND
+
     def check(self, d: mujoco.MjData) -> None:
         """Every field read through the layout equals the bindings' view of it on `d`."""
         o, base = self.offsets, address(d)
@@ -191,6 +209,9 @@ class DataLayout:
         if not ok:
             raise ModelError(f"MjData's layout as found does not read back (MuJoCo "
                              f"{mujoco.__version__})")  # fmt: skip
+
+
+_FOUND: DataLayout | None = None
 
 
 # ------------------------------------------------------------------ compiled primitives
