@@ -4,11 +4,15 @@ constraint rows), read through their addresses, so that a whole control period r
 numba call (`twin.plants.mujoco.compiled.period`) with no Python between its physics steps.
 
 Nothing here is a layout copied from a header: the offsets of the fields the period reads
-(`DataLayout`) are found at run time, on the model's own data, by where the bindings' views
-of those fields point (each pointer field holds the address of its view's first element) and
-by which integer follows the contact and row counts across states where they differ. They are
-checked before use (`DataLayout.check`), so a MuJoCo whose layout differs is refused, not
-misread.
+(`DataLayout`) are found at run time, on a copy of the model's own data. Each candidate is a
+word that holds the field's value (a row array's address, the contacts' address, the count)
+up to the struct's end (the model's signature, its last field); as several fields can hold one
+value (an empty array starts where the next allocation will), each candidate is moved by one
+element and put back, and the field is the one whose move changes what is read through it:
+the bindings' view of a row array or a count, MuJoCo's own contact force for the contacts.
+The offsets are checked on every data they are used on (`DataLayout.check`); where they cannot
+be found or do not read back, the backend steps from Python, as before. Memory is read through
+/proc/self/mem, where reading past a mapping is an error, not a fault.
 
 The calls bypass the bindings' error interception: a MuJoCo error (`mju_error`, not a
 warning) inside them would end the process with MuJoCo's message, as its default handler
@@ -22,8 +26,11 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import functools
 import glob
 import os
+import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -82,44 +89,66 @@ def address(struct: mujoco.MjModel | mujoco.MjData) -> int:
 
 
 def _words(at: int, n_bytes: int, dtype: type) -> np.ndarray:
-    return np.frombuffer(ctypes.string_at(at, n_bytes), dtype=dtype)
+    """`n_bytes` of this process's memory from `at`, as words of `dtype`, read through
+    /proc/self/mem: a read past the end of a mapping is an error there (the piece read so far
+    is returned), never a fault, since the scan for the fields may pass the end of MjData
+    (its row pointers lie at its end). Where /proc/self/mem is not there, a `ModelError`."""
+    try:
+        with open("/proc/self/mem", "rb", buffering=0) as mem:
+            data = b""
+            while len(data) < n_bytes:
+                try:
+                    piece = os.pread(mem.fileno(), n_bytes - len(data), at + len(data))
+                except OSError:
+                    break
+                if not piece:
+                    break
+                data += piece
+    except OSError as exc:
+        raise ModelError(f"MjData's layout: this process's memory cannot be read ({exc})") from exc
+    usable = len(data) - len(data) % np.dtype(dtype).itemsize
+    return np.frombuffer(data[:usable], dtype=dtype)
 
 
-def _pointer_offsets(d: mujoco.MjData, targets: dict[int, int]) -> dict[int, int]:
-    """Where in `d` each target address is stored (8-byte words read in growing pieces, so
-    that little past the last field found is read). Where several words hold it, the first
-    (a later field that holds the same address is its alias: the islands' copy of a row
-    array where there are no islands), but for the contacts the first after the arena's own
-    pointer (they are the first thing the arena holds); `DataLayout.check` confirms it on data
-    of other sizes."""
-    found: dict[int, int] = {}
-    size = 4096
-    while len(found) < len(targets) and size <= _SCAN_BYTES:
-        words = _words(address(d), size, np.uint64)
-        for name, value in targets.items():
-            at = np.flatnonzero(words == np.uint64(value))
-            skip = 1 if name == O_CONTACT else 0
-            if at.size > skip:
-                found[name] = int(at[skip]) * 8
-        size *= 2
-    missing = sorted(set(targets) - set(found))
-    if missing:
-        raise ModelError(f"MjData's layout: pointer fields {missing} not found (MuJoCo "
-                         f"{mujoco.__version__})")  # fmt: skip
-    return found
+def _view_address(d: mujoco.MjData, attribute: str) -> int:
+    return int(getattr(d, attribute).ctypes.data)
 
 
-def _count_offset(states: list[mujoco.MjData], values: list[int], before: int) -> int:
-    """The one int32 offset below `before` whose value in every state is that state's count."""
-    candidates = None
-    for d, value in zip(states, values, strict=True):
-        ints = _words(address(d), before, np.int32)
-        here = set(np.flatnonzero(ints == value).tolist())
-        candidates = here if candidates is None else candidates & here
-    if candidates is None or len(candidates) != 1:
-        raise ModelError(f"MjData's layout: a count field is ambiguous ({candidates}; MuJoCo "
-                         f"{mujoco.__version__})")  # fmt: skip
-    return 4 * candidates.pop()
+def _force(m: mujoco.MjModel, d: mujoco.MjData) -> tuple[float, ...]:
+    """The force of `d`'s contact 0 as MuJoCo reads it (through `d->contact`)."""
+    out = np.zeros(6)
+    mujoco.mj_contactForce(m, d, 0, out)
+    return tuple(out.tolist())
+
+
+def _poke(at: int, value: int, fmt: str) -> None:
+    data = struct.pack(fmt, value)
+    ctypes.memmove(at, data, len(data))
+
+
+def _identify(d: mujoco.MjData, candidates: list[int], fmt: str, seen: Callable[[], Any],
+              step: int) -> int:  # fmt: skip
+    """Which of the `candidates` (offsets into `d`, a scratch copy) is the field read for
+    `seen()`: each in turn moved by `step` and put back; the one that changes what `seen`
+    reports. Several fields can hold the same value (an empty array starts where the next
+    allocation will, the contacts where the arena does), so a field is told by what reading
+    it gives, not by its value."""
+    base, before = address(d), seen()
+    size = struct.calcsize(fmt)
+    found = []
+    for offset in candidates:
+        (old,) = struct.unpack(fmt, ctypes.string_at(base + offset, size))
+        _poke(base + offset, old + step, fmt)
+        try:
+            moved = seen() != before
+        finally:
+            _poke(base + offset, old, fmt)
+        if moved:
+            found.append(offset)
+    if len(found) != 1:
+        raise ModelError(f"MjData's layout: a field is not told apart ({found} of "
+                         f"{candidates}; MuJoCo {mujoco.__version__})")  # fmt: skip
+    return found[0]
 
 
 @dataclass(frozen=True)
@@ -133,34 +162,31 @@ class DataLayout:
         """Found on `d` (a settled plant's data: with contacts and rows), and checked."""
         if d.ncon < 2 or d.nefc < 2:
             raise ModelError("MjData's layout is found on data with contacts and rows")
-        c = d.contact
-        targets = {O_CONTACT: c.dist.ctypes.data}
-        for name, attribute in _ROWS:
-            targets[name] = getattr(d, attribute).ctypes.data
-        if len(set(targets.values())) != len(targets):
-            raise ModelError("MjData's layout: two fields share an address")
-        found = _pointer_offsets(d, targets)
-        # The counts: the int that follows d.ncon (d.nefc) across states where they differ,
-        # which the largest count since a reset (a statistic beside them) does not: the data,
-        # the data reset, the data reset and put back where it was (its contacts found), and
-        # that taken forward once more without contacts (a copy of the model without them).
-        fresh, again, back = copy.copy(d), copy.copy(d), copy.copy(d)
-        for state in (fresh, again, back):
-            mujoco.mj_resetData(m, state)
-        for state in (again, back):
-            state.qpos[:] = d.qpos
-            mujoco.mj_forward(m, state)
-        without = copy.copy(m)
-        without.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-        mujoco.mj_forward(without, back)
-        states = [d, fresh, again, back]
-        ncon, nefc = [s.ncon for s in states], [s.nefc for s in states]
-        first = min(found.values())
+        scratch = copy.copy(d)  # poked and put back (`_identify`); `d` is only read
+        base = address(scratch)
+        # The struct ends with the model's signature (a 64-bit hash): no field lies past it.
+        words = _words(base, _SCAN_BYTES, np.uint64)
+        at = np.flatnonzero(words == np.uint64(m.signature))
+        if not at.size:
+            raise ModelError(f"MjData's layout: its end not found (MuJoCo {mujoco.__version__})")
+        words = words[: int(at[0])]
+        ints = words.view(np.int32)
         out = np.zeros(N_OFFSETS, dtype=np.int64)
-        out[O_NCON] = _count_offset(states, ncon, first)
-        out[O_NEFC] = _count_offset(states, nefc, first)
-        for name, offset in found.items():
-            out[name] = offset
+        c = scratch.contact
+        # The row arrays: the bindings' views read their pointers anew at each access. The
+        # contacts' view does not (it is kept), so MuJoCo itself tells: the contact force it
+        # reports for contact 0, where the pointer moved by one contact reads another's.
+        for name, attribute in _ROWS:
+            seen = functools.partial(_view_address, scratch, attribute)
+            where = (8 * np.flatnonzero(words == np.uint64(seen()))).tolist()
+            out[name] = _identify(scratch, where, "<Q", seen, 8)
+        where = (8 * np.flatnonzero(words == np.uint64(c.dist.ctypes.data))).tolist()
+        out[O_CONTACT] = _identify(scratch, where, "<Q", functools.partial(_force, m, scratch),
+                                   c.dist.strides[0])  # fmt: skip
+        for name, count in ((O_NCON, "ncon"), (O_NEFC, "nefc")):
+            counted = functools.partial(getattr, scratch, count)
+            where = (4 * np.flatnonzero(ints == counted())).tolist()
+            out[name] = _identify(scratch, where, "<i", counted, 1)
         out[C_SIZE] = c.dist.strides[0]
         for name, field in _CONTACT:
             out[name] = getattr(c, field).ctypes.data - c.dist.ctypes.data
@@ -168,7 +194,7 @@ class DataLayout:
         stepped = copy.copy(d)
         for _ in range(3):
             mujoco.mj_step(m, stepped)
-        for state in (d, back, stepped):
+        for state in (d, stepped):
             layout.check(state)
         return layout
 
