@@ -275,8 +275,8 @@ def test_a_period_in_one_call_is_the_python_ordered_period_to_the_bit(
     """`CompiledTwin.step` (one compiled call a period, MuJoCo's step called by address)
     against `step_from_python` (the same kernels and the bindings' mj_step2 and mj_step1,
     ordered from Python), which is also what the backend falls back to once MuJoCo's arena
-    is half used (`ARENA_SHARE`, set to 0 here: every period) and where MjData's layout is
-    not found (a MuJoCo laid out otherwise)."""
+    is half used (`ARENA_SHARE`, set to 0 here: every period), where MjData's layout is not
+    found (a MuJoCo laid out otherwise) and where MuJoCo's library is not (not Linux's .so)."""
     import twin.plants.mujoco.compiled as compiled
 
     scenario = _scenario("paper-creep-robust", duration_s=0.1)
@@ -298,5 +298,14 @@ def test_a_period_in_one_call_is_the_python_ordered_period_to_the_bit(
     monkeypatch.undo()
     monkeypatch.setattr(compiled, "period", counted)
     monkeypatch.setattr(compiled.raw.DataLayout, "for_data", classmethod(lambda cls, m, d: None))
+    assert_same_run(run_mujoco(scenario), one_call)
+    assert calls[0] == 0
+    monkeypatch.undo()
+    monkeypatch.setattr(compiled, "period", counted)
+
+    def no_library() -> tuple[int, int]:
+        raise compiled.ModelError("the MuJoCo library beside the bindings was not found")
+
+    monkeypatch.setattr(compiled.raw, "step_functions", no_library)
     assert_same_run(run_mujoco(scenario), one_call)
     assert calls[0] == 0

@@ -605,11 +605,15 @@ class CompiledTwin:
         self.side[8:10] = plant.side.steer
         self._vel6 = np.zeros(6)
         #: Where MjData's moving fields lie (checked on this data) and MuJoCo's own step
-        #: functions, for `period`; without a layout that reads back, or with a sparse
-        #: constraint Jacobian, every period is stepped from Python.
+        #: functions, for `period`; without a layout that reads back, a sparse constraint
+        #: Jacobian or the library's step functions (found beside the bindings, as a Linux
+        #: shared object), every period is stepped from Python.
         layout = raw.DataLayout.for_data(m, d) if d.efc_J.shape[0] == d.nefc * m.nv else None
+        try:
+            self.functions = np.array(raw.step_functions(), dtype=np.int64)
+        except (ModelError, OSError):
+            self.functions, layout = np.zeros(2, dtype=np.int64), None
         self.layout_offsets = None if layout is None else layout.offsets
-        self.functions = np.array(raw.step_functions(), dtype=np.int64)
         self.addresses = (raw.address(m), raw.address(d))  # the raw model and data
 
     def warm_up(self) -> None:
