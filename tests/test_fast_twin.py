@@ -289,7 +289,7 @@ def test_a_period_in_one_call_is_the_python_ordered_period_to_the_bit(
 
     monkeypatch.setattr(compiled, "period", counted)
     one_call = run_mujoco(scenario)
-    assert calls[0] == len(one_call.trajectory) - 1 + 1  # every period, and warm_up's
+    assert calls[0] == len(one_call.trajectory)  # every period (samples - 1), and warm_up's
     monkeypatch.setattr(compiled, "ARENA_SHARE", 0.0)
     calls[0] = 0
     ordered = run_mujoco(scenario)

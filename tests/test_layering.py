@@ -283,7 +283,7 @@ def test_importing_the_package_loads_no_simulator() -> None:
 
 #: Underscored names that are public API: of the standard library, and the MuJoCo bindings'
 #: raw pointer of a model or data (read in one place, `twin.plants.mujoco.raw.address`).
-STDLIB_UNDERSCORED = {"os._exit", "struct._address"}
+STDLIB_UNDERSCORED = {"os._exit", "mj._address"}
 
 
 def test_no_module_reads_another_objects_private_state() -> None:

@@ -394,7 +394,7 @@ class Replay:
     from the blocks the writer was sent, once the MCAP is finished: the twin process never
     imports Rerun (0.5-0.6 s) nor builds the replay (0.16-0.22 s at the close, measured).
     Rerun is imported on a thread from the writer's start and the recording is built block by
-    block (`mirror`) while the run goes on (the writer is otherwise idle between blocks), so
+    block (`Mirror`) while the run goes on (the writer is otherwise idle between blocks), so
     only Rerun's logging (0.06 s) is left when the run closes."""
 
     def __init__(self, path: Path, mcap: Path, metadata: dict[str, dict[str, str]], plant: str,

@@ -676,8 +676,8 @@ class CompiledTwin:
             self._raise(status)
 
     def step_from_python(self, u: FloatArray) -> None:
-        """`step` with its physics steps ordered from Python through the bindings (what
-        `period` replaced; kept as the reference it is tested equal to)."""
+        """`step` with its physics steps ordered from Python through the bindings: `step`'s
+        fallback, and the reference `period` is tested equal to."""
         self.plant.fresh = False
         m, d = self.m, self.d
         for _ in range(self.n_sub):

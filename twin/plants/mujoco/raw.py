@@ -55,8 +55,8 @@ _ROWS = ((O_EFC_J, "efc_J"), (O_EFC_VEL, "efc_vel"), (O_EFC_AREF, "efc_aref"),
 _CONTACT = ((C_DIST, "dist"), (C_POS, "pos"), (C_FRAME, "frame"), (C_FRICTION, "friction"),
             (C_MU, "mu"), (C_DIM, "dim"), (C_GEOM, "geom"),
             (C_EFC_ADDRESS, "efc_address"))  # fmt: skip
-#: How far into an MjData the fields are looked for (its info header and pointers: 0.3 MB in
-#: MuJoCo 4.2, most of it the solver's statistics).
+#: How far into memory from an MjData's address its end (the model's signature) is looked for
+#: (0.16 MB in MuJoCo 4.2, most of it the solver's statistics).
 _SCAN_BYTES = 1 << 21
 
 
@@ -82,10 +82,10 @@ def step_functions() -> tuple[int, int]:
             ctypes.cast(_LIB.mj_step2, ctypes.c_void_p).value or 0)  # fmt: skip
 
 
-def address(struct: mujoco.MjModel | mujoco.MjData) -> int:
+def address(mj: mujoco.MjModel | mujoco.MjData) -> int:
     """The raw pointer behind a bindings' MjModel or MjData: the bindings' own attribute for it,
     which MuJoCo's `rollout` module passes to C the same way (the one place it is read)."""
-    return int(struct._address)
+    return int(mj._address)
 
 
 def _words(at: int, n_bytes: int, dtype: type) -> np.ndarray:
@@ -201,7 +201,7 @@ class DataLayout:
     @classmethod
     def for_data(cls, m: mujoco.MjModel, d: mujoco.MjData) -> DataLayout | None:
         """The layout for `d`: the one this process found already (the offsets are the
-        library's, whatever the model), checked on `d` (0.2 ms), else found on it (13 ms);
+        library's, whatever the model), checked on `d` (0.2 ms), else found on it (6 ms);
         None where it cannot be found or does not read back (a MuJoCo laid out otherwise)."""
         global _FOUND
         if _FOUND is not None:
